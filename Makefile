@@ -1,0 +1,45 @@
+# voxray: `make demo` and `make test` are the whole quick start. Each sets up what it needs.
+SHELL := /bin/bash
+PYTHON ?= python3
+VENV := .venv
+PY := $(VENV)/bin/python
+STAMP := $(VENV)/.deps-$(shell cat requirements/runtime.txt requirements/dev.txt | cksum | cut -d' ' -f1)
+export VIRTUAL_ENV := $(abspath $(VENV))
+export PYO3_PYTHON := $(abspath $(PY))
+export PATH := $(abspath $(VENV))/bin:$(PATH)
+
+.PHONY: demo test build lint rust-test py-test bench fmt clean
+
+$(STAMP): requirements/runtime.txt requirements/dev.txt
+	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --quiet --disable-pip-version-check -r requirements/dev.txt
+	@rm -f $(VENV)/.deps-* && touch $@
+
+# The release extension, installed into .venv (editable: python/ is imported in place).
+build: $(STAMP)
+	$(VENV)/bin/maturin develop --release --quiet
+
+demo: build
+	$(VENV)/bin/voxray demo --out demo-out
+
+lint: $(STAMP)
+	cargo fmt --all -- --check
+	cargo clippy --workspace --all-targets --quiet -- -D warnings
+	$(VENV)/bin/ruff check python tests
+	$(VENV)/bin/ruff format --check python tests
+
+rust-test:
+	cargo test --workspace --quiet
+
+py-test: build
+	$(PY) -m pytest -q
+
+test: lint rust-test py-test
+
+fmt: $(STAMP)
+	cargo fmt --all
+	$(VENV)/bin/ruff format python tests
+	$(VENV)/bin/ruff check --fix python tests
+
+clean:
+	rm -rf target $(VENV) demo-out

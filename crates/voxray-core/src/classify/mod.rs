@@ -1,0 +1,159 @@
+//! Classification: data value (and gradient magnitude) → optical properties.
+//!
+//! A transfer function gives a colour `c` and an opacity `α` per data value. The opacity means
+//! "per `unit_distance` of world length" (the default unit distance is the smallest voxel
+//! spacing, so α reads as "per voxel"). The integrators never use α directly: they use the
+//! extinction coefficient κ = −ln(1 − α) / Δs₀ and the source term c·κ, so any segment length
+//! Δs gets the corrected opacity α' = 1 − (1 − α)^(Δs/Δs₀) = 1 − e^(−κΔs). That is what makes
+//! the image independent of the step size.
+//!
+//! Several transfer functions combine physically: their extinctions add and their sources add,
+//! so the mixture's colour is the κ-weighted mean of the colours.
+
+mod tf1d;
+mod tf2d;
+
+pub use tf1d::TransferFunction;
+pub use tf2d::TransferFunction2D;
+
+use crate::error::{invalid, Result};
+
+/// Opacity is capped just below 1 so that κ stays finite (1 − 1e-7 per unit distance is
+/// opaque for every practical purpose).
+const MAX_ALPHA: f32 = 1.0 - 1e-7;
+
+/// Optical properties of one sample: extinction per mm and colour (emission = colour · κ).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Optical {
+    pub kappa: f32,
+    pub color: [f32; 3],
+}
+
+/// Interpolate then classify (the default), or classify the voxels then interpolate the
+/// opacity-weighted colours (pre-classification, Wittenbrink et al. 1998).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Classification {
+    Post,
+    Pre,
+}
+
+/// The transfer functions of one render and the unit distance their opacities refer to.
+#[derive(Debug, Clone)]
+pub struct Classifier {
+    tfs: Vec<TransferFunction>,
+    tf2d: Option<TransferFunction2D>,
+    unit_distance: f32,
+}
+
+impl Classifier {
+    /// One or more 1D transfer functions, combined.
+    pub fn new(tfs: Vec<TransferFunction>, unit_distance: f64) -> Result<Self> {
+        if tfs.is_empty() {
+            return invalid("at least one transfer function is needed");
+        }
+        Self::check_unit(unit_distance)?;
+        Ok(Classifier { tfs, tf2d: None, unit_distance: unit_distance as f32 })
+    }
+
+    /// A 2D transfer function over value × gradient magnitude.
+    pub fn new_2d(tf: TransferFunction2D, unit_distance: f64) -> Result<Self> {
+        Self::check_unit(unit_distance)?;
+        Ok(Classifier { tfs: Vec::new(), tf2d: Some(tf), unit_distance: unit_distance as f32 })
+    }
+
+    fn check_unit(u: f64) -> Result<()> {
+        if !(u.is_finite() && u > 0.0) {
+            return invalid(format!("opacity_unit_distance must be positive, got {u}"));
+        }
+        Ok(())
+    }
+
+    pub fn needs_gradient(&self) -> bool {
+        self.tf2d.is_some()
+    }
+
+    pub fn transfer_functions(&self) -> &[TransferFunction] {
+        &self.tfs
+    }
+
+    pub fn unit_distance(&self) -> f32 {
+        self.unit_distance
+    }
+
+    /// κ for an opacity per unit distance.
+    #[inline]
+    pub fn kappa_of(&self, alpha: f32) -> f32 {
+        if alpha <= 0.0 {
+            0.0
+        } else {
+            -(1.0 - alpha.min(MAX_ALPHA)).ln() / self.unit_distance
+        }
+    }
+
+    /// Opacity per unit distance and colour at a value (and gradient magnitude), before the
+    /// conversion to κ: the pre-classification path interpolates these.
+    #[inline]
+    pub fn alpha_color(&self, value: f32, grad_mag: f32) -> (f32, [f32; 3]) {
+        if let Some(t) = &self.tf2d {
+            let [r, g, b, a] = t.lookup(value, grad_mag);
+            return (a, [r, g, b]);
+        }
+        if self.tfs.len() == 1 {
+            let t = &self.tfs[0];
+            return (t.opacity(value), t.color(value));
+        }
+        // Combine in κ space, then express the mixture as one opacity per unit distance.
+        let o = self.optical(value, grad_mag);
+        (1.0 - (-o.kappa * self.unit_distance).exp(), o.color)
+    }
+
+    /// κ and colour of a value: the post-classification path.
+    #[inline]
+    pub fn optical(&self, value: f32, grad_mag: f32) -> Optical {
+        if self.tf2d.is_some() || self.tfs.len() == 1 {
+            let (a, color) = self.alpha_color(value, grad_mag);
+            return Optical { kappa: self.kappa_of(a), color };
+        }
+        let mut kappa = 0.0f32;
+        let mut src = [0.0f32; 3];
+        for t in &self.tfs {
+            let k = self.kappa_of(t.opacity(value));
+            if k > 0.0 {
+                let c = t.color(value);
+                kappa += k;
+                for i in 0..3 {
+                    src[i] += c[i] * k;
+                }
+            }
+        }
+        if kappa > 0.0 {
+            Optical { kappa, color: [src[0] / kappa, src[1] / kappa, src[2] / kappa] }
+        } else {
+            Optical::default()
+        }
+    }
+
+    /// The colour map of a projection (MIP etc.): the colour of the first transfer function.
+    pub fn color_map(&self, value: f32) -> [f32; 3] {
+        match (&self.tf2d, self.tfs.first()) {
+            (_, Some(t)) => t.color(value),
+            (Some(t), None) => {
+                let [r, g, b, _] = t.lookup(value, 0.0);
+                [r, g, b]
+            }
+            (None, None) => [value; 3],
+        }
+    }
+
+    /// Whether the combined transfer functions give zero opacity over all of `[lo, hi]`.
+    /// Empty-space skipping asks this of each macrocell's value range.
+    pub fn is_transparent(&self, lo: f32, hi: f32) -> bool {
+        if let Some(t) = &self.tf2d {
+            return t.is_transparent(lo, hi);
+        }
+        self.tfs.iter().all(|t| t.max_opacity(lo, hi) <= 0.0)
+    }
+}
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,167 @@
+//! Direct volume rendering: the emission–absorption integral, absorption-only and emission-only.
+
+use super::{IndexRay, Segments};
+use crate::classify::{Classification, Classifier, Optical};
+use crate::sampler::Sampler;
+use crate::volume::Voxel;
+
+/// Which optical model the volume rendering integral uses (Max 1995).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum OpticalModel {
+    /// Particles that glow and absorb: RGB = c·(1 − e^(−κL)), A = 1 − e^(−κL) for a slab.
+    EmissionAbsorption,
+    /// Black particles that only dim the background: RGB = 0, A = 1 − e^(−κL).
+    Absorption,
+    /// Glow without absorption: RGB = c·κ·L (not clamped), A = 0.
+    Emission,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Compositing {
+    /// Front to back with early ray termination.
+    FrontToBack,
+    /// Back to front (the painter's order); gives the same image up to the termination threshold.
+    BackToFront,
+}
+
+/// Per-render parameters of the DVR integrator.
+#[derive(Debug, Clone, Copy)]
+pub struct DvrParams {
+    /// World-space step Δs in mm.
+    pub step: f32,
+    pub optical: OpticalModel,
+    pub compositing: Compositing,
+    /// Front-to-back stops once the accumulated opacity reaches this; 1 disables it.
+    pub early_termination: f32,
+    pub classification: Classification,
+    /// 1 / spacing per axis: turns index-space differences into value per mm.
+    pub inv_spacing: [f32; 3],
+}
+
+/// Optical properties of the sample at `q`, or `None` where it is empty (NaN or no opacity).
+#[inline(always)]
+fn classify_at<T: Voxel>(
+    s: &Sampler<'_, T>,
+    cls: &Classifier,
+    p: &DvrParams,
+    q: [f32; 3],
+) -> Option<Optical> {
+    let o = match p.classification {
+        Classification::Post => {
+            let v = s.sample(q);
+            if v.is_nan() {
+                return None;
+            }
+            let g = if cls.needs_gradient() {
+                let d = s.central_difference(q);
+                let g = [d[0] * p.inv_spacing[0], d[1] * p.inv_spacing[1], d[2] * p.inv_spacing[2]];
+                (g[0] * g[0] + g[1] * g[1] + g[2] * g[2]).sqrt()
+            } else {
+                0.0
+            };
+            cls.optical(v, g)
+        }
+        Classification::Pre => {
+            // Classify each voxel of the stencil, then interpolate opacity and opacity-weighted
+            // colour. A NaN voxel classifies as fully transparent.
+            let mut a = 0.0f32;
+            let mut ac = [0.0f32; 3];
+            s.for_each_tap(q, |v, w| {
+                if !v.is_nan() {
+                    let (al, c) = cls.alpha_color(v, 0.0);
+                    let wa = w * al;
+                    a += wa;
+                    ac[0] += wa * c[0];
+                    ac[1] += wa * c[1];
+                    ac[2] += wa * c[2];
+                }
+            });
+            // Cubic weights can be negative: keep the interpolated opacity a valid one.
+            let a = a.clamp(0.0, 1.0);
+            if a <= 0.0 {
+                return None;
+            }
+            let color = [(ac[0] / a).clamp(0.0, 1.0), (ac[1] / a).clamp(0.0, 1.0), (ac[2] / a).clamp(0.0, 1.0)];
+            Optical { kappa: cls.kappa_of(a), color }
+        }
+    };
+    if o.kappa > 0.0 {
+        Some(o)
+    } else {
+        None
+    }
+}
+
+/// Integrates one ray; returns premultiplied RGB and the accumulated opacity A (no background).
+pub fn integrate_dvr<T: Voxel>(
+    s: &Sampler<'_, T>,
+    cls: &Classifier,
+    ray: &IndexRay,
+    jitter: f32,
+    p: &DvrParams,
+) -> [f32; 4] {
+    let segs = Segments::new(ray.t0, ray.t1, p.step, jitter);
+    let mut c = [0.0f32; 3];
+    let mut a = 0.0f32;
+    let n = segs.count();
+    match p.compositing {
+        Compositing::FrontToBack => {
+            for k in 0..n {
+                let (t, len) = segs.get(k);
+                if len <= 0.0 {
+                    continue;
+                }
+                let Some(o) = classify_at(s, cls, p, ray.at(t)) else { continue };
+                match p.optical {
+                    OpticalModel::Emission => {
+                        let e = o.kappa * len;
+                        c[0] += o.color[0] * e;
+                        c[1] += o.color[1] * e;
+                        c[2] += o.color[2] * e;
+                    }
+                    model => {
+                        // α' = 1 − e^(−κΔs), computed without cancellation for thin segments.
+                        let alpha = -(-o.kappa * len).exp_m1();
+                        let w = (1.0 - a) * alpha;
+                        if model == OpticalModel::EmissionAbsorption {
+                            c[0] += w * o.color[0];
+                            c[1] += w * o.color[1];
+                            c[2] += w * o.color[2];
+                        }
+                        a += w;
+                        if a >= p.early_termination {
+                            break;
+                        }
+                    }
+                }
+            }
+        }
+        Compositing::BackToFront => {
+            for k in (0..n).rev() {
+                let (t, len) = segs.get(k);
+                if len <= 0.0 {
+                    continue;
+                }
+                let Some(o) = classify_at(s, cls, p, ray.at(t)) else { continue };
+                match p.optical {
+                    OpticalModel::Emission => {
+                        let e = o.kappa * len;
+                        c[0] += o.color[0] * e;
+                        c[1] += o.color[1] * e;
+                        c[2] += o.color[2] * e;
+                    }
+                    model => {
+                        let alpha = -(-o.kappa * len).exp_m1();
+                        if model == OpticalModel::EmissionAbsorption {
+                            c[0] = alpha * o.color[0] + (1.0 - alpha) * c[0];
+                            c[1] = alpha * o.color[1] + (1.0 - alpha) * c[1];
+                            c[2] = alpha * o.color[2] + (1.0 - alpha) * c[2];
+                        }
+                        a = alpha + (1.0 - alpha) * a;
+                    }
+                }
+            }
+        }
+    }
+    [c[0], c[1], c[2], a]
+}

@@ -1,0 +1,50 @@
+//! Intensity projections: maximum (MIP), minimum (MinIP) and average along the ray.
+
+use super::{IndexRay, Segments};
+use crate::sampler::Sampler;
+use crate::volume::Voxel;
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ProjectionKind {
+    Max,
+    Min,
+    /// Length-weighted mean of the samples: the mean value along the ray inside the box.
+    Average,
+}
+
+/// The projected value along one ray, or `None` when no sample was valid (all NaN).
+pub fn integrate_projection<T: Voxel>(
+    s: &Sampler<'_, T>,
+    ray: &IndexRay,
+    jitter: f32,
+    step: f32,
+    kind: ProjectionKind,
+) -> Option<f32> {
+    let segs = Segments::new(ray.t0, ray.t1, step, jitter);
+    let mut best = match kind {
+        ProjectionKind::Max => f32::NEG_INFINITY,
+        ProjectionKind::Min => f32::INFINITY,
+        ProjectionKind::Average => 0.0,
+    };
+    let mut weight = 0.0f32;
+    for k in 0..segs.count() {
+        let (t, len) = segs.get(k);
+        if len <= 0.0 {
+            continue;
+        }
+        let v = s.sample(ray.at(t));
+        if v.is_nan() {
+            continue;
+        }
+        weight += len;
+        match kind {
+            ProjectionKind::Max => best = best.max(v),
+            ProjectionKind::Min => best = best.min(v),
+            ProjectionKind::Average => best += v * len,
+        }
+    }
+    if weight <= 0.0 {
+        return None;
+    }
+    Some(if kind == ProjectionKind::Average { best / weight } else { best })
+}

@@ -1,0 +1,34 @@
+//! # voxray-core
+//!
+//! The engine of voxray in pure Rust: no file formats and no Python live here.
+//!
+//! The modules follow the path of a ray, and each keeps a small interface apart from its
+//! implementations (as pbrt-v4 and Open VKL do):
+//!
+//! * [`volume`]: a regular grid of scalars in its native type plus its world geometry.
+//! * [`sampler`]: reconstruction of the continuous field from the grid (nearest, trilinear,
+//!   Catmull–Rom, cubic B-spline).
+//! * [`classify`]: transfer functions that turn a value (and gradient magnitude) into an
+//!   extinction coefficient and a colour.
+//! * [`camera`]: perspective and orthographic cameras that make one ray per pixel.
+//! * [`integrate`]: what happens along a ray: the volume rendering integral (DVR) and the
+//!   intensity projections (MIP, MinIP, average).
+//! * [`render`]: the image driver: tiles spread over rayon threads, deterministic jitter,
+//!   progress and cancellation.
+//!
+//! Conventions (see ARCHITECTURE.md for the why): indices and points are `(x, y, z)`;
+//! world = origin + direction · (index ⊙ spacing), in millimetres; the volume's box spans the
+//! voxel centres.
+
+pub mod camera;
+pub mod classify;
+pub mod error;
+pub mod integrate;
+pub mod math;
+pub mod progress;
+pub mod render;
+pub mod rng;
+pub mod sampler;
+pub mod volume;
+
+pub use error::{Error, Result};

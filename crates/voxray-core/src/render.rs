@@ -1,0 +1,257 @@
+//! The image driver: one ray per pixel, tiles spread over rayon threads.
+//!
+//! Each pixel is computed from its own inputs only (camera, volume, seed and pixel index), so
+//! the image is bit-identical whatever the number of threads and the order of the tiles.
+
+use rayon::prelude::*;
+
+use crate::camera::{Camera, CameraFrame};
+use crate::classify::{Classification, Classifier};
+use crate::error::{invalid, Error, Result};
+use crate::integrate::{
+    integrate_dvr, integrate_projection, Compositing, DvrParams, IndexRay, OpticalModel, ProjectionKind,
+};
+use crate::progress::Progress;
+use crate::rng::pixel_jitter;
+use crate::sampler::{Filter, Sampler};
+use crate::volume::{Geometry, Volume, Voxel};
+
+/// Pixels per tile side. 16×16 rays that start close together read nearby voxels.
+pub const TILE: usize = 16;
+
+/// A ray's samples are capped so that a mistaken tiny step fails fast instead of running for hours.
+const MAX_SAMPLES_PER_RAY: f64 = 1e7;
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Mode {
+    Dvr,
+    Projection(ProjectionKind),
+}
+
+/// Everything about a render except the volume, the camera and the transfer functions.
+#[derive(Debug, Clone)]
+pub struct RenderSettings {
+    pub width: usize,
+    pub height: usize,
+    pub mode: Mode,
+    pub filter: Filter,
+    /// World-space step in mm; `None` is half the smallest spacing.
+    pub step: Option<f64>,
+    pub jitter: bool,
+    pub seed: u64,
+    pub background: [f32; 3],
+    pub optical: OpticalModel,
+    pub compositing: Compositing,
+    pub early_termination: f32,
+    pub classification: Classification,
+    /// Projections: `(window, level)` of the grey map; `None` spans the value range.
+    pub window_level: Option<(f64, f64)>,
+}
+
+impl Default for RenderSettings {
+    fn default() -> Self {
+        RenderSettings {
+            width: 256,
+            height: 256,
+            mode: Mode::Dvr,
+            filter: Filter::Trilinear,
+            step: None,
+            jitter: true,
+            seed: 0,
+            background: [0.0; 3],
+            optical: OpticalModel::EmissionAbsorption,
+            compositing: Compositing::FrontToBack,
+            early_termination: 0.99,
+            classification: Classification::Post,
+            window_level: None,
+        }
+    }
+}
+
+/// A float RGBA image, rows from the top, premultiplied, linear. With a background, RGB holds
+/// the accumulated colour plus (1 − A) · background and A the accumulated opacity.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Image {
+    pub width: usize,
+    pub height: usize,
+    pub rgba: Vec<f32>,
+}
+
+impl Image {
+    pub fn pixel(&self, x: usize, y: usize) -> [f32; 4] {
+        let i = (y * self.width + x) * 4;
+        [self.rgba[i], self.rgba[i + 1], self.rgba[i + 2], self.rgba[i + 3]]
+    }
+}
+
+/// The ray through a pixel, clipped to the volume's box and expressed in index space.
+pub fn index_ray(geometry: &Geometry, frame: &CameraFrame, px: f64, py: f64) -> Option<IndexRay> {
+    let ray = frame.ray(px, py);
+    let o = geometry.world_to_local(ray.origin);
+    let d = geometry.world_dir_to_local(ray.dir);
+    let (lo, hi) = geometry.local_box();
+    let mut t0 = 0.0f64; // nothing behind the eye (or the orthographic camera plane)
+    let mut t1 = f64::INFINITY;
+    for k in 0..3 {
+        if d[k].abs() < 1e-300 {
+            if o[k] < lo[k] || o[k] > hi[k] {
+                return None;
+            }
+        } else {
+            let a = (lo[k] - o[k]) / d[k];
+            let b = (hi[k] - o[k]) / d[k];
+            t0 = t0.max(a.min(b));
+            t1 = t1.min(a.max(b));
+        }
+    }
+    if !(t1 > t0) {
+        return None;
+    }
+    let s = geometry.spacing;
+    Some(IndexRay {
+        q0: [(o[0] / s[0]) as f32, (o[1] / s[1]) as f32, (o[2] / s[2]) as f32],
+        dq: [(d[0] / s[0]) as f32, (d[1] / s[1]) as f32, (d[2] / s[2]) as f32],
+        t0: t0 as f32,
+        t1: t1 as f32,
+    })
+}
+
+fn validate(volume_geom: &Geometry, st: &RenderSettings, classifier: Option<&Classifier>) -> Result<f32> {
+    if st.width == 0 || st.height == 0 {
+        return invalid(format!("image size must be at least 1×1, got {}×{}", st.width, st.height));
+    }
+    if st.width.saturating_mul(st.height) > 1 << 28 {
+        return invalid(format!("image size {}×{} is too large", st.width, st.height));
+    }
+    let step = st.step.unwrap_or(0.5 * volume_geom.min_spacing());
+    if !(step.is_finite() && step > 0.0) {
+        return invalid(format!("step must be a positive number of mm, got {step}"));
+    }
+    let b = volume_geom.world_bounds();
+    let diag = ((b[1] - b[0]).powi(2) + (b[3] - b[2]).powi(2) + (b[5] - b[4]).powi(2)).sqrt();
+    if diag / step > MAX_SAMPLES_PER_RAY {
+        return invalid(format!(
+            "step {step} mm would take {:.0} samples per ray across this volume (limit {MAX_SAMPLES_PER_RAY:.0})",
+            diag / step
+        ));
+    }
+    if !(st.early_termination > 0.0 && st.early_termination <= 1.0) {
+        return invalid(format!("early_termination must lie in (0, 1], got {}", st.early_termination));
+    }
+    if let Some((w, l)) = st.window_level {
+        if !(w > 0.0 && w.is_finite() && l.is_finite()) {
+            return invalid(format!("window must be positive and level finite, got window {w}, level {l}"));
+        }
+    }
+    if st.mode == Mode::Dvr {
+        match classifier {
+            None => return invalid("direct volume rendering needs a transfer function"),
+            Some(c) if c.needs_gradient() && st.classification == Classification::Pre => {
+                return invalid("pre-classification works with 1D transfer functions only");
+            }
+            _ => {}
+        }
+    }
+    Ok(step as f32)
+}
+
+/// Renders `volume` through `camera`. `classifier` is needed for DVR and optional for the
+/// projections (where it supplies a colour map instead of the grey window/level ramp).
+pub fn render<T: Voxel>(
+    volume: &Volume<'_, T>,
+    camera: &Camera,
+    classifier: Option<&Classifier>,
+    st: &RenderSettings,
+    progress: Option<&Progress>,
+) -> Result<Image> {
+    let geom = volume.geometry();
+    let step = validate(geom, st, classifier)?;
+    let frame = camera.frame(st.width, st.height)?;
+    let sampler = Sampler::new(volume, st.filter);
+    let (w, h) = (st.width, st.height);
+    let (tiles_x, tiles_y) = (w.div_ceil(TILE), h.div_ceil(TILE));
+    if let Some(p) = progress {
+        p.start(tiles_x * tiles_y);
+    }
+    let (window, level) = match st.window_level {
+        Some(wl) => wl,
+        None => match volume.value_range().0 {
+            Some((lo, hi)) => ((hi - lo).max(f64::MIN_POSITIVE), 0.5 * (lo + hi)),
+            None => (1.0, 0.5),
+        },
+    };
+    let grey_lo = (level - window / 2.0) as f32;
+    let inv_window = (1.0 / window) as f32;
+    let s = geom.spacing;
+    let params = DvrParams {
+        step,
+        optical: st.optical,
+        compositing: st.compositing,
+        early_termination: st.early_termination,
+        classification: st.classification,
+        inv_spacing: [(1.0 / s[0]) as f32, (1.0 / s[1]) as f32, (1.0 / s[2]) as f32],
+    };
+    let bg = st.background;
+
+    let shade_pixel = |px: usize, py: usize| -> [f32; 4] {
+        let Some(ray) = index_ray(geom, &frame, px as f64 + 0.5, py as f64 + 0.5) else {
+            return [bg[0], bg[1], bg[2], 0.0];
+        };
+        let j = if st.jitter { pixel_jitter(st.seed, px, py) } else { 1.0 };
+        match st.mode {
+            Mode::Dvr => {
+                let cls = classifier.expect("validated above");
+                let [r, g, b, a] = integrate_dvr(&sampler, cls, &ray, j, &params);
+                let t = 1.0 - a;
+                [r + t * bg[0], g + t * bg[1], b + t * bg[2], a]
+            }
+            Mode::Projection(kind) => match integrate_projection(&sampler, &ray, j, step, kind) {
+                None => [bg[0], bg[1], bg[2], 0.0],
+                Some(v) => {
+                    let c = match classifier {
+                        Some(cls) => cls.color_map(v),
+                        None => [((v - grey_lo) * inv_window).clamp(0.0, 1.0); 3],
+                    };
+                    [c[0], c[1], c[2], 1.0]
+                }
+            },
+        }
+    };
+
+    let tiles: Vec<Vec<[f32; 4]>> = (0..tiles_x * tiles_y)
+        .into_par_iter()
+        .map(|ti| {
+            if progress.is_some_and(|p| p.is_cancelled()) {
+                return Err(Error::Cancelled);
+            }
+            let (tx, ty) = (ti % tiles_x, ti / tiles_x);
+            let (x0, y0) = (tx * TILE, ty * TILE);
+            let (x1, y1) = ((x0 + TILE).min(w), (y0 + TILE).min(h));
+            let mut out = Vec::with_capacity((x1 - x0) * (y1 - y0));
+            for py in y0..y1 {
+                for px in x0..x1 {
+                    out.push(shade_pixel(px, py));
+                }
+            }
+            if let Some(p) = progress {
+                p.advance();
+            }
+            Ok(out)
+        })
+        .collect::<Result<_>>()?;
+
+    let mut rgba = vec![0.0f32; w * h * 4];
+    for (ti, tile) in tiles.iter().enumerate() {
+        let (tx, ty) = (ti % tiles_x, ti / tiles_x);
+        let (x0, y0) = (tx * TILE, ty * TILE);
+        let tw = (x0 + TILE).min(w) - x0;
+        for (k, px) in tile.iter().enumerate() {
+            let (x, y) = (x0 + k % tw, y0 + k / tw);
+            rgba[(y * w + x) * 4..(y * w + x) * 4 + 4].copy_from_slice(px);
+        }
+    }
+    Ok(Image { width: w, height: h, rgba })
+}
+
+#[cfg(test)]
+mod tests;

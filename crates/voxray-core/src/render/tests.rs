@@ -1,0 +1,294 @@
+//! Closed-form tests of the whole ray caster: each compares a render with an answer known
+//! without it, and each can fail.
+
+use super::*;
+use crate::camera::Projection;
+use crate::classify::TransferFunction;
+use crate::math::{self, V3};
+
+fn constant(dims: [usize; 3], spacing: V3, value: f32) -> Volume<'static, f32> {
+    let g = Geometry::new(dims, spacing, [0.0; 3], math::IDENTITY).unwrap();
+    Volume::from_fn(g, |_, _, _| value)
+}
+
+/// Orthographic camera looking through the box centre along `axis` (0, 1, 2), from the + side.
+fn axis_camera(g: &Geometry, axis: usize) -> Camera {
+    let b = g.world_bounds();
+    let c = [(b[0] + b[1]) / 2.0, (b[2] + b[3]) / 2.0, (b[4] + b[5]) / 2.0];
+    let mut pos = c;
+    pos[axis] += 1000.0;
+    let up = if axis == 1 { [0.0, 0.0, 1.0] } else { [0.0, 1.0, 0.0] };
+    Camera::look_at(pos, c, up, Projection::Orthographic { parallel_scale: 0.5 }).unwrap()
+}
+
+fn flat_tf(rgb: [f32; 3], alpha: f32) -> TransferFunction {
+    TransferFunction::new(vec![(0.0, rgb)], vec![(0.0, alpha)]).unwrap()
+}
+
+fn settings(step: f64) -> RenderSettings {
+    RenderSettings { width: 4, height: 4, step: Some(step), ..Default::default() }
+}
+
+#[test]
+fn constant_slab_matches_closed_form_for_any_step() {
+    let (c, alpha) = ([0.9f32, 0.5, 0.2], 0.05f32);
+    let v = constant([9, 9, 9], [1.0; 3], 1.0);
+    let cls = Classifier::new(vec![flat_tf(c, alpha)], 1.0).unwrap();
+    let cam = axis_camera(v.geometry(), 2);
+    let l = 8.0f32; // voxel centres span 8 mm
+    let want_a = 1.0 - (1.0 - alpha).powf(l / 1.0);
+    for step in [0.1, 0.5, 1.0, 0.37, 1.7] {
+        for seed in 0..3 {
+            let st = RenderSettings { seed, early_termination: 1.0, ..settings(step) };
+            let img = render(&v, &cam, Some(&cls), &st, None).unwrap();
+            for y in 0..4 {
+                for x in 0..4 {
+                    let p = img.pixel(x, y);
+                    assert!((p[3] - want_a).abs() < 1e-3, "step {step}: alpha {} vs {want_a}", p[3]);
+                    for k in 0..3 {
+                        assert!((p[k] - c[k] * want_a).abs() < 1e-3, "step {step}: rgb {p:?}");
+                    }
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn constant_slab_with_anisotropic_spacing_along_every_axis() {
+    let alpha = 0.1f32;
+    let v = constant([6, 7, 5], [1.0, 1.0, 3.0], 0.0);
+    // opacity per unit distance: the smallest spacing, 1 mm
+    let cls = Classifier::new(vec![flat_tf([1.0; 3], alpha)], 1.0).unwrap();
+    for axis in 0..3 {
+        let l = [5.0f32, 6.0, 12.0][axis];
+        let want = 1.0 - (1.0 - alpha).powf(l);
+        for step in [0.1, 0.37, 1.7] {
+            let st = RenderSettings { early_termination: 1.0, ..settings(step) };
+            let img = render(&v, &axis_camera(v.geometry(), axis), Some(&cls), &st, None).unwrap();
+            let a = img.pixel(1, 2)[3];
+            assert!((a - want).abs() < 1e-3, "axis {axis} step {step}: {a} vs {want}");
+        }
+    }
+}
+
+#[test]
+fn absorption_and_emission_only_slabs() {
+    let (c, alpha) = ([0.2f32, 0.4, 0.8], 0.2f32);
+    let v = constant([5, 5, 11], [1.0; 3], 0.0);
+    let cls = Classifier::new(vec![flat_tf(c, alpha)], 1.0).unwrap();
+    let cam = axis_camera(v.geometry(), 2);
+    let l = 10.0f32;
+    let kappa = -(1.0 - alpha).ln();
+    let bg = [0.5f32, 0.25, 1.0];
+    for step in [0.3, 1.0] {
+        let st = RenderSettings { optical: OpticalModel::Absorption, background: bg, early_termination: 1.0, ..settings(step) };
+        let p = render(&v, &cam, Some(&cls), &st, None).unwrap().pixel(2, 2);
+        let a = 1.0 - (-kappa * l).exp();
+        assert!((p[3] - a).abs() < 1e-4);
+        for k in 0..3 {
+            // black particles: only the dimmed background remains
+            assert!((p[k] - (1.0 - a) * bg[k]).abs() < 1e-4);
+        }
+        let st = RenderSettings { optical: OpticalModel::Emission, ..settings(step) };
+        let p = render(&v, &cam, Some(&cls), &st, None).unwrap().pixel(2, 2);
+        assert_eq!(p[3], 0.0);
+        for k in 0..3 {
+            let want = c[k] * kappa * l; // may exceed 1: not clamped
+            assert!((p[k] - want).abs() < 1e-3 * want.max(1.0), "{} vs {want}", p[k]);
+        }
+    }
+}
+
+#[test]
+fn front_to_back_equals_back_to_front() {
+    // A non-constant volume, a perspective view, several TFs.
+    let g = Geometry::new([20, 18, 16], [1.0, 0.8, 1.3], [3.0, -2.0, 1.0], math::rotation([1.0, 2.0, 0.5], 0.4)).unwrap();
+    let v = Volume::from_fn(g, |x, y, z| ((x as f32 * 0.7).sin() + (y as f32 * 0.3).cos() + z as f32 * 0.05) * 100.0);
+    let tf = TransferFunction::new(
+        vec![(-100.0, [1.0, 0.0, 0.0]), (0.0, [0.0, 1.0, 0.0]), (150.0, [0.2, 0.3, 1.0])],
+        vec![(-200.0, 0.0), (0.0, 0.3), (100.0, 0.05), (200.0, 0.6)],
+    )
+    .unwrap();
+    let cls = Classifier::new(vec![tf], 1.0).unwrap();
+    let cam = Camera::orbit(v.geometry(), 30.0, 20.0, 0.0, 1.0, true).unwrap();
+    for filter in [Filter::Trilinear, Filter::CatmullRom] {
+        let base = RenderSettings { width: 24, height: 20, filter, early_termination: 1.0, ..Default::default() };
+        let f2b = render(&v, &cam, Some(&cls), &base, None).unwrap();
+        let b2f = render(&v, &cam, Some(&cls), &RenderSettings { compositing: Compositing::BackToFront, ..base.clone() }, None).unwrap();
+        let max_diff = f2b.rgba.iter().zip(&b2f.rgba).map(|(a, b)| (a - b).abs()).fold(0.0, f32::max);
+        assert!(max_diff < 1e-4, "{max_diff}");
+        assert!(f2b.rgba.iter().skip(3).step_by(4).any(|&a| a > 0.5), "the scene is not empty");
+    }
+}
+
+#[test]
+fn early_termination_stops_at_the_threshold() {
+    let v = constant([5, 5, 41], [1.0; 3], 0.0);
+    let cls = Classifier::new(vec![flat_tf([1.0; 3], 0.5)], 1.0).unwrap();
+    let cam = axis_camera(v.geometry(), 2);
+    let full = render(&v, &cam, Some(&cls), &RenderSettings { early_termination: 1.0, ..settings(1.0) }, None).unwrap();
+    let et = render(&v, &cam, Some(&cls), &RenderSettings { early_termination: 0.9, ..settings(1.0) }, None).unwrap();
+    let (a_full, a_et) = (full.pixel(1, 1)[3], et.pixel(1, 1)[3]);
+    assert!(a_full > 0.999);
+    assert!((0.9..0.96).contains(&a_et), "{a_et}");
+}
+
+#[test]
+fn mip_nearest_axis_aligned_equals_max_along_axis() {
+    let (nx, ny, nz) = (7usize, 5usize, 9usize);
+    let g = Geometry::unit([nx, ny, nz]);
+    let v = Volume::from_fn(g.clone(), |x, y, z| ((x * 37 + y * 11 + z * 53) % 17) as u8 * 10);
+    // Orthographic view down −z, pixel centres on voxel centres.
+    let c = [(nx - 1) as f64 / 2.0, (ny - 1) as f64 / 2.0, (nz - 1) as f64 / 2.0];
+    let cam = Camera::look_at([c[0], c[1], 100.0], c, [0.0, 1.0, 0.0], Projection::Orthographic { parallel_scale: ny as f64 / 2.0 }).unwrap();
+    for kind in [ProjectionKind::Max, ProjectionKind::Min] {
+        let st = RenderSettings {
+            width: nx,
+            height: ny,
+            mode: Mode::Projection(kind),
+            filter: Filter::Nearest,
+            window_level: Some((1.0, 0.5)), // grey = v
+            ..Default::default()
+        };
+        let img = render(&v, &cam, None, &st, None).unwrap();
+        for py in 0..ny {
+            for px in 0..nx {
+                let y = ny - 1 - py; // image rows go down, +y goes up
+                let col = (0..nz).map(|z| v.get(px, y, z) as f32);
+                let want = if kind == ProjectionKind::Max { col.fold(f32::MIN, f32::max) } else { col.fold(f32::MAX, f32::min) };
+                let grey = want.clamp(0.0, 1.0);
+                assert_eq!(img.pixel(px, py), [grey, grey, grey, 1.0]);
+            }
+        }
+        // with the raw value range, the exact values come through a wide window
+        let st = RenderSettings { window_level: Some((256.0, 128.0)), ..st };
+        let img = render(&v, &cam, None, &st, None).unwrap();
+        for px in 0..nx {
+            let col = (0..nz).map(|z| v.get(px, ny - 1, z) as f32);
+            let want = if kind == ProjectionKind::Max { col.fold(f32::MIN, f32::max) } else { col.fold(f32::MAX, f32::min) };
+            assert_eq!(img.pixel(px, 0)[0], want / 256.0);
+        }
+    }
+}
+
+#[test]
+fn average_projection_of_a_linear_ramp() {
+    let g = Geometry::unit([3, 3, 11]);
+    let v = Volume::from_fn(g.clone(), |_, _, z| z as f32);
+    let cam = axis_camera(&g, 2);
+    let st = RenderSettings { mode: Mode::Projection(ProjectionKind::Average), window_level: Some((10.0, 5.0)), ..settings(0.37) };
+    let p = render(&v, &cam, None, &st, None).unwrap().pixel(1, 1);
+    assert!((p[0] - 0.5).abs() < 1e-4, "{p:?}"); // mean of z over [0, 10] is 5
+}
+
+#[test]
+fn misses_have_zero_alpha_and_the_background() {
+    let v = constant([4, 4, 4], [1.0; 3], 0.0);
+    let cls = Classifier::new(vec![flat_tf([1.0; 3], 1.0)], 1.0).unwrap();
+    let cam = Camera::look_at([100.0, 100.0, 100.0], [200.0, 100.0, 100.0], [0.0, 1.0, 0.0], Projection::Perspective { view_angle: 10.0 }).unwrap();
+    let st = RenderSettings { background: [0.1, 0.2, 0.3], ..settings(0.5) };
+    assert_eq!(render(&v, &cam, Some(&cls), &st, None).unwrap().pixel(0, 0), [0.1, 0.2, 0.3, 0.0]);
+    let st = RenderSettings { mode: Mode::Projection(ProjectionKind::Max), ..st };
+    assert_eq!(render(&v, &cam, None, &st, None).unwrap().pixel(3, 3)[3], 0.0);
+}
+
+#[test]
+fn nan_voxels_are_empty() {
+    let g = Geometry::unit([5, 5, 5]);
+    let v = Volume::from_fn(g.clone(), |_, _, _| f32::NAN);
+    let cls = Classifier::new(vec![flat_tf([1.0; 3], 0.5)], 1.0).unwrap();
+    let img = render(&v, &axis_camera(&g, 2), Some(&cls), &settings(0.5), None).unwrap();
+    assert!(img.rgba.iter().all(|x| *x == 0.0));
+}
+
+#[test]
+fn identical_for_any_thread_count_and_run() {
+    let g = Geometry::new([24, 20, 16], [1.0, 1.0, 2.0], [0.0; 3], math::IDENTITY).unwrap();
+    let v = Volume::from_fn(g, |x, y, z| ((x * y + z * 7) % 50) as u16);
+    let cls = Classifier::new(vec![TransferFunction::ramp(0.0, 50.0, 0.3).unwrap()], 1.0).unwrap();
+    let cam = Camera::orbit(v.geometry(), 10.0, 30.0, 5.0, 1.2, true).unwrap();
+    let st = RenderSettings { width: 37, height: 29, seed: 42, ..Default::default() };
+    let run = |n: usize| {
+        rayon::ThreadPoolBuilder::new().num_threads(n).build().unwrap().install(|| render(&v, &cam, Some(&cls), &st, None).unwrap())
+    };
+    let one = run(1);
+    assert_eq!(one.rgba, run(2).rgba);
+    assert_eq!(one.rgba, run(1).rgba);
+    assert_eq!(one.rgba, run(3).rgba);
+    // a different seed jitters differently
+    let other = render(&v, &cam, Some(&cls), &RenderSettings { seed: 43, ..st.clone() }, None).unwrap();
+    assert_ne!(one.rgba, other.rgba);
+}
+
+#[test]
+fn pre_and_post_classification_agree_on_a_linear_tf_of_a_smooth_field() {
+    // For an opacity that is linear in the value and a constant colour, interpolating the
+    // classified voxels equals classifying the interpolated value (trilinear weights ≥ 0).
+    let g = Geometry::unit([12, 12, 12]);
+    let v = Volume::from_fn(g.clone(), |x, y, z| (x + y + z) as f32);
+    let tf = TransferFunction::new(vec![(0.0, [1.0, 0.5, 0.25])], vec![(0.0, 0.0), (33.0, 0.33)]).unwrap();
+    let cls = Classifier::new(vec![tf], 1.0).unwrap();
+    let cam = Camera::orbit(&g, 20.0, 10.0, 0.0, 1.0, false).unwrap();
+    let post = render(&v, &cam, Some(&cls), &RenderSettings { width: 16, height: 16, ..Default::default() }, None).unwrap();
+    let pre = render(&v, &cam, Some(&cls), &RenderSettings { width: 16, height: 16, classification: Classification::Pre, ..Default::default() }, None).unwrap();
+    let d = post.rgba.iter().zip(&pre.rgba).map(|(a, b)| (a - b).abs()).fold(0.0, f32::max);
+    assert!(d < 1e-4, "{d}");
+    // A step TF makes them differ: pre-classification smooths the step.
+    let step = TransferFunction::new(vec![(0.0, [1.0; 3])], vec![(16.4, 0.0), (16.6, 0.8)]).unwrap();
+    let cls = Classifier::new(vec![step], 1.0).unwrap();
+    let post = render(&v, &cam, Some(&cls), &RenderSettings { width: 16, height: 16, ..Default::default() }, None).unwrap();
+    let pre = render(&v, &cam, Some(&cls), &RenderSettings { width: 16, height: 16, classification: Classification::Pre, ..Default::default() }, None).unwrap();
+    let d = post.rgba.iter().zip(&pre.rgba).map(|(a, b)| (a - b).abs()).fold(0.0, f32::max);
+    assert!(d > 1e-3);
+}
+
+#[test]
+fn rotated_volume_renders_like_its_axis_aligned_twin() {
+    // Rotating both the volume and the camera by the same rotation leaves the image unchanged.
+    let r = math::rotation([0.3, -1.0, 0.7], 1.1);
+    let g0 = Geometry::new([10, 12, 8], [1.0, 0.5, 2.0], [0.0; 3], math::IDENTITY).unwrap();
+    let g1 = Geometry::new([10, 12, 8], [1.0, 0.5, 2.0], [5.0, 6.0, 7.0], r).unwrap();
+    let f = |x: usize, y: usize, z: usize| ((x * 3 + y * 5 + z * 7) % 20) as f32;
+    let v0 = Volume::from_fn(g0.clone(), f);
+    let v1 = Volume::from_fn(g1.clone(), f);
+    let cls = Classifier::new(vec![TransferFunction::ramp(0.0, 20.0, 0.2).unwrap()], 1.0).unwrap();
+    let c0 = Camera::look_at([30.0, 20.0, 40.0], [4.5, 2.75, 7.0], [0.0, 1.0, 0.0], Projection::Perspective { view_angle: 40.0 }).unwrap();
+    let to1 = |p: V3| math::add([5.0, 6.0, 7.0], math::mat_vec(&r, p));
+    let c1 = Camera::look_at(to1(c0.position), to1(c0.focal_point), math::mat_vec(&r, [0.0, 1.0, 0.0]), c0.projection).unwrap();
+    let st = RenderSettings { width: 20, height: 20, ..Default::default() };
+    let i0 = render(&v0, &c0, Some(&cls), &st, None).unwrap();
+    let i1 = render(&v1, &c1, Some(&cls), &st, None).unwrap();
+    let d = i0.rgba.iter().zip(&i1.rgba).map(|(a, b)| (a - b).abs()).fold(0.0, f32::max);
+    assert!(d < 2e-3, "{d}");
+}
+
+#[test]
+fn bad_settings_are_rejected() {
+    let v = constant([4, 4, 4], [1.0; 3], 0.0);
+    let cls = Classifier::new(vec![flat_tf([1.0; 3], 0.5)], 1.0).unwrap();
+    let cam = axis_camera(v.geometry(), 2);
+    for st in [
+        RenderSettings { step: Some(-1.0), ..settings(1.0) },
+        RenderSettings { step: Some(0.0), ..settings(1.0) },
+        RenderSettings { width: 0, ..settings(1.0) },
+        RenderSettings { step: Some(1e-9), ..settings(1.0) },
+        RenderSettings { early_termination: 0.0, ..settings(1.0) },
+    ] {
+        assert!(matches!(render(&v, &cam, Some(&cls), &st, None), Err(Error::InvalidArgument(_))));
+    }
+    assert!(render(&v, &cam, None, &settings(1.0), None).is_err());
+}
+
+#[test]
+fn cancellation_is_honoured() {
+    let v = constant([4, 4, 4], [1.0; 3], 0.0);
+    let cls = Classifier::new(vec![flat_tf([1.0; 3], 0.5)], 1.0).unwrap();
+    let p = Progress::new();
+    p.cancel();
+    let r = render(&v, &axis_camera(v.geometry(), 2), Some(&cls), &settings(1.0), Some(&p));
+    assert_eq!(r.unwrap_err(), Error::Cancelled);
+    let p = Progress::new();
+    render(&v, &axis_camera(v.geometry(), 2), Some(&cls), &settings(1.0), Some(&p)).unwrap();
+    assert_eq!(p.get(), (1, 1));
+}

@@ -1,0 +1,38 @@
+//! Deterministic per-pixel random numbers: a hash of (seed, pixel), never a shared generator,
+//! so the image does not depend on which thread rendered which pixel.
+
+/// SplitMix64's finaliser: a strong 64-bit mix.
+#[inline]
+pub fn mix64(mut z: u64) -> u64 {
+    z = z.wrapping_add(0x9E37_79B9_7F4A_7C15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
+}
+
+/// A number in (0, 1] for pixel (x, y) under `seed`.
+#[inline]
+pub fn pixel_jitter(seed: u64, x: usize, y: usize) -> f32 {
+    let h = mix64(seed ^ mix64(((y as u64) << 32) | x as u64));
+    // 24 random bits → (0, 1]
+    (((h >> 40) as u32 + 1) as f32) * (1.0 / 16_777_216.0)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn jitter_is_in_range_and_uniform_enough() {
+        let mut sum = 0.0f64;
+        let n = 10_000;
+        for i in 0..n {
+            let j = pixel_jitter(7, i % 100, i / 100);
+            assert!(j > 0.0 && j <= 1.0);
+            sum += j as f64;
+        }
+        assert!((sum / n as f64 - 0.5).abs() < 0.02);
+        assert_ne!(pixel_jitter(1, 3, 4), pixel_jitter(2, 3, 4));
+        assert_eq!(pixel_jitter(1, 3, 4), pixel_jitter(1, 3, 4));
+    }
+}

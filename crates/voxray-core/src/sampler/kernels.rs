@@ -1,0 +1,89 @@
+//! One-dimensional reconstruction kernels; 3D filters are their tensor products.
+
+/// How the field is reconstructed between voxel centres.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Filter {
+    /// The voxel model: the value of the nearest voxel centre (1 tap per axis).
+    Nearest,
+    /// The cell model: trilinear interpolation of the 8 corners (2 taps per axis). Reproduces
+    /// linear functions exactly.
+    Trilinear,
+    /// Interpolating cubic convolution (Catmull–Rom, Keys a = −½), C¹, 4 taps per axis.
+    /// Reproduces polynomials up to degree 2 exactly (approximation order 3).
+    CatmullRom,
+    /// The smoothing (approximating) uniform cubic B-spline, C², 4 taps per axis. Reproduces
+    /// linear functions exactly; it blurs, so it does not pass through the samples.
+    BSpline,
+}
+
+impl Filter {
+    pub fn from_name(name: &str) -> Option<Filter> {
+        match name {
+            "nearest" => Some(Filter::Nearest),
+            "trilinear" | "linear" => Some(Filter::Trilinear),
+            "catmull-rom" | "cubic" | "tricubic" => Some(Filter::CatmullRom),
+            "bspline" | "b-spline" => Some(Filter::BSpline),
+            _ => None,
+        }
+    }
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Filter::Nearest => "nearest",
+            Filter::Trilinear => "trilinear",
+            Filter::CatmullRom => "catmull-rom",
+            Filter::BSpline => "bspline",
+        }
+    }
+
+    /// Half the stencil width in voxels: how far outside a point the filter reads.
+    pub fn support(self) -> f32 {
+        match self {
+            Filter::Nearest => 0.5,
+            Filter::Trilinear => 1.0,
+            Filter::CatmullRom | Filter::BSpline => 2.0,
+        }
+    }
+
+    /// Taps along one axis at continuous index `t`: (indices, weights, count). Indices may lie
+    /// outside the grid; the sampler clamps them.
+    #[inline(always)]
+    pub fn taps(self, t: f32) -> ([isize; 4], [f32; 4], usize) {
+        match self {
+            Filter::Nearest => ([(t + 0.5).floor() as isize, 0, 0, 0], [1.0, 0.0, 0.0, 0.0], 1),
+            Filter::Trilinear => {
+                let f = t.floor();
+                let u = t - f;
+                let i = f as isize;
+                ([i, i + 1, 0, 0], [1.0 - u, u, 0.0, 0.0], 2)
+            }
+            Filter::CatmullRom => {
+                let f = t.floor();
+                let u = t - f;
+                let i = f as isize;
+                let (u2, u3) = (u * u, u * u * u);
+                let w = [
+                    0.5 * (-u3 + 2.0 * u2 - u),
+                    0.5 * (3.0 * u3 - 5.0 * u2 + 2.0),
+                    0.5 * (-3.0 * u3 + 4.0 * u2 + u),
+                    0.5 * (u3 - u2),
+                ];
+                ([i - 1, i, i + 1, i + 2], w, 4)
+            }
+            Filter::BSpline => {
+                let f = t.floor();
+                let u = t - f;
+                let i = f as isize;
+                let (u2, u3) = (u * u, u * u * u);
+                let v = 1.0 - u;
+                let w = [
+                    v * v * v / 6.0,
+                    (3.0 * u3 - 6.0 * u2 + 4.0) / 6.0,
+                    (-3.0 * u3 + 3.0 * u2 + 3.0 * u + 1.0) / 6.0,
+                    u3 / 6.0,
+                ];
+                ([i - 1, i, i + 1, i + 2], w, 4)
+            }
+        }
+    }
+}

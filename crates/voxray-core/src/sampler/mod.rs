@@ -1,0 +1,131 @@
+//! Reconstruction: the continuous field between voxel centres.
+//!
+//! A [`Sampler`] reads a [`Volume`] through a [`Filter`] at a continuous index position
+//! `q = (x, y, z)` where integer `q` is a voxel centre. Indices outside the grid are clamped to
+//! the border voxel (clamp-to-edge), so the filters stay well defined up to the box faces.
+//! The volume is never converted: each tap is read in its native type and widened to f32.
+//!
+//! NaN voxels propagate: a sample whose stencil touches a NaN voxel is NaN, and the integrators
+//! treat NaN samples as empty space.
+
+use crate::volume::{Volume, Voxel};
+
+mod kernels;
+pub use kernels::Filter;
+
+/// Reads one volume through one filter.
+#[derive(Clone, Copy)]
+pub struct Sampler<'a, T: Voxel> {
+    data: &'a [T],
+    n: [usize; 3],
+    /// Elements between neighbours along x, y, z.
+    stride: [usize; 3],
+    filter: Filter,
+}
+
+impl<'a, T: Voxel> Sampler<'a, T> {
+    pub fn new(volume: &'a Volume<'_, T>, filter: Filter) -> Self {
+        let n = volume.dims();
+        Sampler { data: volume.data(), n, stride: [1, n[0], n[0] * n[1]], filter }
+    }
+
+    pub fn filter(&self) -> Filter {
+        self.filter
+    }
+
+    pub fn dims(&self) -> [usize; 3] {
+        self.n
+    }
+
+    /// The value at voxel index `(x, y, z)`, clamped into the grid.
+    #[inline(always)]
+    fn at(&self, x: isize, y: isize, z: isize) -> f32 {
+        let cx = x.clamp(0, self.n[0] as isize - 1) as usize;
+        let cy = y.clamp(0, self.n[1] as isize - 1) as usize;
+        let cz = z.clamp(0, self.n[2] as isize - 1) as usize;
+        // SAFETY-free: the clamp keeps the flat index inside the slice.
+        self.data[cx + cy * self.stride[1] + cz * self.stride[2]].to_f32()
+    }
+
+    /// The reconstructed value at continuous index `q`.
+    #[inline]
+    pub fn sample(&self, q: [f32; 3]) -> f32 {
+        match self.filter {
+            Filter::Nearest => self.nearest(q),
+            Filter::Trilinear => self.trilinear(q),
+            Filter::CatmullRom | Filter::BSpline => {
+                let mut acc = 0.0f32;
+                self.for_each_tap(q, |v, w| acc += v * w);
+                acc
+            }
+        }
+    }
+
+    #[inline(always)]
+    fn nearest(&self, q: [f32; 3]) -> f32 {
+        self.at(
+            (q[0] + 0.5).floor() as isize,
+            (q[1] + 0.5).floor() as isize,
+            (q[2] + 0.5).floor() as isize,
+        )
+    }
+
+    #[inline(always)]
+    fn trilinear(&self, q: [f32; 3]) -> f32 {
+        let fx = q[0].floor();
+        let fy = q[1].floor();
+        let fz = q[2].floor();
+        let (tx, ty, tz) = (q[0] - fx, q[1] - fy, q[2] - fz);
+        let (x, y, z) = (fx as isize, fy as isize, fz as isize);
+        let c000 = self.at(x, y, z);
+        let c100 = self.at(x + 1, y, z);
+        let c010 = self.at(x, y + 1, z);
+        let c110 = self.at(x + 1, y + 1, z);
+        let c001 = self.at(x, y, z + 1);
+        let c101 = self.at(x + 1, y, z + 1);
+        let c011 = self.at(x, y + 1, z + 1);
+        let c111 = self.at(x + 1, y + 1, z + 1);
+        let c00 = c000 + tx * (c100 - c000);
+        let c10 = c010 + tx * (c110 - c010);
+        let c01 = c001 + tx * (c101 - c001);
+        let c11 = c011 + tx * (c111 - c011);
+        let c0 = c00 + ty * (c10 - c00);
+        let c1 = c01 + ty * (c11 - c01);
+        c0 + tz * (c1 - c0)
+    }
+
+    /// Calls `f(value, weight)` for every voxel in the filter's stencil at `q`. The weights sum
+    /// to one. Pre-classification uses this to classify the voxels before interpolating.
+    #[inline]
+    pub fn for_each_tap(&self, q: [f32; 3], mut f: impl FnMut(f32, f32)) {
+        let (ix, wx, nx) = self.filter.taps(q[0]);
+        let (iy, wy, ny) = self.filter.taps(q[1]);
+        let (iz, wz, nz) = self.filter.taps(q[2]);
+        for c in 0..nz {
+            for b in 0..ny {
+                let wyz = wy[b] * wz[c];
+                for a in 0..nx {
+                    f(self.at(ix[a], iy[b], iz[c]), wx[a] * wyz);
+                }
+            }
+        }
+    }
+
+    /// Central differences of the reconstructed field, one voxel apart, per unit index: the
+    /// caller divides by the spacing to get a local-frame gradient in value per mm.
+    #[inline]
+    pub fn central_difference(&self, q: [f32; 3]) -> [f32; 3] {
+        let mut g = [0.0f32; 3];
+        for (k, gk) in g.iter_mut().enumerate() {
+            let mut a = q;
+            let mut b = q;
+            a[k] += 1.0;
+            b[k] -= 1.0;
+            *gk = 0.5 * (self.sample(a) - self.sample(b));
+        }
+        g
+    }
+}
+
+#[cfg(test)]
+mod tests;

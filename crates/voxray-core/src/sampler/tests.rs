@@ -1,0 +1,154 @@
+//! Closed-form checks of the filters: each reproduces the polynomials its order promises.
+
+use super::*;
+use crate::volume::{Geometry, Volume};
+
+fn field(dims: [usize; 3], f: impl Fn(f64, f64, f64) -> f64) -> Volume<'static, f32> {
+    Volume::from_fn(Geometry::unit(dims), |x, y, z| f(x as f64, y as f64, z as f64) as f32)
+}
+
+/// Deterministic pseudo-random points strictly inside the region where the stencil does not
+/// reach the clamped border.
+fn interior_points(n: usize, margin: f32, count: usize) -> Vec<[f32; 3]> {
+    let mut s = 0x9E37_79B9u32;
+    let mut next = || {
+        s ^= s << 13;
+        s ^= s >> 17;
+        s ^= s << 5;
+        (s as f32) / (u32::MAX as f32)
+    };
+    let span = n as f32 - 1.0 - 2.0 * margin;
+    (0..count).map(|_| [margin + span * next(), margin + span * next(), margin + span * next()]).collect()
+}
+
+#[test]
+fn nearest_picks_the_closest_voxel() {
+    let v = field([4, 4, 4], |x, y, z| x + 10.0 * y + 100.0 * z);
+    let s = Sampler::new(&v, Filter::Nearest);
+    assert_eq!(s.sample([1.4, 2.6, 0.2]), 1.0 + 30.0);
+    assert_eq!(s.sample([-3.0, 9.0, 3.49]), 0.0 + 30.0 + 300.0); // clamped
+}
+
+#[test]
+fn trilinear_reproduces_linear_functions() {
+    let lin = |x: f64, y: f64, z: f64| 3.0 * x - 2.0 * y + 0.5 * z + 7.0;
+    let v = field([8, 8, 8], lin);
+    let s = Sampler::new(&v, Filter::Trilinear);
+    for q in interior_points(8, 0.0, 500) {
+        let want = lin(q[0] as f64, q[1] as f64, q[2] as f64) as f32;
+        assert!((s.sample(q) - want).abs() < 1e-4, "{q:?}");
+    }
+}
+
+#[test]
+fn trilinear_does_not_reproduce_quadratics() {
+    // The test above must be able to fail: a quadratic shows trilinear's error.
+    let v = field([8, 8, 8], |x, _, _| x * x);
+    let s = Sampler::new(&v, Filter::Trilinear);
+    assert!((s.sample([3.5, 3.0, 3.0]) - 12.25).abs() > 0.2);
+}
+
+#[test]
+fn catmull_rom_reproduces_quadratics_and_interpolates() {
+    let quad = |x: f64, y: f64, z: f64| 0.3 * x * x - 0.2 * y * y + 0.1 * x * z + y - 2.0;
+    let v = field([9, 9, 9], quad);
+    let s = Sampler::new(&v, Filter::CatmullRom);
+    for q in interior_points(9, 1.0, 500) {
+        let want = quad(q[0] as f64, q[1] as f64, q[2] as f64) as f32;
+        assert!((s.sample(q) - want).abs() < 2e-4, "{q:?}: {} vs {want}", s.sample(q));
+    }
+    // interpolating: passes through the samples
+    assert!((s.sample([4.0, 5.0, 3.0]) - quad(4.0, 5.0, 3.0) as f32).abs() < 1e-5);
+}
+
+#[test]
+fn catmull_rom_is_not_exact_for_cubics() {
+    let v = field([9, 9, 9], |x, _, _| x * x * x);
+    let s = Sampler::new(&v, Filter::CatmullRom);
+    // (at the midpoint the error vanishes by symmetry, so look a quarter of the way)
+    assert!((s.sample([4.25, 4.0, 4.0]) - 4.25f32.powi(3)).abs() > 0.05);
+}
+
+#[test]
+fn bspline_reproduces_linear_functions_and_smooths() {
+    let lin = |x: f64, y: f64, z: f64| -x + 4.0 * y + 2.0 * z;
+    let v = field([9, 9, 9], lin);
+    let s = Sampler::new(&v, Filter::BSpline);
+    for q in interior_points(9, 1.0, 500) {
+        let want = lin(q[0] as f64, q[1] as f64, q[2] as f64) as f32;
+        assert!((s.sample(q) - want).abs() < 2e-4);
+    }
+    // A spike is smoothed: the B-spline does not pass through the samples (weights 1/6 2/3 1/6).
+    let spike = Volume::from_fn(Geometry::unit([5, 5, 5]), |x, y, z| {
+        if (x, y, z) == (2, 2, 2) {
+            1.0f32
+        } else {
+            0.0
+        }
+    });
+    let b = Sampler::new(&spike, Filter::BSpline);
+    assert!((b.sample([2.0, 2.0, 2.0]) - (2.0f32 / 3.0).powi(3)).abs() < 1e-6);
+}
+
+#[test]
+fn weights_sum_to_one() {
+    for f in [Filter::Nearest, Filter::Trilinear, Filter::CatmullRom, Filter::BSpline] {
+        for t in [0.0f32, 0.25, 0.5, 0.99, 3.7] {
+            let (_, w, n) = f.taps(t);
+            let s: f32 = w[..n].iter().sum();
+            assert!((s - 1.0).abs() < 1e-6, "{f:?} at {t}");
+        }
+    }
+}
+
+#[test]
+fn nan_propagates() {
+    let mut data = vec![1.0f32; 64];
+    data[63] = f32::NAN; // voxel (3, 3, 3)
+    let v = Volume::new(data, Geometry::unit([4, 4, 4])).unwrap();
+    let s = Sampler::new(&v, Filter::Trilinear);
+    assert!(s.sample([2.5, 2.5, 2.5]).is_nan());
+    // the stencil of a voxel centre includes zero-weight neighbours: it touches the NaN too
+    assert!(s.sample([2.0, 2.0, 2.0]).is_nan());
+    assert_eq!(s.sample([0.5, 0.5, 0.5]), 1.0);
+    assert_eq!(Sampler::new(&v, Filter::Nearest).sample([2.6, 2.6, 2.4]), 1.0);
+}
+
+#[test]
+fn integer_types_read_natively() {
+    let v = Volume::new(vec![-1000i16, 1000], Geometry::unit([2, 1, 1])).unwrap();
+    let s = Sampler::new(&v, Filter::Trilinear);
+    assert_eq!(s.sample([0.25, 0.0, 0.0]), -500.0);
+}
+
+/// The Marschner–Lobb test signal (1994) with its usual parameters, on [−1, 1]³.
+fn marschner_lobb(x: f64, y: f64, z: f64) -> f64 {
+    let (fm, alpha) = (6.0, 0.25);
+    let r = (x * x + y * y).sqrt();
+    let rho = (2.0 * std::f64::consts::PI * fm * (std::f64::consts::PI * r / 2.0).cos()).cos();
+    (1.0 - (std::f64::consts::PI * z / 2.0).sin() + alpha * (1.0 + rho)) / (2.0 * (1.0 + alpha))
+}
+
+#[test]
+fn catmull_rom_beats_trilinear_on_marschner_lobb() {
+    let n = 41;
+    let h = 2.0 / (n - 1) as f64;
+    let c = |i: usize| -1.0 + i as f64 * h;
+    let v = Volume::from_fn(Geometry::unit([n, n, n]), |x, y, z| marschner_lobb(c(x), c(y), c(z)) as f32);
+    let rms = |f: Filter| {
+        let s = Sampler::new(&v, f);
+        let pts = interior_points(n, 2.0, 20_000);
+        let e: f64 = pts
+            .iter()
+            .map(|q| {
+                let want = marschner_lobb(-1.0 + q[0] as f64 * h, -1.0 + q[1] as f64 * h, -1.0 + q[2] as f64 * h);
+                (s.sample(*q) as f64 - want).powi(2)
+            })
+            .sum();
+        (e / pts.len() as f64).sqrt()
+    };
+    let (lin, cr, bs) = (rms(Filter::Trilinear), rms(Filter::CatmullRom), rms(Filter::BSpline));
+    assert!(cr < 0.8 * lin, "catmull-rom {cr} vs trilinear {lin}");
+    // the B-spline smooths the near-Nyquist ripples away: its error is the largest
+    assert!(bs > lin, "bspline {bs} vs trilinear {lin}");
+}

@@ -1,0 +1,333 @@
+//! `voxray._core`: thin PyO3 bindings of voxray-core.
+//!
+//! Numpy in, numpy out. Volumes arrive as C-contiguous `[z, y, x]` arrays of their native type
+//! and are borrowed, never copied. The GIL is released while rendering; engine errors become
+//! `ValueError`, and a panic is caught here and raised as `RuntimeError`, so none crosses into
+//! Python. Everything a user touches (defaults, presets, validation messages about files) lives
+//! in the Python package; this layer only converts.
+
+use std::panic::{catch_unwind, AssertUnwindSafe};
+use std::sync::{Arc, Mutex};
+
+use numpy::ndarray::Array3;
+use numpy::{IntoPyArray, PyArray3, PyArrayMethods, PyReadonlyArray2, PyReadonlyArray3};
+use pyo3::exceptions::{PyRuntimeError, PyValueError};
+use pyo3::prelude::*;
+
+use voxray_core::camera::{Camera, Projection};
+use voxray_core::classify::{Classification, Classifier, TransferFunction, TransferFunction2D};
+use voxray_core::integrate::{Compositing, OpticalModel, ProjectionKind};
+use voxray_core::math::M3;
+use voxray_core::progress::Progress as CoreProgress;
+use voxray_core::render::{render, Mode, RenderSettings};
+use voxray_core::sampler::Filter;
+use voxray_core::volume::{Geometry, Volume, Voxel};
+use voxray_core::Error;
+
+fn to_py(e: Error) -> PyErr {
+    match e {
+        Error::InvalidArgument(m) => PyValueError::new_err(m),
+        Error::Cancelled => PyRuntimeError::new_err("render cancelled"),
+    }
+}
+
+/// Runs `f` without the GIL, on voxray's thread pool when one was set, turning a panic into
+/// an error value.
+fn run_detached<R: Send>(py: Python<'_>, f: impl FnOnce() -> Result<R, Error> + Send) -> PyResult<R> {
+    let pool = POOL.lock().map_err(|_| PyRuntimeError::new_err("thread pool lock poisoned"))?.clone();
+    let out = py.detach(move || {
+        catch_unwind(AssertUnwindSafe(|| match pool {
+            Some(p) => p.install(f),
+            None => f(),
+        }))
+    });
+    match out {
+        Ok(r) => r.map_err(to_py),
+        Err(panic) => {
+            let msg = panic
+                .downcast_ref::<String>()
+                .cloned()
+                .or_else(|| panic.downcast_ref::<&str>().map(|s| s.to_string()))
+                .unwrap_or_else(|| "unknown panic".into());
+            Err(PyRuntimeError::new_err(format!("internal error in voxray-core: {msg}")))
+        }
+    }
+}
+
+static POOL: Mutex<Option<Arc<rayon::ThreadPool>>> = Mutex::new(None);
+
+/// Sets the number of render threads; 0 goes back to rayon's default (RAYON_NUM_THREADS or
+/// one per core).
+#[pyfunction]
+fn set_num_threads(n: usize) -> PyResult<()> {
+    let pool = if n == 0 {
+        None
+    } else {
+        let p = rayon::ThreadPoolBuilder::new()
+            .num_threads(n)
+            .build()
+            .map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
+        Some(Arc::new(p))
+    };
+    *POOL.lock().map_err(|_| PyRuntimeError::new_err("thread pool lock poisoned"))? = pool;
+    Ok(())
+}
+
+#[pyfunction]
+fn get_num_threads() -> PyResult<usize> {
+    let pool = POOL.lock().map_err(|_| PyRuntimeError::new_err("thread pool lock poisoned"))?;
+    Ok(pool.as_ref().map_or_else(rayon::current_num_threads, |p| p.current_num_threads()))
+}
+
+/// Progress of a render, polled from Python while the render runs without the GIL.
+#[pyclass(frozen)]
+struct Progress {
+    inner: Arc<CoreProgress>,
+}
+
+#[pymethods]
+impl Progress {
+    #[new]
+    fn new() -> Self {
+        Progress { inner: Arc::new(CoreProgress::new()) }
+    }
+    /// `(done, total)` tiles.
+    fn get(&self) -> (usize, usize) {
+        self.inner.get()
+    }
+    fn cancel(&self) {
+        self.inner.cancel()
+    }
+}
+
+fn geometry(dims: [usize; 3], spacing: [f64; 3], origin: [f64; 3], direction: [[f64; 3]; 3]) -> PyResult<Geometry> {
+    Geometry::new(dims, spacing, origin, direction as M3).map_err(to_py)
+}
+
+/// `(x, y, z)` dims of a `[z, y, x]` array.
+fn dims_of(shape: &[usize]) -> PyResult<[usize; 3]> {
+    if shape.len() != 3 {
+        return Err(PyValueError::new_err(format!("a volume array must be 3D, got shape {shape:?}")));
+    }
+    Ok([shape[2], shape[1], shape[0]])
+}
+
+/// The camera of `Camera.orbit`: `(position, focal_point, view_up, angle_or_scale)`.
+#[pyfunction]
+#[allow(clippy::too_many_arguments)]
+#[pyo3(signature = (dims, spacing, origin, direction, azimuth, elevation, roll, zoom, perspective))]
+fn orbit_camera(
+    dims: [usize; 3],
+    spacing: [f64; 3],
+    origin: [f64; 3],
+    direction: [[f64; 3]; 3],
+    azimuth: f64,
+    elevation: f64,
+    roll: f64,
+    zoom: f64,
+    perspective: bool,
+) -> PyResult<([f64; 3], [f64; 3], [f64; 3], f64)> {
+    let g = geometry(dims, spacing, origin, direction)?;
+    let c = Camera::orbit(&g, azimuth, elevation, roll, zoom, perspective).map_err(to_py)?;
+    let p = match c.projection {
+        Projection::Perspective { view_angle } => view_angle,
+        Projection::Orthographic { parallel_scale } => parallel_scale,
+    };
+    Ok((c.position, c.focal_point, c.view_up, p))
+}
+
+/// Checks a camera the way the renderer will, and returns its orthogonalised view up.
+#[pyfunction]
+fn check_camera(position: [f64; 3], focal_point: [f64; 3], up: [f64; 3], perspective: bool, angle_or_scale: f64) -> PyResult<[f64; 3]> {
+    Ok(make_camera(position, focal_point, up, perspective, angle_or_scale)?.view_up)
+}
+
+fn make_camera(position: [f64; 3], focal_point: [f64; 3], up: [f64; 3], perspective: bool, p: f64) -> PyResult<Camera> {
+    let projection = if perspective {
+        Projection::Perspective { view_angle: p }
+    } else {
+        Projection::Orthographic { parallel_scale: p }
+    };
+    Camera::look_at(position, focal_point, up, projection).map_err(to_py)
+}
+
+fn tf_from_arrays(color: PyReadonlyArray2<'_, f64>, opacity: PyReadonlyArray2<'_, f64>) -> PyResult<TransferFunction> {
+    let c = color.as_array();
+    let o = opacity.as_array();
+    if c.ncols() != 4 || o.ncols() != 2 {
+        return Err(PyValueError::new_err("transfer function arrays must be (N, 4) colour and (M, 2) opacity"));
+    }
+    let color = c.rows().into_iter().map(|r| (r[0] as f32, [r[1] as f32, r[2] as f32, r[3] as f32])).collect();
+    let opacity = o.rows().into_iter().map(|r| (r[0] as f32, r[1] as f32)).collect();
+    TransferFunction::new(color, opacity).map_err(to_py)
+}
+
+/// Parsed keyword options of `render`, checked before the GIL is released.
+struct Options {
+    settings: RenderSettings,
+    camera: Camera,
+    classifier: Option<Classifier>,
+}
+
+#[allow(clippy::too_many_arguments)]
+fn options(
+    dims: [usize; 3],
+    camera: (([f64; 3], [f64; 3], [f64; 3]), bool, f64),
+    mode: &str,
+    size: (usize, usize),
+    tfs: Vec<(PyReadonlyArray2<'_, f64>, PyReadonlyArray2<'_, f64>)>,
+    tf2d: Option<(PyReadonlyArray3<'_, f64>, (f64, f64), (f64, f64))>,
+    opacity_unit_distance: f64,
+    step: Option<f64>,
+    interpolation: &str,
+    classification: &str,
+    optical_model: &str,
+    compositing: &str,
+    early_termination: f64,
+    jitter: bool,
+    seed: u64,
+    background: [f64; 3],
+    window_level: Option<(f64, f64)>,
+) -> PyResult<Options> {
+    let _ = dims;
+    let ((pos, fp, up), perspective, p) = camera;
+    let camera = make_camera(pos, fp, up, perspective, p)?;
+    let bad = |what: &str, v: &str, choices: &str| PyValueError::new_err(format!("unknown {what} {v:?}; choose one of {choices}"));
+    let mode = match mode {
+        "dvr" => Mode::Dvr,
+        "mip" => Mode::Projection(ProjectionKind::Max),
+        "minip" => Mode::Projection(ProjectionKind::Min),
+        "average" => Mode::Projection(ProjectionKind::Average),
+        m => return Err(bad("mode", m, "dvr, mip, minip, average")),
+    };
+    let filter = Filter::from_name(interpolation).ok_or_else(|| bad("interpolation", interpolation, "nearest, trilinear, catmull-rom, bspline"))?;
+    let classification = match classification {
+        "post" => Classification::Post,
+        "pre" => Classification::Pre,
+        c => return Err(bad("classification", c, "post, pre")),
+    };
+    let optical = match optical_model {
+        "emission-absorption" => OpticalModel::EmissionAbsorption,
+        "absorption" => OpticalModel::Absorption,
+        "emission" => OpticalModel::Emission,
+        m => return Err(bad("optical_model", m, "emission-absorption, absorption, emission")),
+    };
+    let compositing = match compositing {
+        "front-to-back" => Compositing::FrontToBack,
+        "back-to-front" => Compositing::BackToFront,
+        c => return Err(bad("compositing", c, "front-to-back, back-to-front")),
+    };
+    let classifier = if let Some((table, vr, gr)) = tf2d {
+        let t = table.as_array();
+        let (ng, nv, nc) = t.dim();
+        if nc != 4 {
+            return Err(PyValueError::new_err("a 2D transfer function table must have shape (n_gradient, n_value, 4)"));
+        }
+        let entries = t.as_standard_layout().as_slice().expect("standard layout").chunks(4).map(|e| [e[0] as f32, e[1] as f32, e[2] as f32, e[3] as f32]).collect();
+        let tf = TransferFunction2D::new(entries, nv, ng, (vr.0 as f32, vr.1 as f32), (gr.0 as f32, gr.1 as f32)).map_err(to_py)?;
+        Some(Classifier::new_2d(tf, opacity_unit_distance).map_err(to_py)?)
+    } else if tfs.is_empty() {
+        None
+    } else {
+        let tfs = tfs.into_iter().map(|(c, o)| tf_from_arrays(c, o)).collect::<PyResult<Vec<_>>>()?;
+        Some(Classifier::new(tfs, opacity_unit_distance).map_err(to_py)?)
+    };
+    let settings = RenderSettings {
+        width: size.0,
+        height: size.1,
+        mode,
+        filter,
+        step,
+        jitter,
+        seed,
+        background: [background[0] as f32, background[1] as f32, background[2] as f32],
+        optical,
+        compositing,
+        early_termination: early_termination as f32,
+        classification,
+        window_level,
+    };
+    Ok(Options { settings, camera, classifier })
+}
+
+fn render_typed<T: Voxel + numpy::Element>(
+    py: Python<'_>,
+    array: &Bound<'_, PyAny>,
+    g: Geometry,
+    o: &Options,
+    progress: Option<&Progress>,
+) -> PyResult<Option<Vec<f32>>> {
+    let Ok(arr) = array.cast::<PyArray3<T>>() else { return Ok(None) };
+    let ro = arr.readonly();
+    let data = ro.as_slice().map_err(|_| PyValueError::new_err("the volume array must be C-contiguous"))?;
+    let vol = Volume::new(data, g).map_err(to_py)?;
+    let prog = progress.map(|p| p.inner.clone());
+    let img = run_detached(py, || render(&vol, &o.camera, o.classifier.as_ref(), &o.settings, prog.as_deref()))?;
+    Ok(Some(img.rgba))
+}
+
+/// Renders a `[z, y, x]` array; returns float32 `(h, w, 4)` premultiplied linear RGBA.
+#[pyfunction]
+#[allow(clippy::too_many_arguments)]
+#[pyo3(signature = (array, spacing, origin, direction, camera, *, mode, size, tfs, tf2d, opacity_unit_distance,
+    step, interpolation, classification, optical_model, compositing, early_termination, jitter, seed,
+    background, window_level, progress=None))]
+fn render_volume<'py>(
+    py: Python<'py>,
+    array: &Bound<'py, PyAny>,
+    spacing: [f64; 3],
+    origin: [f64; 3],
+    direction: [[f64; 3]; 3],
+    camera: (([f64; 3], [f64; 3], [f64; 3]), bool, f64),
+    mode: &str,
+    size: (usize, usize),
+    tfs: Vec<(PyReadonlyArray2<'py, f64>, PyReadonlyArray2<'py, f64>)>,
+    tf2d: Option<(PyReadonlyArray3<'py, f64>, (f64, f64), (f64, f64))>,
+    opacity_unit_distance: f64,
+    step: Option<f64>,
+    interpolation: &str,
+    classification: &str,
+    optical_model: &str,
+    compositing: &str,
+    early_termination: f64,
+    jitter: bool,
+    seed: u64,
+    background: [f64; 3],
+    window_level: Option<(f64, f64)>,
+    progress: Option<PyRef<'py, Progress>>,
+) -> PyResult<Bound<'py, PyArray3<f32>>> {
+    let shape = array.getattr("shape")?.extract::<Vec<usize>>()?;
+    let dims = dims_of(&shape)?;
+    let g = geometry(dims, spacing, origin, direction)?;
+    let o = options(
+        dims, camera, mode, size, tfs, tf2d, opacity_unit_distance, step, interpolation, classification,
+        optical_model, compositing, early_termination, jitter, seed, background, window_level,
+    )?;
+    let p = progress.as_deref();
+    macro_rules! try_types {
+        ($($t:ty),*) => {{
+            let mut out = None;
+            $( if out.is_none() { out = render_typed::<$t>(py, array, g.clone(), &o, p)?; } )*
+            out
+        }};
+    }
+    let rgba = try_types!(u8, i8, u16, i16, u32, i32, f32, f64).ok_or_else(|| {
+        let dt = array.getattr("dtype").map(|d| d.to_string()).unwrap_or_default();
+        PyValueError::new_err(format!("unsupported voxel type {dt}: use uint8, int8, uint16, int16, uint32, int32, float32 or float64 in native byte order"))
+    })?;
+    let (w, h) = size;
+    let img = Array3::from_shape_vec((h, w, 4), rgba).map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
+    Ok(img.into_pyarray(py))
+}
+
+#[pymodule]
+fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    m.add_class::<Progress>()?;
+    m.add_function(wrap_pyfunction!(set_num_threads, m)?)?;
+    m.add_function(wrap_pyfunction!(get_num_threads, m)?)?;
+    m.add_function(wrap_pyfunction!(orbit_camera, m)?)?;
+    m.add_function(wrap_pyfunction!(check_camera, m)?)?;
+    m.add_function(wrap_pyfunction!(render_volume, m)?)?;
+    Ok(())
+}

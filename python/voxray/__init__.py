@@ -1,0 +1,46 @@
+"""voxray: volume visualization that is correct first and fast on a plain CPU.
+
+>>> import voxray
+>>> vol = voxray.datasets.phantom("ct", 128)
+>>> img = voxray.render(vol, tf="ct-bone", size=(256, 256))
+>>> voxray.save_image(img, "bone.png")
+"""
+
+from . import datasets, io
+from ._core import __version__ as _core_version
+from .camera import Camera
+from .errors import FormatError, LoadError, VoxrayError
+from .image import save_image
+from .io import (
+    detect_format,
+    load,
+    load_dicom,
+    load_metaimage,
+    load_nifti,
+    load_nrrd,
+    load_numpy,
+    load_raw,
+    load_slices,
+    load_tiff,
+    save,
+)
+from .render import get_num_threads, render, set_num_threads
+from .transfer import (
+    TransferFunction,
+    TransferFunction2D,
+    TransferFunctionError,
+    TransferFunctionSet,
+    presets,
+)
+from .volume import Volume
+
+__version__ = "0.1.0"
+assert _core_version == __version__, "the compiled extension is out of date: run `make build`"
+
+__all__ = [
+    "Camera", "FormatError", "LoadError", "TransferFunction", "TransferFunction2D",
+    "TransferFunctionError", "TransferFunctionSet", "Volume", "VoxrayError", "datasets",
+    "detect_format", "get_num_threads", "io", "load", "load_dicom", "load_metaimage", "load_nifti",
+    "load_nrrd", "load_numpy", "load_raw", "load_slices", "load_tiff", "presets", "render",
+    "save", "save_image", "set_num_threads",
+]

@@ -1,0 +1,195 @@
+"""The ``voxray`` command line: ``info``, ``render``, ``demo``."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import warnings
+from pathlib import Path
+
+from . import datasets
+from .errors import VoxrayError
+from .io import detect_format, load
+from .io._common import human_bytes
+
+_COLORS = {"black": (0, 0, 0), "white": (1, 1, 1), "grey": (0.5, 0.5, 0.5), "gray": (0.5, 0.5, 0.5)}
+
+
+def _add_volume_args(p: argparse.ArgumentParser, positional=True):
+    if positional:
+        p.add_argument("input", help="a volume file or folder, or phantom:NAME[:SIZE] for built-in data")
+    g = p.add_argument_group("hints for headerless data")
+    g.add_argument("--dims", type=int, nargs=3, metavar=("NX", "NY", "NZ"))
+    g.add_argument("--dtype", metavar="TYPE", help="uint8, int8, uint16, int16, uint32, int32, float32, float64")
+    g.add_argument("--endian", choices=("little", "big"))
+    g.add_argument("--offset", type=int, metavar="BYTES", help="header bytes to skip")
+    g.add_argument("--spacing", type=float, nargs=3, metavar=("SX", "SY", "SZ"), help="voxel spacing in mm")
+    g.add_argument("--series", metavar="UID", help="the DICOM series to load from a folder of several")
+
+
+def _open(args):
+    src = args.input
+    if src.startswith("phantom:"):
+        parts = src.split(":")
+        vol = datasets.phantom(parts[1] if len(parts) > 1 and parts[1] else "ct",
+                               int(parts[2]) if len(parts) > 2 else 128)
+        return vol, "phantom"
+    hints = {k: getattr(args, k) for k in ("dims", "dtype", "endian", "offset", "spacing", "series")}
+    hints = {k: v for k, v in hints.items() if v is not None}
+    fmt = detect_format(src, **hints)
+    return load(src, format=fmt, **hints), fmt
+
+
+def _info(args) -> int:
+    vol, fmt = _open(args)
+    d = {"format": fmt, **vol.info()}
+    if args.json:
+        print(json.dumps(d))
+        return 0
+    print(f"{args.input}")
+    print(f"  format     {fmt}")
+    print(f"  dims       {' × '.join(str(n) for n in vol.dims)} (x × y × z)")
+    print(f"  dtype      {vol.dtype}")
+    print(f"  spacing    {', '.join(f'{s:g}' for s in vol.spacing)} mm")
+    print(f"  origin     {', '.join(f'{o:g}' for o in vol.origin)} mm")
+    rows = vol.direction
+    print("  direction  " + "\n             ".join("[" + ", ".join(f"{x: .4f}" for x in r) + "]" for r in rows))
+    lo, hi = vol.range
+    print(f"  range      {lo:g} … {hi:g} {vol.unit}".rstrip())
+    print(f"  unit       {vol.unit or '(none)'}")
+    print(f"  memory     {human_bytes(vol.nbytes)} ({vol.nbytes} bytes, {vol.dtype.itemsize} per voxel)")
+    print(f"  modality   {vol.modality or '(unknown)'}")
+    if vol.description:
+        print(f"  about      {vol.description}")
+    return 0
+
+
+def _size(text: str):
+    try:
+        w, h = (int(x) for x in text.lower().split("x"))
+        return w, h
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"size must look like 512x512, got {text!r}") from None
+
+
+def _color(text: str):
+    if text.lower() in _COLORS:
+        return _COLORS[text.lower()]
+    t = text.lstrip("#")
+    if len(t) == 6 and all(c in "0123456789abcdefABCDEF" for c in t):
+        return tuple(int(t[i:i + 2], 16) / 255 for i in (0, 2, 4))
+    try:
+        v = tuple(float(x) for x in text.split(","))
+        if len(v) == 3:
+            return v
+    except ValueError:
+        pass
+    raise argparse.ArgumentTypeError(f"colour must be a name, #rrggbb or r,g,b in [0, 1], got {text!r}")
+
+
+def _add_render_args(p):
+    p.add_argument("--mode", default="dvr", choices=("dvr", "mip", "minip", "average"))
+    tf = p.add_mutually_exclusive_group()
+    tf.add_argument("--preset", help="a transfer function preset (see `voxray presets`)")
+    tf.add_argument("--tf", metavar="FILE.json", help="a transfer function saved as JSON")
+    p.add_argument("--interp", default="trilinear", choices=("nearest", "trilinear", "catmull-rom", "bspline"))
+    p.add_argument("--classification", default="post", choices=("post", "pre"))
+    p.add_argument("--optical-model", default="emission-absorption", choices=("emission-absorption", "absorption", "emission"))
+    p.add_argument("--step", type=float, metavar="MM", help="sample distance in mm (default half the smallest spacing)")
+    p.add_argument("--size", type=_size, default=(512, 512), metavar="WxH")
+    p.add_argument("--azimuth", type=float, default=0.0, metavar="DEG")
+    p.add_argument("--elevation", type=float, default=0.0, metavar="DEG")
+    p.add_argument("--roll", type=float, default=0.0, metavar="DEG")
+    p.add_argument("--zoom", type=float, default=1.0, metavar="F")
+    p.add_argument("--projection", default="perspective", choices=("perspective", "orthographic"))
+    p.add_argument("--background", type=_color, default=(0.0, 0.0, 0.0), metavar="COLOR")
+    p.add_argument("--window", type=float, help="window width of the grey map (projections)")
+    p.add_argument("--level", type=float, help="window centre of the grey map (projections)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--no-jitter", action="store_true", help="sample without per-pixel jitter")
+    p.add_argument("--threads", type=int, help="render threads (default: all cores)")
+
+
+def _render(args) -> int:
+    from .camera import Camera
+    from .image import save_image
+    from .render import render, set_num_threads
+
+    out = Path(args.out)
+    if out.suffix.lower() != ".png":
+        raise VoxrayError(f"{out}: --out must name a .png file")
+    src = Path(args.input)
+    if src.exists() and out.resolve() == src.resolve():
+        raise VoxrayError(f"{out}: refusing to overwrite the input")
+    if args.threads is not None:
+        set_num_threads(args.threads)
+    vol, _ = _open(args)
+    cam = Camera.orbit(vol, args.azimuth, args.elevation, args.roll, args.zoom, args.projection)
+    tf = args.tf or args.preset
+    img = render(vol, mode=args.mode, tf=tf, camera=cam, size=args.size, step=args.step,
+                 interpolation=args.interp, classification=args.classification,
+                 optical_model=args.optical_model, background=args.background, window=args.window,
+                 level=args.level, seed=args.seed, jitter=not args.no_jitter)
+    save_image(img, out)
+    print(f"wrote {out} ({args.size[0]}×{args.size[1]}, {args.mode})")
+    return 0
+
+
+def _presets(args) -> int:
+    from .transfer import TransferFunctionSet, presets
+
+    for name, tf in presets.items():
+        kind = f"{len(tf)} combined" if isinstance(tf, TransferFunctionSet) else tf.domain
+        print(f"{name:16s} {kind}")
+    return 0
+
+
+def _demo(args) -> int:
+    from .demo import run_demo
+
+    run_demo(args)
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="voxray", description="Volume visualization that is correct first and fast on a CPU.")
+    sub = ap.add_subparsers(dest="command", required=True)
+    p = sub.add_parser("info", help="print a volume's format, geometry and value range")
+    _add_volume_args(p)
+    p.add_argument("--json", action="store_true", help="one JSON object")
+    p.set_defaults(func=_info)
+    p = sub.add_parser("render", help="render a volume to a PNG")
+    _add_volume_args(p)
+    _add_render_args(p)
+    p.add_argument("--out", required=True, metavar="FILE.png")
+    p.set_defaults(func=_render)
+    p = sub.add_parser("presets", help="list the transfer function presets")
+    p.set_defaults(func=_presets)
+    p = sub.add_parser("demo", help="render the course exercise (built-in phantom by default)")
+    p.add_argument("--data", metavar="PATH", help="a dataset to use instead of the built-in phantom")
+    _add_volume_args(p, positional=False)
+    p.add_argument("--out", default="demo-out", metavar="DIR")
+    p.add_argument("--size", type=_size, default=(512, 512), metavar="WxH")
+    p.set_defaults(func=_demo)
+    return ap
+
+
+def main(argv=None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("always")
+            warnings.showwarning = lambda m, *a, **k: print(f"voxray: warning: {m}", file=sys.stderr)
+            return args.func(args)
+    except (VoxrayError, ValueError, FileExistsError, KeyError, TypeError) as e:
+        msg = e.args[0] if isinstance(e, KeyError) and e.args else e
+        print(f"voxray: error: {msg}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("voxray: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,125 @@
+"""Helpers shared by the loaders: hints, the memory guard, natural sorting."""
+
+from __future__ import annotations
+
+import os
+import re
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import LoadError
+from ..volume import Volume
+
+_DTYPES = {
+    "uint8": "u1", "u8": "u1", "uchar": "u1", "int8": "i1", "i8": "i1", "char": "i1",
+    "uint16": "u2", "u16": "u2", "ushort": "u2", "int16": "i2", "i16": "i2", "short": "i2",
+    "uint32": "u4", "u32": "u4", "uint": "u4", "int32": "i4", "i32": "i4", "int": "i4",
+    "float32": "f4", "f32": "f4", "float": "f4", "float64": "f8", "f64": "f8", "double": "f8",
+}
+
+
+def parse_dtype(name, endian: str = "little", *, path="") -> np.dtype:
+    """A voxel type name (``uint16``, ``int16``, ``float32``…) and a byte order → numpy dtype."""
+    key = str(name).lower()
+    if key not in _DTYPES:
+        try:
+            dt = np.dtype(name)
+        except TypeError:
+            raise LoadError(path, f"unknown voxel type {name!r}; use one of "
+                            "uint8, int8, uint16, int16, uint32, int32, float32, float64") from None
+        key = dt.name
+        if key not in _DTYPES:
+            raise LoadError(path, f"unsupported voxel type {name!r}")
+    if endian not in ("little", "big"):
+        raise LoadError(path, f"byte order must be 'little' or 'big', got {endian!r}")
+    return np.dtype(("<" if endian == "little" else ">") + _DTYPES[key])
+
+
+def physical_memory() -> int:
+    """Bytes of RAM in this machine (a large number where the OS does not say)."""
+    try:
+        return os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    except (ValueError, OSError, AttributeError):
+        return 1 << 46
+
+
+def check_allocation(path, shape, dtype) -> int:
+    """Fails before allocating when a header claims more voxels than the machine can hold."""
+    try:
+        n = 1
+        for s in shape:
+            s = int(s)
+            if s <= 0:
+                raise LoadError(path, f"the header claims dims {tuple(shape)}: every size must be positive")
+            n *= s
+    except (TypeError, ValueError) as e:
+        if isinstance(e, LoadError):
+            raise
+        raise LoadError(path, f"the header claims invalid dims {shape!r}") from None
+    nbytes = n * np.dtype(dtype).itemsize
+    mem = physical_memory()
+    if nbytes > mem:
+        dims = " × ".join(str(int(s)) for s in reversed(list(shape)))
+        raise LoadError(
+            path,
+            f"the header claims {dims} {np.dtype(dtype).name} voxels = {human_bytes(nbytes)}, "
+            f"more than this machine's {human_bytes(mem)} of memory",
+        )
+    return nbytes
+
+
+def human_bytes(n: float) -> str:
+    for unit in ("B", "KiB", "MiB", "GiB", "TiB", "PiB"):
+        if abs(n) < 1024 or unit == "PiB":
+            return f"{n:.0f} {unit}" if unit == "B" else f"{n:.1f} {unit}"
+        n /= 1024
+    return f"{n} B"
+
+
+def natural_key(name: str):
+    """Sort key that orders ``a.2`` before ``a.10`` (numbers compare as numbers)."""
+    return [int(t) if t.isdigit() else t.lower() for t in re.split(r"(\d+)", name)]
+
+
+def to_native(a: np.ndarray) -> np.ndarray:
+    """Native byte order in place where possible (no second copy)."""
+    if a.dtype.isnative:
+        return a
+    if a.flags.writeable:
+        a.byteswap(inplace=True)
+        return a.view(a.dtype.newbyteorder("="))
+    return a.astype(a.dtype.newbyteorder("="))
+
+
+def apply_hints(vol: Volume, spacing=None, origin=None, direction=None) -> Volume:
+    """Geometry given by the caller overrides what the file says."""
+    if spacing is None and origin is None and direction is None:
+        return vol
+    return vol.with_geometry(spacing=spacing, origin=origin, direction=direction)
+
+
+def require_file(path) -> Path:
+    p = Path(path)
+    if not p.exists():
+        raise LoadError(p, "no such file or directory")
+    return p
+
+
+def read_exact(path, offset: int, count: int, dtype) -> np.ndarray:
+    """Reads `count` voxels of `dtype` after `offset` bytes, checking the file size first."""
+    p = Path(path)
+    size = p.stat().st_size
+    need = offset + count * np.dtype(dtype).itemsize
+    if size != need:
+        raise LoadError(
+            p,
+            f"file size does not match: expected {need} bytes ({offset} header + {count} voxels "
+            f"× {np.dtype(dtype).itemsize} bytes), found {size}",
+        )
+    with open(p, "rb") as f:
+        f.seek(offset)
+        a = np.fromfile(f, dtype=dtype, count=count)
+    if a.size != count:
+        raise LoadError(p, f"expected {count} voxels, could read only {a.size}")
+    return to_native(a)

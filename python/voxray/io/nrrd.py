@@ -1,0 +1,78 @@
+"""NRRD (pynrrd), attached or detached (.nhdr), with space directions and origin."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..errors import LoadError
+from ..volume import Volume
+from ._common import check_allocation, require_file, to_native
+
+# NRRD space → sign flips that take it to LPS
+_SPACES = {
+    "left-posterior-superior": (1, 1, 1), "lps": (1, 1, 1),
+    "right-anterior-superior": (-1, -1, 1), "ras": (-1, -1, 1),
+    "left-anterior-superior": (1, -1, 1), "las": (1, -1, 1),
+    "scanner-xyz": (1, 1, 1), "3d-right-handed": (1, 1, 1),
+}
+
+
+def load_nrrd(path, **meta) -> Volume:
+    import nrrd
+
+    p = require_file(path)
+    try:
+        header = nrrd.read_header(str(p))
+    except Exception as e:
+        raise LoadError(p, f"not a readable NRRD header ({type(e).__name__}: {e})") from None
+    sizes = [int(s) for s in header.get("sizes", [])]
+    if header.get("dimension", len(sizes)) != 3:
+        raise LoadError(p, f"only 3D scalar NRRD volumes are supported, this one has sizes {sizes}")
+    dt = _nrrd_dtype(p, header)
+    check_allocation(p, sizes, dt)
+    try:
+        data, header = nrrd.read(str(p), index_order="C")
+    except Exception as e:
+        raise LoadError(p, f"cannot read the NRRD data ({type(e).__name__}: {e})") from None
+    flip = np.array(_SPACES.get(str(header.get("space", "lps")).lower(), (1, 1, 1)), dtype=float)
+    if "space directions" in header and header["space directions"] is not None:
+        sd = np.asarray(header["space directions"], dtype=float)
+        if sd.shape != (3, 3) or not np.all(np.isfinite(sd)):
+            raise LoadError(p, f"space directions {header['space directions']!r} are not three 3-vectors")
+        cols = (sd * flip).T  # row k of space directions is axis k's vector
+        spacing = np.linalg.norm(cols, axis=0)
+        direction = cols / spacing
+    else:
+        spacing = np.asarray(header.get("spacings", [1.0, 1.0, 1.0]), dtype=float)
+        spacing = np.where(np.isfinite(spacing), spacing, 1.0)
+        direction = np.diag(flip)
+    origin = np.asarray(header.get("space origin", [0.0, 0.0, 0.0]), dtype=float) * flip
+    try:
+        return Volume(to_native(np.ascontiguousarray(data)), spacing, origin, direction,
+                      metadata={"format": "nrrd", "path": str(p)}, **meta)
+    except ValueError as e:
+        raise LoadError(p, str(e)) from None
+
+
+def _nrrd_dtype(p, header):
+    import nrrd
+
+    try:
+        return np.dtype(nrrd.reader._determine_datatype(header))
+    except Exception:
+        raise LoadError(p, f"unknown NRRD type {header.get('type')!r}") from None
+
+
+def save_nrrd(volume: Volume, path):
+    import nrrd
+
+    sd = (volume.direction * np.asarray(volume.spacing)).T  # row k: axis k's vector in LPS
+    header = {
+        "space": "left-posterior-superior",
+        "space directions": sd,
+        "space origin": np.asarray(volume.origin),
+        "kinds": ["domain", "domain", "domain"],
+        "encoding": "gzip",
+    }
+    nrrd.write(str(path), np.ascontiguousarray(volume.array), header, index_order="C")
+    return path

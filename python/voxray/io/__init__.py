@@ -19,7 +19,7 @@ from .raw import load_raw, load_slices, parse_scivis_name
 from .tiff import load_tiff, save_tiff
 
 __all__ = [
-    "load", "detect_format", "save", "list_series",
+    "load", "detect_format", "resolve_path", "save", "list_series",
     "load_raw", "load_slices", "load_dicom", "load_tiff", "load_nrrd", "load_metaimage",
     "load_nifti", "load_numpy",
 ]
@@ -39,9 +39,29 @@ def _looks_dicom(p: Path) -> bool:
     return len(head) >= 8 and head[0:2] == b"\x08\x00" and head[3] == 0
 
 
+_HEADERS = (".mhd", ".nhdr")
+_SINGLE = (".nii", ".nii.gz", ".nrrd", ".mha", ".npy", ".npz", ".raw", ".tif", ".tiff")
+
+
+def resolve_path(path) -> Path:
+    """A folder that holds exactly one volume file (besides notes and checksums) stands for
+    that file; a MetaImage or detached-NRRD header stands for its data file beside it."""
+    p = Path(path)
+    if not p.is_dir():
+        return p
+    files = [f for f in p.iterdir() if f.is_file()]
+    headers = [f for f in files if f.name.lower().endswith(_HEADERS)]
+    if len(headers) == 1:
+        return headers[0]
+    single = [f for f in files if f.name.lower().endswith(_SINGLE)]
+    if len(single) == 1 and not headers:
+        return single[0]
+    return p
+
+
 def detect_format(path, **hints) -> str:
     """The format name of `path` from its name, its contents and the hints given."""
-    p = Path(path)
+    p = resolve_path(path)
     name = p.name.lower()
     if not p.exists():
         # a slice-series prefix such as .../CThead for CThead.1 … CThead.113
@@ -94,6 +114,8 @@ def load(path, format: str | None = None, **hints) -> Volume:
         return load_dicom(list(path), series=hints.get("series"))
     hints = {k: v for k, v in hints.items() if v is not None}
     fmt = format or detect_format(path, **hints)
+    if fmt != "dicom" and fmt != "raw-slices":
+        path = resolve_path(path)
     if fmt not in FORMATS:
         raise FormatError(path, f"unknown format {fmt!r}; choose one of {', '.join(FORMATS)}")
     geo = {k: hints.pop(k) for k in ("spacing", "origin", "direction") if k in hints}

@@ -55,6 +55,9 @@ class _Group:
 
 def _read_header(path: Path, *, strict: bool):
     pydicom = _pydicom()
+    # In a folder, files that are not DICOM at all (notes, checksums) are skipped, but a file
+    # that says it is DICOM (the DICM preamble) and does not parse is an error, never a gap.
+    strict = strict or _has_preamble(path)
     try:
         return pydicom.dcmread(str(path), stop_before_pixels=True, force=not strict)
     except pydicom.errors.InvalidDicomError:
@@ -65,6 +68,15 @@ def _read_header(path: Path, *, strict: bool):
         if strict:
             raise LoadError(path, f"corrupt or truncated DICOM header ({type(e).__name__}: {e})") from None
         return None
+
+
+def _has_preamble(path: Path) -> bool:
+    try:
+        with open(path, "rb") as f:
+            f.seek(128)
+            return f.read(4) == b"DICM"
+    except OSError:
+        return False
 
 
 def _is_image(ds) -> bool:
@@ -100,10 +112,16 @@ def _groups(files: list[Path], source) -> list[_Group]:
     strict = len(files) == 1
     groups: dict[tuple, _Group] = {}
     skipped = 0
+    incomplete: dict[str, Path] = {}
     for f in files:
         ds = _read_header(f, strict=strict)
         if not _is_image(ds):
             skipped += 1
+            if ds is not None and "SeriesInstanceUID" in ds:
+                incomplete.setdefault(str(ds.SeriesInstanceUID), f)
+            sop = getattr(getattr(ds, "SOPClassUID", None), "name", "") if ds is not None else ""
+            if "Image Storage" in sop:  # says it is an image, has none: cut short
+                raise LoadError(f, "corrupt or truncated DICOM: the image header ends early")
             continue
         pos, ori = _geometry_of(ds)
         uid = str(getattr(ds, "SeriesInstanceUID", "") or "no-series-uid")
@@ -114,6 +132,10 @@ def _groups(files: list[Path], source) -> list[_Group]:
         groups[key].slices.append(_Slice(f, ds, pos, ori))
     if not groups:
         raise LoadError(source, f"no DICOM images found ({skipped} file(s) were not DICOM images)")
+    for g in groups.values():
+        if g.uid in incomplete:  # a member of an image series without an image: cut short
+            raise LoadError(incomplete[g.uid], "corrupt or truncated DICOM: the image size and pixel "
+                            "data are missing")
     out = list(groups.values())
     per_uid: dict[str, list[_Group]] = {}
     for g in out:
@@ -139,6 +161,8 @@ def _pixels(s: _Slice):
         ds = pydicom.dcmread(str(s.path))
     except Exception as e:
         raise LoadError(s.path, f"corrupt or truncated DICOM ({type(e).__name__}: {e})") from None
+    if not any(k in ds for k in ("PixelData", "FloatPixelData", "DoubleFloatPixelData")):
+        raise LoadError(s.path, "corrupt or truncated DICOM: no pixel data")
     try:
         a = ds.pixel_array
     except Exception as e:

@@ -14,6 +14,10 @@ def save_dicom_series(volume, folder, *, modality: str = "CT", series_descriptio
     import pydicom
     from pydicom.dataset import FileDataset, FileMetaDataset
     from pydicom.uid import ExplicitVRLittleEndian, generate_uid
+    from pydicom.valuerep import DSfloat
+
+    def _ds(x):  # DS values hold at most 16 characters
+        return DSfloat(float(x), auto_format=True)
 
     out = Path(folder)
     out.mkdir(parents=True, exist_ok=True)
@@ -44,10 +48,10 @@ def save_dicom_series(volume, folder, *, modality: str = "CT", series_descriptio
         ds.StudyDate = ds.SeriesDate = now.strftime("%Y%m%d")
         ds.InstanceNumber = k + 1
         pos = volume.index_to_world([0.0, 0.0, float(k)])
-        ds.ImagePositionPatient = [repr(float(x)) for x in pos]
-        ds.ImageOrientationPatient = [repr(float(x)) for x in (*d[:, 0], *d[:, 1])]
-        ds.PixelSpacing = [repr(float(sy)), repr(float(sx))]
-        ds.SliceThickness = repr(float(sz))
+        ds.ImagePositionPatient = [_ds(x) for x in pos]
+        ds.ImageOrientationPatient = [_ds(x) for x in (*d[:, 0], *d[:, 1])]
+        ds.PixelSpacing = [_ds(sy), _ds(sx)]
+        ds.SliceThickness = _ds(sz)
         ds.Rows, ds.Columns = a.shape[1], a.shape[2]
         ds.SamplesPerPixel = 1
         ds.PhotometricInterpretation = "MONOCHROME2"

@@ -54,13 +54,26 @@ def load_nrrd(path, **meta) -> Volume:
         raise LoadError(p, str(e)) from None
 
 
-def _nrrd_dtype(p, header):
-    import nrrd
+_NRRD_TYPES = {
+    "i1": ("signed char", "int8", "int8_t"),
+    "u1": ("uchar", "unsigned char", "uint8", "uint8_t"),
+    "i2": ("short", "short int", "signed short", "signed short int", "int16", "int16_t"),
+    "u2": ("ushort", "unsigned short", "unsigned short int", "uint16", "uint16_t"),
+    "i4": ("int", "signed int", "int32", "int32_t"),
+    "u4": ("uint", "unsigned int", "uint32", "uint32_t"),
+    "i8": ("longlong", "long long", "long long int", "signed long long", "signed long long int", "int64", "int64_t"),
+    "u8": ("ulonglong", "unsigned long long", "unsigned long long int", "uint64", "uint64_t"),
+    "f4": ("float",),
+    "f8": ("double",),
+}
+_NRRD_LOOKUP = {name: code for code, names in _NRRD_TYPES.items() for name in names}
 
-    try:
-        return np.dtype(nrrd.reader._determine_datatype(header))
-    except Exception:
-        raise LoadError(p, f"unknown NRRD type {header.get('type')!r}") from None
+
+def _nrrd_dtype(p, header):
+    code = _NRRD_LOOKUP.get(str(header.get("type", "")).strip().lower())
+    if code is None:
+        raise LoadError(p, f"unknown NRRD type {header.get('type')!r}")
+    return np.dtype(code)
 
 
 def save_nrrd(volume: Volume, path):

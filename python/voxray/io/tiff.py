@@ -33,7 +33,8 @@ def _resolution(page, tag):
 def _spacing(tif, page):
     """(spacing (x, y, z) in mm, the file's own unit name)."""
     ij = tif.imagej_metadata or {}
-    unit = str(ij.get("unit", "")).strip()
+    # ImageJ writes µ as the literal escape "\u00B5"
+    unit = str(ij.get("unit", "")).strip().replace("\\u00B5", "µ").replace("\\u00b5", "µ")
     xr, yr = _resolution(page, "XResolution"), _resolution(page, "YResolution")
     sx = 1.0 / xr if xr else 1.0
     sy = 1.0 / yr if yr else sx
@@ -44,7 +45,7 @@ def _spacing(tif, page):
         unit = {2: "inch", 3: "cm"}.get(int(ru), "pixel") if ru is not None else "pixel"
         if unit != "pixel" and "spacing" not in ij:
             sz = sx
-    scale = _UNITS.get(unit.lower().replace("\\u00b5", "µ"), None)
+    scale = _UNITS.get(unit.lower(), None)
     if scale is None:  # "pixel" or unknown: uncalibrated, keep the numbers as they are
         return (sx, sy, sz), unit
     return (sx * scale, sy * scale, sz * scale), unit

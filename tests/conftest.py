@@ -1,0 +1,36 @@
+"""Shared fixtures. Real data lives in ../shared/data beside the checkout; tests that need it
+skip with a message where it is absent."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+SHARED = Path(os.environ.get("VOXRAY_SHARED_DATA", REPO.parent / "shared" / "data"))
+
+
+def shared(name: str) -> Path:
+    """The path of a shared dataset folder, or skip the test."""
+    p = SHARED / name
+    if not p.exists():
+        pytest.skip(f"shared dataset {name} not found at {p} (set VOXRAY_SHARED_DATA)")
+    return p
+
+
+@pytest.fixture
+def rotated_volume():
+    """A synthetic volume with anisotropic spacing, an offset origin and a proper rotation."""
+    import voxray
+
+    rng = np.random.default_rng(7)
+    a = rng.integers(-1000, 2000, size=(6, 7, 9)).astype(np.int16)  # [z, y, x]
+    c, s = np.cos(0.5), np.sin(0.5)
+    rz = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]])
+    c2, s2 = np.cos(0.3), np.sin(0.3)
+    rx = np.array([[1, 0, 0], [0, c2, -s2], [0, s2, c2]])
+    return voxray.Volume(a, spacing=(0.7, 1.1, 2.5), origin=(-12.5, 30.0, 4.25), direction=rz @ rx,
+                         unit="HU", modality="CT")

@@ -1,0 +1,128 @@
+"""Bad input gets a clear error that names the file and the problem."""
+
+import json
+
+import numpy as np
+import pytest
+
+import voxray
+from voxray.cli import main
+
+
+def _err(capsys):
+    return capsys.readouterr().err
+
+
+def test_missing_path(tmp_path):
+    with pytest.raises(voxray.LoadError) as e:
+        voxray.load(tmp_path / "nope.nii")
+    assert "nope.nii" in str(e.value) and "no such file" in str(e.value)
+
+
+def test_raw_size_mismatch_says_expected_and_found(tmp_path):
+    p = tmp_path / "vol_4x4x4_uint16.raw"
+    p.write_bytes(b"\0" * 100)
+    with pytest.raises(voxray.LoadError) as e:
+        voxray.load(p)
+    msg = str(e.value)
+    assert str(p) in msg and "expected 128 bytes" in msg and "found 100" in msg
+
+
+def test_raw_without_dims(tmp_path):
+    p = tmp_path / "data.raw"
+    p.write_bytes(b"\0" * 8)
+    with pytest.raises(voxray.LoadError, match="dims"):
+        voxray.load(p)
+
+
+def test_unknown_format(tmp_path):
+    p = tmp_path / "notes.xyz"
+    p.write_text("hello")
+    with pytest.raises(voxray.FormatError) as e:
+        voxray.load(p)
+    assert "notes.xyz" in str(e.value) and "unknown format" in str(e.value)
+
+
+@pytest.mark.parametrize("cut", [30, 300, 0.5])
+def test_truncated_dicom(tmp_path, rotated_volume, cut):
+    """Cut into the pixel data, into the image header, or into the patient geometry."""
+    folder = voxray.save(rotated_volume, tmp_path / "s", format="dicom")
+    f = sorted(folder.iterdir())[2]
+    data = f.read_bytes()
+    f.write_bytes(data[: -int(cut * len(data)) if cut < 1 else -cut])
+    with pytest.raises(voxray.LoadError) as e:
+        voxray.load(folder)
+    assert f.name in str(e.value)
+
+
+def test_corrupt_dicom_file(tmp_path):
+    p = tmp_path / "bad.dcm"
+    p.write_bytes(b"\0" * 128 + b"DICM" + b"\xff" * 50)
+    with pytest.raises(voxray.LoadError) as e:
+        voxray.load(p)
+    assert "bad.dcm" in str(e.value)
+
+
+def test_two_series_in_one_folder(tmp_path, rotated_volume):
+    voxray.save(rotated_volume, tmp_path / "a", format="dicom")
+    voxray.save(rotated_volume.with_geometry(origin=(0, 0, 100)), tmp_path / "b", format="dicom")
+    mixed = tmp_path / "mixed"
+    mixed.mkdir()
+    for sub in ("a", "b"):
+        for f in (tmp_path / sub).iterdir():
+            f.rename(mixed / f"{sub}_{f.name}")
+    with pytest.raises(voxray.LoadError) as e:
+        voxray.load(mixed)
+    msg = str(e.value)
+    assert "2 series" in msg and msg.count("6 slices") == 2
+    uid = msg.splitlines()[1].split()[0]
+    assert voxray.load(mixed, series=uid).dims == rotated_volume.dims
+
+
+def test_slice_series_with_gap(tmp_path):
+    for k in (1, 2, 4):
+        np.zeros((4, 4), np.uint16).tofile(tmp_path / f"s.{k}")
+    with pytest.raises(voxray.LoadError, match="3 are missing"):
+        voxray.load(tmp_path / "s.1", endian="little")
+
+
+def test_impossible_header_size(tmp_path):
+    p = tmp_path / "huge.mhd"
+    p.write_text("NDims = 3\nDimSize = 100000 100000 100000\nElementType = MET_SHORT\nElementDataFile = huge.raw\n")
+    (tmp_path / "huge.raw").write_bytes(b"\0" * 16)
+    with pytest.raises(voxray.LoadError) as e:
+        voxray.load(p)
+    assert "huge.mhd" in str(e.value) and "more than this machine" in str(e.value)
+    with pytest.raises(voxray.LoadError, match="more than this machine"):
+        voxray.load(tmp_path / "huge.raw", dims=(100000, 100000, 100000), dtype="int16")
+
+
+def test_nrrd_impossible_size(tmp_path):
+    p = tmp_path / "huge.nhdr"
+    p.write_text("NRRD0004\ntype: short\ndimension: 3\nsizes: 90000 90000 90000\nencoding: raw\n"
+                 "data file: huge.raw\n\n")
+    with pytest.raises(voxray.LoadError, match="more than this machine"):
+        voxray.load(p)
+
+
+def test_cli_reports_errors_without_traceback(tmp_path, capsys):
+    assert main(["info", str(tmp_path / "missing.nrrd")]) == 2
+    err = _err(capsys)
+    assert "voxray: error:" in err and "missing.nrrd" in err and "Traceback" not in err
+
+
+def test_cli_info_json_keys(capsys):
+    assert main(["info", "phantom:ct:32", "--json"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert set(d) >= {"format", "dims", "dtype", "spacing", "origin", "direction", "range", "unit",
+                      "nbytes", "modality"}
+    assert len(d["direction"]) == 9 and d["dims"] == [32, 32, 32] and d["unit"] == "HU"
+
+
+def test_cli_info_with_hints(tmp_path, capsys):
+    p = tmp_path / "v.bin"
+    np.arange(24, dtype=">u2").tofile(p)
+    assert main(["info", str(p), "--dims", "4", "3", "2", "--dtype", "uint16", "--endian", "big",
+                 "--spacing", "1", "2", "3", "--json"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert d["dims"] == [4, 3, 2] and d["range"] == [0, 23] and d["spacing"] == [1, 2, 3]

@@ -32,5 +32,11 @@ def rotated_volume():
     rz = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]])
     c2, s2 = np.cos(0.3), np.sin(0.3)
     rx = np.array([[1, 0, 0], [0, c2, -s2], [0, s2, c2]])
-    return voxray.Volume(a, spacing=(0.7, 1.1, 2.5), origin=(-12.5, 30.0, 4.25), direction=rz @ rx,
-                         unit="HU", modality="CT")
+    return voxray.Volume(
+        a,
+        spacing=(0.7, 1.1, 2.5),
+        origin=(-12.5, 30.0, 4.25),
+        direction=rz @ rx,
+        unit="HU",
+        modality="CT",
+    )

@@ -88,7 +88,9 @@ def test_slice_series_with_gap(tmp_path):
 
 def test_impossible_header_size(tmp_path):
     p = tmp_path / "huge.mhd"
-    p.write_text("NDims = 3\nDimSize = 100000 100000 100000\nElementType = MET_SHORT\nElementDataFile = huge.raw\n")
+    p.write_text(
+        "NDims = 3\nDimSize = 100000 100000 100000\nElementType = MET_SHORT\nElementDataFile = huge.raw\n"
+    )
     (tmp_path / "huge.raw").write_bytes(b"\0" * 16)
     with pytest.raises(voxray.LoadError) as e:
         voxray.load(p)
@@ -99,8 +101,10 @@ def test_impossible_header_size(tmp_path):
 
 def test_nrrd_impossible_size(tmp_path):
     p = tmp_path / "huge.nhdr"
-    p.write_text("NRRD0004\ntype: short\ndimension: 3\nsizes: 90000 90000 90000\nencoding: raw\n"
-                 "data file: huge.raw\n\n")
+    p.write_text(
+        "NRRD0004\ntype: short\ndimension: 3\nsizes: 90000 90000 90000\nencoding: raw\n"
+        "data file: huge.raw\n\n"
+    )
     with pytest.raises(voxray.LoadError, match="more than this machine"):
         voxray.load(p)
 
@@ -114,15 +118,45 @@ def test_cli_reports_errors_without_traceback(tmp_path, capsys):
 def test_cli_info_json_keys(capsys):
     assert main(["info", "phantom:ct:32", "--json"]) == 0
     d = json.loads(capsys.readouterr().out)
-    assert set(d) >= {"format", "dims", "dtype", "spacing", "origin", "direction", "range", "unit",
-                      "nbytes", "modality"}
+    assert set(d) >= {
+        "format",
+        "dims",
+        "dtype",
+        "spacing",
+        "origin",
+        "direction",
+        "range",
+        "unit",
+        "nbytes",
+        "modality",
+    }
     assert len(d["direction"]) == 9 and d["dims"] == [32, 32, 32] and d["unit"] == "HU"
 
 
 def test_cli_info_with_hints(tmp_path, capsys):
     p = tmp_path / "v.bin"
     np.arange(24, dtype=">u2").tofile(p)
-    assert main(["info", str(p), "--dims", "4", "3", "2", "--dtype", "uint16", "--endian", "big",
-                 "--spacing", "1", "2", "3", "--json"]) == 0
+    assert (
+        main(
+            [
+                "info",
+                str(p),
+                "--dims",
+                "4",
+                "3",
+                "2",
+                "--dtype",
+                "uint16",
+                "--endian",
+                "big",
+                "--spacing",
+                "1",
+                "2",
+                "3",
+                "--json",
+            ]
+        )
+        == 0
+    )
     d = json.loads(capsys.readouterr().out)
     assert d["dims"] == [4, 3, 2] and d["range"] == [0, 23] and d["spacing"] == [1, 2, 3]

@@ -20,7 +20,9 @@ def _same(a, b, check_direction=True):
     assert np.allclose(a.index_to_world(ijk), b.index_to_world(ijk), atol=1e-5)
 
 
-@pytest.mark.parametrize("name", ["v.nrrd", "v.mhd", "v.mha", "v.nii", "v.nii.gz", "v.tif", "v.npz"])
+@pytest.mark.parametrize(
+    "name", ["v.nrrd", "v.mhd", "v.mha", "v.nii", "v.nii.gz", "v.tif", "v.npz"]
+)
 def test_file_formats_round_trip(tmp_path, rotated_volume, name):
     p = voxray.save(rotated_volume, tmp_path / name)
     _same(rotated_volume, voxray.load(p))
@@ -37,7 +39,9 @@ def test_compressed_metaimage_round_trip(tmp_path, rotated_volume):
 def test_raw_round_trip_with_hints(tmp_path, rotated_volume):
     v = rotated_volume
     p = voxray.save(v, tmp_path / "v.raw")
-    back = voxray.load(p, dims=v.dims, dtype="int16", spacing=v.spacing, origin=v.origin, direction=v.direction)
+    back = voxray.load(
+        p, dims=v.dims, dtype="int16", spacing=v.spacing, origin=v.origin, direction=v.direction
+    )
     _same(v, back)
     # the Open SciVis naming carries dims and type
     named = tmp_path / "thing_9x7x6_int16.raw"
@@ -75,8 +79,13 @@ def test_dicom_rescale_to_hu(tmp_path, rotated_volume):
     """Stored values with RescaleIntercept −1024 come back in HU."""
     import pydicom
 
-    v = voxray.Volume((rotated_volume.array + 1024).astype(np.uint16), rotated_volume.spacing,
-                      rotated_volume.origin, rotated_volume.direction, unit="HU")
+    v = voxray.Volume(
+        (rotated_volume.array + 1024).astype(np.uint16),
+        rotated_volume.spacing,
+        rotated_volume.origin,
+        rotated_volume.direction,
+        unit="HU",
+    )
     folder = voxray.save(v, tmp_path / "s", format="dicom")
     for f in folder.iterdir():
         ds = pydicom.dcmread(f)

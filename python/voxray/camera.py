@@ -16,10 +16,19 @@ from . import _core
 class Camera:
     """A perspective or orthographic camera. Build one with :meth:`look_at` or :meth:`orbit`."""
 
-    def __init__(self, position, focal_point, view_up, projection="perspective", view_angle=30.0,
-                 parallel_scale=None):
+    def __init__(
+        self,
+        position,
+        focal_point,
+        view_up,
+        projection="perspective",
+        view_angle=30.0,
+        parallel_scale=None,
+    ):
         if projection not in ("perspective", "orthographic"):
-            raise ValueError(f"projection must be 'perspective' or 'orthographic', got {projection!r}")
+            raise ValueError(
+                f"projection must be 'perspective' or 'orthographic', got {projection!r}"
+            )
         self.position = tuple(float(x) for x in position)
         self.focal_point = tuple(float(x) for x in focal_point)
         self.projection = projection
@@ -29,8 +38,15 @@ class Camera:
             dist = math.dist(self.position, self.focal_point)
             parallel_scale = dist * math.tan(math.radians(self.view_angle) / 2)
         self.parallel_scale = float(parallel_scale)
-        self.view_up = tuple(_core.check_camera(self.position, self.focal_point, tuple(float(x) for x in view_up),
-                                                self.perspective, self._angle_or_scale))
+        self.view_up = tuple(
+            _core.check_camera(
+                self.position,
+                self.focal_point,
+                tuple(float(x) for x in view_up),
+                self.perspective,
+                self._angle_or_scale,
+            )
+        )
 
     @property
     def perspective(self) -> bool:
@@ -47,39 +63,69 @@ class Camera:
         return d / np.linalg.norm(d)
 
     @classmethod
-    def look_at(cls, position, focal_point, up=(0, 1, 0), projection="perspective", view_angle=30.0,
-                parallel_scale=None) -> Camera:
+    def look_at(
+        cls,
+        position,
+        focal_point,
+        up=(0, 1, 0),
+        projection="perspective",
+        view_angle=30.0,
+        parallel_scale=None,
+    ) -> Camera:
         """A camera at `position` looking at `focal_point`. `view_angle` is the vertical angle in
         degrees (perspective); `parallel_scale` is half the view's height in mm (orthographic),
         by default the height the perspective view has at the focal point."""
         return cls(position, focal_point, up, projection, view_angle, parallel_scale)
 
     @classmethod
-    def orbit(cls, volume, azimuth=0.0, elevation=0.0, roll=0.0, zoom=1.0, projection="perspective") -> Camera:
+    def orbit(
+        cls, volume, azimuth=0.0, elevation=0.0, roll=0.0, zoom=1.0, projection="perspective"
+    ) -> Camera:
         """Frames `volume` as VTK's ResetCamera does (looking down −z with +y up), then applies
         Azimuth, Elevation and Roll (degrees) about the volume's centre and divides the view
         angle or parallel scale by `zoom`."""
         if projection not in ("perspective", "orthographic"):
-            raise ValueError(f"projection must be 'perspective' or 'orthographic', got {projection!r}")
+            raise ValueError(
+                f"projection must be 'perspective' or 'orthographic', got {projection!r}"
+            )
         persp = projection == "perspective"
-        pos, fp, up, p = _core.orbit_camera(volume.dims, volume.spacing, volume.origin,
-                                            _rows(volume.direction), float(azimuth), float(elevation),
-                                            float(roll), float(zoom), persp)
+        pos, fp, up, p = _core.orbit_camera(
+            volume.dims,
+            volume.spacing,
+            volume.origin,
+            _rows(volume.direction),
+            float(azimuth),
+            float(elevation),
+            float(roll),
+            float(zoom),
+            persp,
+        )
         if persp:
             return cls(pos, fp, up, projection, view_angle=p)
         return cls(pos, fp, up, projection, parallel_scale=p)
 
     def _engine(self):
-        return ((self.position, self.focal_point, self.view_up), self.perspective, self._angle_or_scale)
+        return (
+            (self.position, self.focal_point, self.view_up),
+            self.perspective,
+            self._angle_or_scale,
+        )
 
     def to_dict(self) -> dict:
-        return {"position": list(self.position), "focal_point": list(self.focal_point),
-                "view_up": list(self.view_up), "projection": self.projection,
-                "view_angle": self.view_angle, "parallel_scale": self.parallel_scale}
+        return {
+            "position": list(self.position),
+            "focal_point": list(self.focal_point),
+            "view_up": list(self.view_up),
+            "projection": self.projection,
+            "view_angle": self.view_angle,
+            "parallel_scale": self.parallel_scale,
+        }
 
     def __repr__(self):
-        return (f"Camera({self.projection}, position={tuple(round(x, 3) for x in self.position)}, "
-                f"focal_point={tuple(round(x, 3) for x in self.focal_point)})")
+        return (
+            f"Camera({self.projection}, position={tuple(round(x, 3) for x in self.position)}, "
+            f"focal_point={tuple(round(x, 3) for x in self.focal_point)})"
+        )
 
 
 def _rows(m) -> tuple:

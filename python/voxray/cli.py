@@ -18,24 +18,38 @@ _COLORS = {"black": (0, 0, 0), "white": (1, 1, 1), "grey": (0.5, 0.5, 0.5), "gra
 
 def _add_volume_args(p: argparse.ArgumentParser, positional=True):
     if positional:
-        p.add_argument("input", help="a volume file or folder, or phantom:NAME[:SIZE] for built-in data")
+        p.add_argument(
+            "input", help="a volume file or folder, or phantom:NAME[:SIZE] for built-in data"
+        )
     g = p.add_argument_group("hints for headerless data")
     g.add_argument("--dims", type=int, nargs=3, metavar=("NX", "NY", "NZ"))
-    g.add_argument("--dtype", metavar="TYPE", help="uint8, int8, uint16, int16, uint32, int32, float32, float64")
+    g.add_argument(
+        "--dtype",
+        metavar="TYPE",
+        help="uint8, int8, uint16, int16, uint32, int32, float32, float64",
+    )
     g.add_argument("--endian", choices=("little", "big"))
     g.add_argument("--offset", type=int, metavar="BYTES", help="header bytes to skip")
-    g.add_argument("--spacing", type=float, nargs=3, metavar=("SX", "SY", "SZ"), help="voxel spacing in mm")
-    g.add_argument("--series", metavar="UID", help="the DICOM series to load from a folder of several")
+    g.add_argument(
+        "--spacing", type=float, nargs=3, metavar=("SX", "SY", "SZ"), help="voxel spacing in mm"
+    )
+    g.add_argument(
+        "--series", metavar="UID", help="the DICOM series to load from a folder of several"
+    )
 
 
 def _open(args):
     src = args.input
     if src.startswith("phantom:"):
         parts = src.split(":")
-        vol = datasets.phantom(parts[1] if len(parts) > 1 and parts[1] else "ct",
-                               int(parts[2]) if len(parts) > 2 else 128)
+        vol = datasets.phantom(
+            parts[1] if len(parts) > 1 and parts[1] else "ct",
+            int(parts[2]) if len(parts) > 2 else 128,
+        )
         return vol, "phantom"
-    hints = {k: getattr(args, k) for k in ("dims", "dtype", "endian", "offset", "spacing", "series")}
+    hints = {
+        k: getattr(args, k) for k in ("dims", "dtype", "endian", "offset", "spacing", "series")
+    }
     hints = {k: v for k, v in hints.items() if v is not None}
     fmt = detect_format(src, **hints)
     return load(src, format=fmt, **hints), fmt
@@ -54,11 +68,16 @@ def _info(args) -> int:
     print(f"  spacing    {', '.join(f'{s:g}' for s in vol.spacing)} mm")
     print(f"  origin     {', '.join(f'{o:g}' for o in vol.origin)} mm")
     rows = vol.direction
-    print("  direction  " + "\n             ".join("[" + ", ".join(f"{x: .4f}" for x in r) + "]" for r in rows))
+    print(
+        "  direction  "
+        + "\n             ".join("[" + ", ".join(f"{x: .4f}" for x in r) + "]" for r in rows)
+    )
     lo, hi = vol.range
     print(f"  range      {lo:g} … {hi:g} {vol.unit}".rstrip())
     print(f"  unit       {vol.unit or '(none)'}")
-    print(f"  memory     {human_bytes(vol.nbytes)} ({vol.nbytes} bytes, {vol.dtype.itemsize} per voxel)")
+    print(
+        f"  memory     {human_bytes(vol.nbytes)} ({vol.nbytes} bytes, {vol.dtype.itemsize} per voxel)"
+    )
     print(f"  modality   {vol.modality or '(unknown)'}")
     if vol.description:
         print(f"  about      {vol.description}")
@@ -78,14 +97,16 @@ def _color(text: str):
         return _COLORS[text.lower()]
     t = text.lstrip("#")
     if len(t) == 6 and all(c in "0123456789abcdefABCDEF" for c in t):
-        return tuple(int(t[i:i + 2], 16) / 255 for i in (0, 2, 4))
+        return tuple(int(t[i : i + 2], 16) / 255 for i in (0, 2, 4))
     try:
         v = tuple(float(x) for x in text.split(","))
         if len(v) == 3:
             return v
     except ValueError:
         pass
-    raise argparse.ArgumentTypeError(f"colour must be a name, #rrggbb or r,g,b in [0, 1], got {text!r}")
+    raise argparse.ArgumentTypeError(
+        f"colour must be a name, #rrggbb or r,g,b in [0, 1], got {text!r}"
+    )
 
 
 def _add_render_args(p):
@@ -93,10 +114,21 @@ def _add_render_args(p):
     tf = p.add_mutually_exclusive_group()
     tf.add_argument("--preset", help="a transfer function preset (see `voxray presets`)")
     tf.add_argument("--tf", metavar="FILE.json", help="a transfer function saved as JSON")
-    p.add_argument("--interp", default="trilinear", choices=("nearest", "trilinear", "catmull-rom", "bspline"))
+    p.add_argument(
+        "--interp", default="trilinear", choices=("nearest", "trilinear", "catmull-rom", "bspline")
+    )
     p.add_argument("--classification", default="post", choices=("post", "pre"))
-    p.add_argument("--optical-model", default="emission-absorption", choices=("emission-absorption", "absorption", "emission"))
-    p.add_argument("--step", type=float, metavar="MM", help="sample distance in mm (default half the smallest spacing)")
+    p.add_argument(
+        "--optical-model",
+        default="emission-absorption",
+        choices=("emission-absorption", "absorption", "emission"),
+    )
+    p.add_argument(
+        "--step",
+        type=float,
+        metavar="MM",
+        help="sample distance in mm (default half the smallest spacing)",
+    )
     p.add_argument("--size", type=_size, default=(512, 512), metavar="WxH")
     p.add_argument("--azimuth", type=float, default=0.0, metavar="DEG")
     p.add_argument("--elevation", type=float, default=0.0, metavar="DEG")
@@ -127,10 +159,22 @@ def _render(args) -> int:
     vol, _ = _open(args)
     cam = Camera.orbit(vol, args.azimuth, args.elevation, args.roll, args.zoom, args.projection)
     tf = args.tf or args.preset
-    img = render(vol, mode=args.mode, tf=tf, camera=cam, size=args.size, step=args.step,
-                 interpolation=args.interp, classification=args.classification,
-                 optical_model=args.optical_model, background=args.background, window=args.window,
-                 level=args.level, seed=args.seed, jitter=not args.no_jitter)
+    img = render(
+        vol,
+        mode=args.mode,
+        tf=tf,
+        camera=cam,
+        size=args.size,
+        step=args.step,
+        interpolation=args.interp,
+        classification=args.classification,
+        optical_model=args.optical_model,
+        background=args.background,
+        window=args.window,
+        level=args.level,
+        seed=args.seed,
+        jitter=not args.no_jitter,
+    )
     save_image(img, out)
     print(f"wrote {out} ({args.size[0]}×{args.size[1]}, {args.mode})")
     return 0
@@ -153,7 +197,9 @@ def _demo(args) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(prog="voxray", description="Volume visualization that is correct first and fast on a CPU.")
+    ap = argparse.ArgumentParser(
+        prog="voxray", description="Volume visualization that is correct first and fast on a CPU."
+    )
     sub = ap.add_subparsers(dest="command", required=True)
     p = sub.add_parser("info", help="print a volume's format, geometry and value range")
     _add_volume_args(p)
@@ -167,7 +213,9 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("presets", help="list the transfer function presets")
     p.set_defaults(func=_presets)
     p = sub.add_parser("demo", help="render the course exercise (built-in phantom by default)")
-    p.add_argument("--data", metavar="PATH", help="a dataset to use instead of the built-in phantom")
+    p.add_argument(
+        "--data", metavar="PATH", help="a dataset to use instead of the built-in phantom"
+    )
     _add_volume_args(p, positional=False)
     p.add_argument("--out", default="demo-out", metavar="DIR")
     p.add_argument("--size", type=_size, default=(512, 512), metavar="WxH")
@@ -180,7 +228,9 @@ def main(argv=None) -> int:
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("always")
-            warnings.showwarning = lambda m, *a, **k: print(f"voxray: warning: {m}", file=sys.stderr)
+            warnings.showwarning = lambda m, *a, **k: print(
+                f"voxray: warning: {m}", file=sys.stderr
+            )
             return args.func(args)
     except (VoxrayError, ValueError, FileExistsError, KeyError, TypeError) as e:
         msg = e.args[0] if isinstance(e, KeyError) and e.args else e

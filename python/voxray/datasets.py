@@ -53,21 +53,31 @@ def phantom(name: str = "ct", size: int = 128, radius: float | None = None) -> V
         c = np.arange(size, dtype=np.float64) * h - 1.0
         z, y, x = np.meshgrid(c, c, c, indexing="ij")
         a = marschner_lobb(x, y, z).astype(np.float32)
-        return Volume(a, (1.0, 1.0, 1.0), description="Marschner–Lobb test signal on [−1, 1]³",
-                      metadata={"phantom": key, "grid_step": h})
+        return Volume(
+            a,
+            (1.0, 1.0, 1.0),
+            description="Marschner–Lobb test signal on [−1, 1]³",
+            metadata={"phantom": key, "grid_step": h},
+        )
     if key == "sphere":
         x, y, z = _grid(size)
         r = radius if radius is not None else 0.35 * (size - 1)
         d = np.sqrt(x * x + y * y + z * z).astype(np.float32)
-        return Volume(d, description=f"distance from the centre; iso {r:g} is a sphere",
-                      metadata={"phantom": key, "radius": float(r)})
+        return Volume(
+            d,
+            description=f"distance from the centre; iso {r:g} is a sphere",
+            metadata={"phantom": key, "radius": float(r)},
+        )
     if key == "torus":
         x, y, z = _grid(size)
         big = radius if radius is not None else 0.28 * (size - 1)
         ring = np.sqrt(x * x + y * y) - big
         d = np.sqrt(ring * ring + z * z).astype(np.float32)
-        return Volume(d, description=f"distance from a ring of radius {big:g}",
-                      metadata={"phantom": key, "radius": float(big), "tube": 0.12 * (size - 1)})
+        return Volume(
+            d,
+            description=f"distance from a ring of radius {big:g}",
+            metadata={"phantom": key, "radius": float(big), "tube": 0.12 * (size - 1)},
+        )
     return _ct_phantom(size)
 
 
@@ -103,6 +113,11 @@ def _ct_phantom(size: int) -> Volume:
     rng = np.random.default_rng(1234)
     hu += rng.normal(0.0, 8.0, size=hu.shape).astype(np.float32) * inside
     a16 = np.clip(np.rint(hu), -1024, 3071).astype(np.int16)
-    return Volume(a16, (1.0, 1.0, 1.0), unit="HU", modality="CT",
-                  description="voxray CT phantom: a lower leg with tibia and fibula",
-                  metadata={"phantom": "ct", "hu": dict(HU)})
+    return Volume(
+        a16,
+        (1.0, 1.0, 1.0),
+        unit="HU",
+        modality="CT",
+        description="voxray CT phantom: a lower leg with tibia and fibula",
+        metadata={"phantom": "ct", "hu": dict(HU)},
+    )

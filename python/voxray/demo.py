@@ -21,7 +21,10 @@ ATTRIBUTION = {
 def _volume(args):
     if not args.data:
         return datasets.phantom("ct", 160), "built-in CT phantom (160³, 1 mm, HU)"
-    hints = {k: getattr(args, k, None) for k in ("dims", "dtype", "endian", "offset", "spacing", "series")}
+    hints = {
+        k: getattr(args, k, None)
+        for k in ("dims", "dtype", "endian", "offset", "spacing", "series")
+    }
     vol = load(args.data, **{k: v for k, v in hints.items() if v is not None})
     return vol, str(args.data)
 
@@ -36,10 +39,12 @@ def run_demo(args) -> list[Path]:
     size = args.size
     cam = Camera.orbit(vol, azimuth=30, elevation=-60, zoom=1.3)
     views = [
-        ("dvr_bone_skin.png", "DVR with two transfer functions: bone and skin",
-         dict(mode="dvr", tf="ct-bone-skin", camera=cam, size=size)),
-        ("mip.png", "Maximum intensity projection",
-         dict(mode="mip", camera=cam, size=size)),
+        (
+            "dvr_bone_skin.png",
+            "DVR with two transfer functions: bone and skin",
+            dict(mode="dvr", tf="ct-bone-skin", camera=cam, size=size),
+        ),
+        ("mip.png", "Maximum intensity projection", dict(mode="mip", camera=cam, size=size)),
     ]
     written = []
     rows = []
@@ -62,7 +67,8 @@ def _page(label, vol, rows) -> str:
     cards = "\n".join(
         f"<figure><img src='{html.escape(n)}' alt='{html.escape(t)}'><figcaption><b>{html.escape(t)}</b>"
         f" ({dt * 1000:.0f} ms)<pre>{html.escape(json.dumps(p, indent=1))}</pre></figcaption></figure>"
-        for n, t, p, dt in rows)
+        for n, t, p, dt in rows
+    )
     info = html.escape(json.dumps(vol.info(), indent=1))
     return f"""<!doctype html><meta charset="utf-8"><title>voxray demo</title>
 <style>body{{font-family:system-ui,sans-serif;margin:2em;background:#111;color:#ddd}}

@@ -26,7 +26,9 @@ def to_srgb8(image: np.ndarray, alpha: bool = False) -> np.ndarray:
         rgb = np.where(al > 0, rgb / np.maximum(al, 1e-12), 0.0)  # PNG alpha is straight
     out = np.rint(linear_to_srgb(np.nan_to_num(rgb)) * 255).astype(np.uint8)
     if alpha and a.shape[2] == 4:
-        out = np.concatenate([out, np.rint(np.clip(a[..., 3:4], 0, 1) * 255).astype(np.uint8)], axis=2)
+        out = np.concatenate(
+            [out, np.rint(np.clip(a[..., 3:4], 0, 1) * 255).astype(np.uint8)], axis=2
+        )
     return out
 
 

@@ -95,7 +95,9 @@ def render(
     if mode not in MODES:
         raise ValueError(f"unknown mode {mode!r}; choose one of {', '.join(MODES)}")
     if interpolation not in INTERPOLATIONS:
-        raise ValueError(f"unknown interpolation {interpolation!r}; choose one of {', '.join(INTERPOLATIONS)}")
+        raise ValueError(
+            f"unknown interpolation {interpolation!r}; choose one of {', '.join(INTERPOLATIONS)}"
+        )
     w, h = _parse_size(size)
     if step is not None and not (np.isfinite(step) and step > 0):
         raise ValueError(f"step must be a positive number of mm, got {step}")
@@ -110,8 +112,10 @@ def render(
     else:
         tfs, tf2d = [], None
     if volume.dtype.kind == "f" and volume.nan_count:
-        warnings.warn(f"the volume has {volume.nan_count} NaN voxels; they are treated as empty space",
-                      stacklevel=2)
+        warnings.warn(
+            f"the volume has {volume.nan_count} NaN voxels; they are treated as empty space",
+            stacklevel=2,
+        )
     bg = tuple(float(x) for x in background)
     if len(bg) != 3:
         raise ValueError(f"background must be (r, g, b), got {background!r}")
@@ -119,15 +123,34 @@ def render(
     if not array.flags.c_contiguous:
         array = np.ascontiguousarray(array)
     kwargs = dict(
-        mode=mode, size=(w, h), tfs=[t.arrays() for t in tfs],
+        mode=mode,
+        size=(w, h),
+        tfs=[t.arrays() for t in tfs],
         tf2d=None if tf2d is None else (tf2d.table, tf2d.value_range, tf2d.gradient_range),
-        opacity_unit_distance=float(opacity_unit_distance), step=None if step is None else float(step),
-        interpolation=interpolation, classification=classification, optical_model=optical_model,
-        compositing=compositing, early_termination=float(early_termination), jitter=bool(jitter),
-        seed=int(seed), background=bg, window_level=_window_level(volume, window, level),
+        opacity_unit_distance=float(opacity_unit_distance),
+        step=None if step is None else float(step),
+        interpolation=interpolation,
+        classification=classification,
+        optical_model=optical_model,
+        compositing=compositing,
+        early_termination=float(early_termination),
+        jitter=bool(jitter),
+        seed=int(seed),
+        background=bg,
+        window_level=_window_level(volume, window, level),
     )
-    call = lambda p: _core.render_volume(array, volume.spacing, volume.origin, _rows(volume.direction),  # noqa: E731
-                                         camera._engine(), progress=p, **kwargs)
+
+    def call(p):
+        return _core.render_volume(
+            array,
+            volume.spacing,
+            volume.origin,
+            _rows(volume.direction),
+            camera._engine(),
+            progress=p,
+            **kwargs,
+        )
+
     return run_with_progress(call, progress, label=f"render {mode} {w}×{h}")
 
 

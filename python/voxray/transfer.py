@@ -31,7 +31,9 @@ def _points(kind: str, pts, width: int) -> list[tuple[float, ...]]:
     try:
         out = [tuple(float(x) for x in p) for p in pts]
     except (TypeError, ValueError):
-        raise TransferFunctionError(f"{kind} control points must be sequences of numbers, got {pts!r}") from None
+        raise TransferFunctionError(
+            f"{kind} control points must be sequences of numbers, got {pts!r}"
+        ) from None
     if not out:
         raise TransferFunctionError(f"a transfer function needs at least one {kind} control point")
     prev = -math.inf
@@ -44,10 +46,13 @@ def _points(kind: str, pts, width: int) -> list[tuple[float, ...]]:
         if p[0] < prev:
             raise TransferFunctionError(
                 f"{kind} control points must be in increasing order of value: point {i} "
-                f"({p[0]:g}) comes after {prev:g}")
+                f"({p[0]:g}) comes after {prev:g}"
+            )
         prev = p[0]
         if any(not 0.0 <= x <= 1.0 for x in p[1:]):
-            raise TransferFunctionError(f"{kind} control point {i} has a component outside [0, 1]: {p}")
+            raise TransferFunctionError(
+                f"{kind} control point {i} has a component outside [0, 1]: {p}"
+            )
     return out
 
 
@@ -61,7 +66,9 @@ class TransferFunction:
 
     def __init__(self, color, opacity, *, domain: str = "absolute", name: str = ""):
         if domain not in ("absolute", "relative", "HU"):
-            raise TransferFunctionError(f"domain must be 'absolute', 'relative' or 'HU', got {domain!r}")
+            raise TransferFunctionError(
+                f"domain must be 'absolute', 'relative' or 'HU', got {domain!r}"
+            )
         self.color = _points("colour", color, 4)
         self.opacity = _points("opacity", opacity, 2)
         self.domain = domain
@@ -79,8 +86,11 @@ class TransferFunction:
     def scaled(self, lo: float, hi: float) -> TransferFunction:
         """The function with its values mapped linearly from [0, 1] onto [lo, hi]."""
         f = lambda v: lo + v * (hi - lo)  # noqa: E731
-        return TransferFunction([(f(v), *c) for v, *c in self.color],
-                                [(f(v), a) for v, a in self.opacity], name=self.name)
+        return TransferFunction(
+            [(f(v), *c) for v, *c in self.color],
+            [(f(v), a) for v, a in self.opacity],
+            name=self.name,
+        )
 
     def for_volume(self, volume) -> TransferFunction:
         """The absolute function to render `volume` with: relative domains are scaled to its
@@ -96,8 +106,11 @@ class TransferFunction:
         if self.domain == "HU" and getattr(volume, "unit", "") != "HU":
             r0, r1 = CT_REFERENCE_RANGE
             g = lambda v: lo + (v - r0) / (r1 - r0) * (hi - lo)  # noqa: E731
-            return TransferFunction([(g(v), *c) for v, *c in self.color],
-                                    [(g(v), a) for v, a in self.opacity], name=self.name)
+            return TransferFunction(
+                [(g(v), *c) for v, *c in self.color],
+                [(g(v), a) for v, a in self.opacity],
+                name=self.name,
+            )
         return self
 
     def arrays(self):
@@ -123,12 +136,16 @@ class TransferFunction:
     @classmethod
     def from_dict(cls, d: Mapping, source: str = "transfer function") -> TransferFunction:
         if not isinstance(d, Mapping):
-            raise TransferFunctionError(f"{source}: expected a JSON object with 'color' and 'opacity'")
+            raise TransferFunctionError(
+                f"{source}: expected a JSON object with 'color' and 'opacity'"
+            )
         missing = [k for k in ("color", "opacity") if k not in d]
         if missing:
             raise TransferFunctionError(f"{source}: missing key(s) {', '.join(missing)}")
         try:
-            return cls(d["color"], d["opacity"], domain=d.get("domain", "absolute"), name=d.get("name", ""))
+            return cls(
+                d["color"], d["opacity"], domain=d.get("domain", "absolute"), name=d.get("name", "")
+            )
         except TransferFunctionError as e:
             raise TransferFunctionError(f"{source}: {e}") from None
 
@@ -148,8 +165,9 @@ class TransferFunction:
         except json.JSONDecodeError as e:
             raise TransferFunctionError(f"{source}: malformed JSON ({e})") from None
         if isinstance(d, Mapping) and "transfer_functions" in d:
-            return TransferFunctionSet([cls.from_dict(t, source) for t in d["transfer_functions"]],
-                                       name=d.get("name", ""))
+            return TransferFunctionSet(
+                [cls.from_dict(t, source) for t in d["transfer_functions"]], name=d.get("name", "")
+            )
         return cls.from_dict(d, source)
 
     def __eq__(self, other):
@@ -166,7 +184,9 @@ class TransferFunctionSet(list):
     def __init__(self, tfs: Iterable[TransferFunction], name: str = ""):
         tfs = list(tfs)
         if not tfs or not all(isinstance(t, TransferFunction) for t in tfs):
-            raise TransferFunctionError("a transfer function set needs one or more TransferFunctions")
+            raise TransferFunctionError(
+                "a transfer function set needs one or more TransferFunctions"
+            )
         super().__init__(tfs)
         self.name = name
 
@@ -195,19 +215,33 @@ class TransferFunction2D:
     def __init__(self, table, value_range, gradient_range):
         t = np.asarray(table, dtype=np.float64)
         if t.ndim != 3 or t.shape[2] != 4:
-            raise TransferFunctionError(f"a 2D transfer function table must be (n_gradient, n_value, 4), got {t.shape}")
+            raise TransferFunctionError(
+                f"a 2D transfer function table must be (n_gradient, n_value, 4), got {t.shape}"
+            )
         if np.any(~np.isfinite(t)) or t.min() < 0 or t.max() > 1:
             raise TransferFunctionError("2D transfer function entries must lie in [0, 1]")
         self.table = t
         self.value_range = tuple(float(x) for x in value_range)
         self.gradient_range = tuple(float(x) for x in gradient_range)
-        for name, (lo, hi) in (("value_range", self.value_range), ("gradient_range", self.gradient_range)):
+        for name, (lo, hi) in (
+            ("value_range", self.value_range),
+            ("gradient_range", self.gradient_range),
+        ):
             if not hi > lo:
                 raise TransferFunctionError(f"{name} must be increasing, got {(lo, hi)}")
 
     @classmethod
-    def boundary(cls, value, width, min_gradient, max_gradient, color=(1.0, 1.0, 1.0), opacity=0.8,
-                 value_range=None, n=64):
+    def boundary(
+        cls,
+        value,
+        width,
+        min_gradient,
+        max_gradient,
+        color=(1.0, 1.0, 1.0),
+        opacity=0.8,
+        value_range=None,
+        n=64,
+    ):
         """A tent over `value` (±`width`) that is opaque only where the gradient magnitude is
         at least `min_gradient`: it shows the boundaries of a material, not its inside."""
         vr = value_range or (value - 4 * width, value + 4 * width)
@@ -228,35 +262,72 @@ def _ct(name, color, opacity):
     return TransferFunction(color, opacity, domain="HU", name=name)
 
 
-_BONE = _ct("ct-bone",
-            [(-1024, 0.0, 0.0, 0.0), (150, 0.55, 0.25, 0.15), (300, 0.88, 0.78, 0.6), (1200, 1.0, 0.98, 0.92)],
-            [(-1024, 0.0), (150, 0.0), (350, 0.35), (800, 0.75), (3071, 0.9)])
-_SKIN = _ct("ct-skin",
-            [(-1024, 0.0, 0.0, 0.0), (-500, 0.93, 0.72, 0.6), (0, 0.96, 0.8, 0.7)],
-            [(-1024, 0.0), (-700, 0.0), (-400, 0.12), (-150, 0.0)])
+_BONE = _ct(
+    "ct-bone",
+    [
+        (-1024, 0.0, 0.0, 0.0),
+        (150, 0.55, 0.25, 0.15),
+        (300, 0.88, 0.78, 0.6),
+        (1200, 1.0, 0.98, 0.92),
+    ],
+    [(-1024, 0.0), (150, 0.0), (350, 0.35), (800, 0.75), (3071, 0.9)],
+)
+_SKIN = _ct(
+    "ct-skin",
+    [(-1024, 0.0, 0.0, 0.0), (-500, 0.93, 0.72, 0.6), (0, 0.96, 0.8, 0.7)],
+    [(-1024, 0.0), (-700, 0.0), (-400, 0.12), (-150, 0.0)],
+)
 
 _PRESETS = {
     "ct-bone": _BONE,
     "ct-skin": _SKIN,
     "ct-bone-skin": TransferFunctionSet(
-        [_ct("ct-skin", _SKIN.color, [(-1024, 0.0), (-650, 0.0), (-400, 0.06), (-200, 0.0)]), _BONE],
-        name="ct-bone-skin"),
-    "ct-soft-tissue": _ct("ct-soft-tissue",
-                          [(-1024, 0.0, 0.0, 0.0), (-100, 0.85, 0.55, 0.4), (60, 0.8, 0.3, 0.25), (300, 1.0, 0.95, 0.85)],
-                          [(-1024, 0.0), (-200, 0.0), (-50, 0.02), (80, 0.08), (200, 0.0), (400, 0.6)]),
-    "ct-lung": _ct("ct-lung",
-                   [(-1024, 0.0, 0.0, 0.0), (-900, 0.9, 0.55, 0.5), (-500, 1.0, 0.75, 0.7)],
-                   [(-1024, 0.0), (-950, 0.0), (-800, 0.08), (-600, 0.03), (-450, 0.0)]),
-    "mr-default": TransferFunction([(0, 0.0, 0.0, 0.0), (0.3, 0.6, 0.45, 0.4), (1, 1.0, 0.95, 0.9)],
-                                   [(0, 0.0), (0.12, 0.0), (0.4, 0.08), (1, 0.5)],
-                                   domain="relative", name="mr-default"),
-    "grey-ramp": TransferFunction([(0, 0.0, 0.0, 0.0), (1, 1.0, 1.0, 1.0)], [(0, 0.0), (1, 0.5)],
-                                  domain="relative", name="grey-ramp"),
+        [
+            _ct("ct-skin", _SKIN.color, [(-1024, 0.0), (-650, 0.0), (-400, 0.06), (-200, 0.0)]),
+            _BONE,
+        ],
+        name="ct-bone-skin",
+    ),
+    "ct-soft-tissue": _ct(
+        "ct-soft-tissue",
+        [
+            (-1024, 0.0, 0.0, 0.0),
+            (-100, 0.85, 0.55, 0.4),
+            (60, 0.8, 0.3, 0.25),
+            (300, 1.0, 0.95, 0.85),
+        ],
+        [(-1024, 0.0), (-200, 0.0), (-50, 0.02), (80, 0.08), (200, 0.0), (400, 0.6)],
+    ),
+    "ct-lung": _ct(
+        "ct-lung",
+        [(-1024, 0.0, 0.0, 0.0), (-900, 0.9, 0.55, 0.5), (-500, 1.0, 0.75, 0.7)],
+        [(-1024, 0.0), (-950, 0.0), (-800, 0.08), (-600, 0.03), (-450, 0.0)],
+    ),
+    "mr-default": TransferFunction(
+        [(0, 0.0, 0.0, 0.0), (0.3, 0.6, 0.45, 0.4), (1, 1.0, 0.95, 0.9)],
+        [(0, 0.0), (0.12, 0.0), (0.4, 0.08), (1, 0.5)],
+        domain="relative",
+        name="mr-default",
+    ),
+    "grey-ramp": TransferFunction(
+        [(0, 0.0, 0.0, 0.0), (1, 1.0, 1.0, 1.0)],
+        [(0, 0.0), (1, 0.5)],
+        domain="relative",
+        name="grey-ramp",
+    ),
 }
 
 
 def _normalise(name: str) -> str:
-    return str(name).strip().lower().replace("_", "-").replace(" ", "-").replace("+", "-").replace("gray", "grey")
+    return (
+        str(name)
+        .strip()
+        .lower()
+        .replace("_", "-")
+        .replace(" ", "-")
+        .replace("+", "-")
+        .replace("gray", "grey")
+    )
 
 
 class _Presets(Mapping):
@@ -301,4 +372,6 @@ def resolve(tf, volume):
         return [tf.for_volume(volume)], None
     if isinstance(tf, (list, tuple)) and tf and all(isinstance(t, TransferFunction) for t in tf):
         return [t.for_volume(volume) for t in tf], None
-    raise TypeError(f"tf must be a preset name, a TransferFunction, a list of them or a TransferFunction2D, got {type(tf).__name__}")
+    raise TypeError(
+        f"tf must be a preset name, a TransferFunction, a list of them or a TransferFunction2D, got {type(tf).__name__}"
+    )

@@ -236,6 +236,4 @@ def _native(a: np.ndarray) -> np.ndarray:
                 return a.astype(t)
         warnings.warn(f"{dt} voxels exceed 32 bits and become float64 (a copy)", stacklevel=3)
         return a.astype(np.float64)
-    raise ValueError(
-        f"unsupported voxel type {dt}; use one of {', '.join(SUPPORTED_DTYPES)}"
-    )
+    raise ValueError(f"unsupported voxel type {dt}; use one of {', '.join(SUPPORTED_DTYPES)}")

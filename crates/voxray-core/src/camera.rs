@@ -53,7 +53,9 @@ impl Camera {
             Projection::Perspective { view_angle } if !(view_angle > 0.0 && view_angle < 180.0) => {
                 return invalid(format!("view_angle must lie in (0, 180) degrees, got {view_angle}"));
             }
-            Projection::Orthographic { parallel_scale } if !(parallel_scale > 0.0 && parallel_scale.is_finite()) => {
+            Projection::Orthographic { parallel_scale }
+                if !(parallel_scale > 0.0 && parallel_scale.is_finite()) =>
+            {
                 return invalid(format!("parallel_scale must be positive, got {parallel_scale}"));
             }
             _ => {}
@@ -168,8 +170,13 @@ mod tests {
 
     #[test]
     fn right_handed_and_centred() {
-        let c = Camera::look_at([0.0, 0.0, 10.0], [0.0; 3], [0.0, 1.0, 0.0],
-            Projection::Orthographic { parallel_scale: 2.0 }).unwrap();
+        let c = Camera::look_at(
+            [0.0, 0.0, 10.0],
+            [0.0; 3],
+            [0.0, 1.0, 0.0],
+            Projection::Orthographic { parallel_scale: 2.0 },
+        )
+        .unwrap();
         let f = c.frame(4, 4).unwrap();
         // Centre of the image looks straight at the focal point.
         let r = f.ray(2.0, 2.0);
@@ -182,8 +189,13 @@ mod tests {
 
     #[test]
     fn perspective_view_angle_is_vertical() {
-        let c = Camera::look_at([0.0; 3], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0],
-            Projection::Perspective { view_angle: 90.0 }).unwrap();
+        let c = Camera::look_at(
+            [0.0; 3],
+            [0.0, 0.0, -1.0],
+            [0.0, 1.0, 0.0],
+            Projection::Perspective { view_angle: 90.0 },
+        )
+        .unwrap();
         let f = c.frame(200, 100).unwrap();
         let top = f.ray(100.0, 0.0).dir; // top edge of the image: 45° up
         assert!((top[1] - std::f64::consts::FRAC_1_SQRT_2).abs() < 1e-12);

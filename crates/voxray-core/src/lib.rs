@@ -20,6 +20,9 @@
 //! world = origin + direction · (index ⊙ spacing), in millimetres; the volume's box spans the
 //! voxel centres.
 
+// Checks are written `!(x > 0.0)` on purpose: that form also rejects NaN.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
 pub mod camera;
 pub mod classify;
 pub mod error;

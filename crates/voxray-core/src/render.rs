@@ -181,7 +181,7 @@ pub fn render<T: Voxel>(
         },
     };
     let grey_lo = (level - window / 2.0) as f32;
-    let inv_window = (1.0 / window) as f32;
+    let window = window as f32;
     let s = geom.spacing;
     let params = DvrParams {
         step,
@@ -210,7 +210,8 @@ pub fn render<T: Voxel>(
                 Some(v) => {
                     let c = match classifier {
                         Some(cls) => cls.color_map(v),
-                        None => [((v - grey_lo) * inv_window).clamp(0.0, 1.0); 3],
+                        // a division, not a reciprocal product: exact where numpy's f32 division is
+                        None => [((v - grey_lo) / window).clamp(0.0, 1.0); 3],
                     };
                     [c[0], c[1], c[2], 1.0]
                 }

@@ -24,6 +24,13 @@ use voxray_core::sampler::Filter;
 use voxray_core::volume::{Geometry, Volume, Voxel};
 use voxray_core::Error;
 
+/// A camera as Python passes it: ((position, focal point, up), perspective?, angle or scale).
+type CameraArgs = (([f64; 3], [f64; 3], [f64; 3]), bool, f64);
+/// A 2D transfer function: (RGBA table (n_gradient, n_value, 4), value range, gradient range).
+type Tf2dArgs<'py> = (PyReadonlyArray3<'py, f64>, (f64, f64), (f64, f64));
+/// `Camera.orbit`'s result: (position, focal point, view up, view angle or parallel scale).
+type OrbitResult = ([f64; 3], [f64; 3], [f64; 3], f64);
+
 fn to_py(e: Error) -> PyErr {
     match e {
         Error::InvalidArgument(m) => PyValueError::new_err(m),
@@ -100,7 +107,12 @@ impl Progress {
     }
 }
 
-fn geometry(dims: [usize; 3], spacing: [f64; 3], origin: [f64; 3], direction: [[f64; 3]; 3]) -> PyResult<Geometry> {
+fn geometry(
+    dims: [usize; 3],
+    spacing: [f64; 3],
+    origin: [f64; 3],
+    direction: [[f64; 3]; 3],
+) -> PyResult<Geometry> {
     Geometry::new(dims, spacing, origin, direction as M3).map_err(to_py)
 }
 
@@ -126,7 +138,7 @@ fn orbit_camera(
     roll: f64,
     zoom: f64,
     perspective: bool,
-) -> PyResult<([f64; 3], [f64; 3], [f64; 3], f64)> {
+) -> PyResult<OrbitResult> {
     let g = geometry(dims, spacing, origin, direction)?;
     let c = Camera::orbit(&g, azimuth, elevation, roll, zoom, perspective).map_err(to_py)?;
     let p = match c.projection {
@@ -138,11 +150,23 @@ fn orbit_camera(
 
 /// Checks a camera the way the renderer will, and returns its orthogonalised view up.
 #[pyfunction]
-fn check_camera(position: [f64; 3], focal_point: [f64; 3], up: [f64; 3], perspective: bool, angle_or_scale: f64) -> PyResult<[f64; 3]> {
+fn check_camera(
+    position: [f64; 3],
+    focal_point: [f64; 3],
+    up: [f64; 3],
+    perspective: bool,
+    angle_or_scale: f64,
+) -> PyResult<[f64; 3]> {
     Ok(make_camera(position, focal_point, up, perspective, angle_or_scale)?.view_up)
 }
 
-fn make_camera(position: [f64; 3], focal_point: [f64; 3], up: [f64; 3], perspective: bool, p: f64) -> PyResult<Camera> {
+fn make_camera(
+    position: [f64; 3],
+    focal_point: [f64; 3],
+    up: [f64; 3],
+    perspective: bool,
+    p: f64,
+) -> PyResult<Camera> {
     let projection = if perspective {
         Projection::Perspective { view_angle: p }
     } else {
@@ -151,13 +175,19 @@ fn make_camera(position: [f64; 3], focal_point: [f64; 3], up: [f64; 3], perspect
     Camera::look_at(position, focal_point, up, projection).map_err(to_py)
 }
 
-fn tf_from_arrays(color: PyReadonlyArray2<'_, f64>, opacity: PyReadonlyArray2<'_, f64>) -> PyResult<TransferFunction> {
+fn tf_from_arrays(
+    color: PyReadonlyArray2<'_, f64>,
+    opacity: PyReadonlyArray2<'_, f64>,
+) -> PyResult<TransferFunction> {
     let c = color.as_array();
     let o = opacity.as_array();
     if c.ncols() != 4 || o.ncols() != 2 {
-        return Err(PyValueError::new_err("transfer function arrays must be (N, 4) colour and (M, 2) opacity"));
+        return Err(PyValueError::new_err(
+            "transfer function arrays must be (N, 4) colour and (M, 2) opacity",
+        ));
     }
-    let color = c.rows().into_iter().map(|r| (r[0] as f32, [r[1] as f32, r[2] as f32, r[3] as f32])).collect();
+    let color =
+        c.rows().into_iter().map(|r| (r[0] as f32, [r[1] as f32, r[2] as f32, r[3] as f32])).collect();
     let opacity = o.rows().into_iter().map(|r| (r[0] as f32, r[1] as f32)).collect();
     TransferFunction::new(color, opacity).map_err(to_py)
 }
@@ -172,11 +202,11 @@ struct Options {
 #[allow(clippy::too_many_arguments)]
 fn options(
     dims: [usize; 3],
-    camera: (([f64; 3], [f64; 3], [f64; 3]), bool, f64),
+    camera: CameraArgs,
     mode: &str,
     size: (usize, usize),
     tfs: Vec<(PyReadonlyArray2<'_, f64>, PyReadonlyArray2<'_, f64>)>,
-    tf2d: Option<(PyReadonlyArray3<'_, f64>, (f64, f64), (f64, f64))>,
+    tf2d: Option<Tf2dArgs<'_>>,
     opacity_unit_distance: f64,
     step: Option<f64>,
     interpolation: &str,
@@ -192,7 +222,9 @@ fn options(
     let _ = dims;
     let ((pos, fp, up), perspective, p) = camera;
     let camera = make_camera(pos, fp, up, perspective, p)?;
-    let bad = |what: &str, v: &str, choices: &str| PyValueError::new_err(format!("unknown {what} {v:?}; choose one of {choices}"));
+    let bad = |what: &str, v: &str, choices: &str| {
+        PyValueError::new_err(format!("unknown {what} {v:?}; choose one of {choices}"))
+    };
     let mode = match mode {
         "dvr" => Mode::Dvr,
         "mip" => Mode::Projection(ProjectionKind::Max),
@@ -200,7 +232,8 @@ fn options(
         "average" => Mode::Projection(ProjectionKind::Average),
         m => return Err(bad("mode", m, "dvr, mip, minip, average")),
     };
-    let filter = Filter::from_name(interpolation).ok_or_else(|| bad("interpolation", interpolation, "nearest, trilinear, catmull-rom, bspline"))?;
+    let filter = Filter::from_name(interpolation)
+        .ok_or_else(|| bad("interpolation", interpolation, "nearest, trilinear, catmull-rom, bspline"))?;
     let classification = match classification {
         "post" => Classification::Post,
         "pre" => Classification::Pre,
@@ -221,10 +254,20 @@ fn options(
         let t = table.as_array();
         let (ng, nv, nc) = t.dim();
         if nc != 4 {
-            return Err(PyValueError::new_err("a 2D transfer function table must have shape (n_gradient, n_value, 4)"));
+            return Err(PyValueError::new_err(
+                "a 2D transfer function table must have shape (n_gradient, n_value, 4)",
+            ));
         }
-        let entries = t.as_standard_layout().as_slice().expect("standard layout").chunks(4).map(|e| [e[0] as f32, e[1] as f32, e[2] as f32, e[3] as f32]).collect();
-        let tf = TransferFunction2D::new(entries, nv, ng, (vr.0 as f32, vr.1 as f32), (gr.0 as f32, gr.1 as f32)).map_err(to_py)?;
+        let entries = t
+            .as_standard_layout()
+            .as_slice()
+            .expect("standard layout")
+            .chunks(4)
+            .map(|e| [e[0] as f32, e[1] as f32, e[2] as f32, e[3] as f32])
+            .collect();
+        let tf =
+            TransferFunction2D::new(entries, nv, ng, (vr.0 as f32, vr.1 as f32), (gr.0 as f32, gr.1 as f32))
+                .map_err(to_py)?;
         Some(Classifier::new_2d(tf, opacity_unit_distance).map_err(to_py)?)
     } else if tfs.is_empty() {
         None
@@ -262,7 +305,8 @@ fn render_typed<T: Voxel + numpy::Element>(
     let data = ro.as_slice().map_err(|_| PyValueError::new_err("the volume array must be C-contiguous"))?;
     let vol = Volume::new(data, g).map_err(to_py)?;
     let prog = progress.map(|p| p.inner.clone());
-    let img = run_detached(py, || render(&vol, &o.camera, o.classifier.as_ref(), &o.settings, prog.as_deref()))?;
+    let img =
+        run_detached(py, || render(&vol, &o.camera, o.classifier.as_ref(), &o.settings, prog.as_deref()))?;
     Ok(Some(img.rgba))
 }
 
@@ -278,11 +322,11 @@ fn render_volume<'py>(
     spacing: [f64; 3],
     origin: [f64; 3],
     direction: [[f64; 3]; 3],
-    camera: (([f64; 3], [f64; 3], [f64; 3]), bool, f64),
+    camera: CameraArgs,
     mode: &str,
     size: (usize, usize),
     tfs: Vec<(PyReadonlyArray2<'py, f64>, PyReadonlyArray2<'py, f64>)>,
-    tf2d: Option<(PyReadonlyArray3<'py, f64>, (f64, f64), (f64, f64))>,
+    tf2d: Option<Tf2dArgs<'py>>,
     opacity_unit_distance: f64,
     step: Option<f64>,
     interpolation: &str,
@@ -300,8 +344,23 @@ fn render_volume<'py>(
     let dims = dims_of(&shape)?;
     let g = geometry(dims, spacing, origin, direction)?;
     let o = options(
-        dims, camera, mode, size, tfs, tf2d, opacity_unit_distance, step, interpolation, classification,
-        optical_model, compositing, early_termination, jitter, seed, background, window_level,
+        dims,
+        camera,
+        mode,
+        size,
+        tfs,
+        tf2d,
+        opacity_unit_distance,
+        step,
+        interpolation,
+        classification,
+        optical_model,
+        compositing,
+        early_termination,
+        jitter,
+        seed,
+        background,
+        window_level,
     )?;
     let p = progress.as_deref();
     macro_rules! try_types {

@@ -19,9 +19,19 @@ from .raw import load_raw, load_slices, parse_scivis_name
 from .tiff import load_tiff, save_tiff
 
 __all__ = [
-    "load", "detect_format", "resolve_path", "save", "list_series",
-    "load_raw", "load_slices", "load_dicom", "load_tiff", "load_nrrd", "load_metaimage",
-    "load_nifti", "load_numpy",
+    "load",
+    "detect_format",
+    "resolve_path",
+    "save",
+    "list_series",
+    "load_raw",
+    "load_slices",
+    "load_dicom",
+    "load_tiff",
+    "load_nrrd",
+    "load_metaimage",
+    "load_nifti",
+    "load_numpy",
 ]
 
 FORMATS = ("raw", "raw-slices", "dicom", "tiff", "nrrd", "metaimage", "nifti", "numpy")
@@ -77,11 +87,19 @@ def detect_format(path, **hints) -> str:
             return "tiff"
         if any(f.suffix.lower() == ".dcm" or _looks_dicom(f) for f in files[:50]):
             return "dicom"
-        if all(re.search(r"\.\d+$", f.name) for f in files if not f.name.startswith(".")
-               and f.suffix.lower() not in (".md", ".txt", ".info") and f.name != "SHA256SUMS"):
+        if all(
+            re.search(r"\.\d+$", f.name)
+            for f in files
+            if not f.name.startswith(".")
+            and f.suffix.lower() not in (".md", ".txt", ".info")
+            and f.name != "SHA256SUMS"
+        ):
             return "raw-slices"
-        raise FormatError(p, "cannot tell the format of this folder (expected DICOM files, TIFF "
-                          "slices or numbered raw slices)")
+        raise FormatError(
+            p,
+            "cannot tell the format of this folder (expected DICOM files, TIFF "
+            "slices or numbered raw slices)",
+        )
     if name.endswith((".nii", ".nii.gz")):
         return "nifti"
     if name.endswith((".nrrd", ".nhdr")):
@@ -96,11 +114,18 @@ def detect_format(path, **hints) -> str:
         return "dicom"
     if re.search(r"\.\d+$", name) and hints.get("dims") is None:
         return "raw-slices"
-    if name.endswith((".raw", ".bin", ".dat", ".img")) or parse_scivis_name(p.name) or hints.get("dims"):
+    if (
+        name.endswith((".raw", ".bin", ".dat", ".img"))
+        or parse_scivis_name(p.name)
+        or hints.get("dims")
+    ):
         return "raw"
-    raise FormatError(p, "unknown format; voxray reads DICOM, NIfTI (.nii/.nii.gz), NRRD (.nrrd/.nhdr), "
-                      "MetaImage (.mhd/.mha), TIFF, NumPy (.npy/.npz), raw (.raw with --dims/--dtype "
-                      "or name_XxYxZ_type.raw) and numbered raw slices (name.1, name.2, …)")
+    raise FormatError(
+        p,
+        "unknown format; voxray reads DICOM, NIfTI (.nii/.nii.gz), NRRD (.nrrd/.nhdr), "
+        "MetaImage (.mhd/.mha), TIFF, NumPy (.npy/.npz), raw (.raw with --dims/--dtype "
+        "or name_XxYxZ_type.raw) and numbered raw slices (name.1, name.2, …)",
+    )
 
 
 def load(path, format: str | None = None, **hints) -> Volume:
@@ -133,16 +158,28 @@ def load(path, format: str | None = None, **hints) -> Volume:
     elif fmt == "numpy":
         return load_numpy(path, key=key, **geo)
     else:
-        vol = {"tiff": load_tiff, "nrrd": load_nrrd, "metaimage": load_metaimage, "nifti": load_nifti}[fmt](path)
+        vol = {
+            "tiff": load_tiff,
+            "nrrd": load_nrrd,
+            "metaimage": load_metaimage,
+            "nifti": load_nifti,
+        }[fmt](path)
     if geo:
         vol = vol.with_geometry(**geo)
     return vol
 
 
 _WRITERS = {
-    ".nrrd": save_nrrd, ".nhdr": save_nrrd, ".mhd": save_metaimage, ".mha": save_metaimage,
-    ".nii": save_nifti, ".gz": save_nifti, ".tif": save_tiff, ".tiff": save_tiff,
-    ".npy": save_numpy, ".npz": save_numpy,
+    ".nrrd": save_nrrd,
+    ".nhdr": save_nrrd,
+    ".mhd": save_metaimage,
+    ".mha": save_metaimage,
+    ".nii": save_nifti,
+    ".gz": save_nifti,
+    ".tif": save_tiff,
+    ".tiff": save_tiff,
+    ".npy": save_numpy,
+    ".npz": save_numpy,
 }
 
 

@@ -12,10 +12,30 @@ from ..errors import LoadError
 from ..volume import Volume
 
 _DTYPES = {
-    "uint8": "u1", "u8": "u1", "uchar": "u1", "int8": "i1", "i8": "i1", "char": "i1",
-    "uint16": "u2", "u16": "u2", "ushort": "u2", "int16": "i2", "i16": "i2", "short": "i2",
-    "uint32": "u4", "u32": "u4", "uint": "u4", "int32": "i4", "i32": "i4", "int": "i4",
-    "float32": "f4", "f32": "f4", "float": "f4", "float64": "f8", "f64": "f8", "double": "f8",
+    "uint8": "u1",
+    "u8": "u1",
+    "uchar": "u1",
+    "int8": "i1",
+    "i8": "i1",
+    "char": "i1",
+    "uint16": "u2",
+    "u16": "u2",
+    "ushort": "u2",
+    "int16": "i2",
+    "i16": "i2",
+    "short": "i2",
+    "uint32": "u4",
+    "u32": "u4",
+    "uint": "u4",
+    "int32": "i4",
+    "i32": "i4",
+    "int": "i4",
+    "float32": "f4",
+    "f32": "f4",
+    "float": "f4",
+    "float64": "f8",
+    "f64": "f8",
+    "double": "f8",
 }
 
 
@@ -26,8 +46,11 @@ def parse_dtype(name, endian: str = "little", *, path="") -> np.dtype:
         try:
             dt = np.dtype(name)
         except TypeError:
-            raise LoadError(path, f"unknown voxel type {name!r}; use one of "
-                            "uint8, int8, uint16, int16, uint32, int32, float32, float64") from None
+            raise LoadError(
+                path,
+                f"unknown voxel type {name!r}; use one of "
+                "uint8, int8, uint16, int16, uint32, int32, float32, float64",
+            ) from None
         key = dt.name
         if key not in _DTYPES:
             raise LoadError(path, f"unsupported voxel type {name!r}")
@@ -51,7 +74,9 @@ def check_allocation(path, shape, dtype) -> int:
         for s in shape:
             s = int(s)
             if s <= 0:
-                raise LoadError(path, f"the header claims dims {tuple(shape)}: every size must be positive")
+                raise LoadError(
+                    path, f"the header claims dims {tuple(shape)}: every size must be positive"
+                )
             n *= s
     except (TypeError, ValueError) as e:
         if isinstance(e, LoadError):

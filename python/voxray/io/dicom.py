@@ -62,11 +62,15 @@ def _read_header(path: Path, *, strict: bool):
         return pydicom.dcmread(str(path), stop_before_pixels=True, force=not strict)
     except pydicom.errors.InvalidDicomError:
         if strict:
-            raise LoadError(path, "not a DICOM file (no DICM preamble and no recognisable header)") from None
+            raise LoadError(
+                path, "not a DICOM file (no DICM preamble and no recognisable header)"
+            ) from None
         return None
     except Exception as e:  # truncated or corrupt headers surface as many exception types
         if strict:
-            raise LoadError(path, f"corrupt or truncated DICOM header ({type(e).__name__}: {e})") from None
+            raise LoadError(
+                path, f"corrupt or truncated DICOM header ({type(e).__name__}: {e})"
+            ) from None
         return None
 
 
@@ -93,8 +97,10 @@ def _collect(path) -> list[Path]:
     p = require_file(path)
     if p.is_file():
         return [p]
-    files = sorted((f for f in p.rglob("*") if f.is_file() and f.name.upper() != "DICOMDIR"),
-                   key=lambda f: natural_key(str(f)))
+    files = sorted(
+        (f for f in p.rglob("*") if f.is_file() and f.name.upper() != "DICOMDIR"),
+        key=lambda f: natural_key(str(f)),
+    )
     if not files:
         raise LoadError(p, "the folder is empty")
     return files
@@ -134,8 +140,10 @@ def _groups(files: list[Path], source) -> list[_Group]:
         raise LoadError(source, f"no DICOM images found ({skipped} file(s) were not DICOM images)")
     for g in groups.values():
         if g.uid in incomplete:  # a member of an image series without an image: cut short
-            raise LoadError(incomplete[g.uid], "corrupt or truncated DICOM: the image size and pixel "
-                            "data are missing")
+            raise LoadError(
+                incomplete[g.uid],
+                "corrupt or truncated DICOM: the image size and pixel data are missing",
+            )
     out = list(groups.values())
     per_uid: dict[str, list[_Group]] = {}
     for g in out:
@@ -169,15 +177,19 @@ def _pixels(s: _Slice):
         ts = getattr(getattr(ds, "file_meta", None), "TransferSyntaxUID", None)
         name = getattr(ts, "name", str(ts))
         msg = str(e)
-        if ts is not None and getattr(ts, "is_compressed", False) and (
-            "handler" in msg.lower() or "plugin" in msg.lower() or "decoder" in msg.lower()
+        if (
+            ts is not None
+            and getattr(ts, "is_compressed", False)
+            and ("handler" in msg.lower() or "plugin" in msg.lower() or "decoder" in msg.lower())
         ):
             raise LoadError(
                 s.path,
                 f"pixel data use the compressed transfer syntax {name}, and no decoder plugin is "
                 "installed (pip install pylibjpeg pylibjpeg-libjpeg pylibjpeg-openjpeg, or gdcm)",
             ) from None
-        raise LoadError(s.path, f"cannot decode the pixel data ({type(e).__name__}: {msg})") from None
+        raise LoadError(
+            s.path, f"cannot decode the pixel data ({type(e).__name__}: {msg})"
+        ) from None
     if a.ndim == 3 and getattr(ds, "SamplesPerPixel", 1) > 1:
         raise LoadError(s.path, "colour (RGB) DICOM images are not scalar volumes")
     return ds, to_native(np.asarray(a))
@@ -192,7 +204,9 @@ def _rescale(ds, frame_ds=None):
         if pvt:
             src = pvt[0]
         if "RescaleSlope" in src or "RescaleIntercept" in src:
-            return float(getattr(src, "RescaleSlope", 1.0) or 1.0), float(getattr(src, "RescaleIntercept", 0.0) or 0.0)
+            return float(getattr(src, "RescaleSlope", 1.0) or 1.0), float(
+                getattr(src, "RescaleIntercept", 0.0) or 0.0
+            )
     return 1.0, 0.0
 
 
@@ -234,13 +248,18 @@ def _output(stored: np.ndarray, slopes, intercepts):
 def _spacing_from_positions(positions, normal, source):
     d = np.diff(np.asarray(positions) @ normal)
     if np.any(np.abs(d) < 1e-6):
-        raise LoadError(source, "two slices share the same position: the series holds several "
-                        "acquisitions (echoes, phases or repeats); split them before loading")
+        raise LoadError(
+            source,
+            "two slices share the same position: the series holds several "
+            "acquisitions (echoes, phases or repeats); split them before loading",
+        )
     step = float(np.median(d))
     if len(d) and (np.max(d) - np.min(d)) > 0.01 * abs(step) + 1e-3:
         warnings.warn(
             f"{source}: slice spacing varies from {np.min(d):.4g} to {np.max(d):.4g} mm "
-            f"(gaps or uneven slices); using the median {step:.4g} mm", stacklevel=3)
+            f"(gaps or uneven slices); using the median {step:.4g} mm",
+            stacklevel=3,
+        )
     return step
 
 
@@ -276,12 +295,23 @@ def _load_enhanced(s: _Slice, source) -> Volume:
         intercepts.append(ic)
     unit = _unit(ds)
     if ori is None or len(positions) != frames:
-        warnings.warn(f"{s.path}: enhanced DICOM without per-frame geometry; frames stacked at 1 mm",
-                      stacklevel=3)
+        warnings.warn(
+            f"{s.path}: enhanced DICOM without per-frame geometry; frames stacked at 1 mm",
+            stacklevel=3,
+        )
         data = _output(a, slopes, intercepts)
-        return Volume(data, (*spacing_xy, 1.0), unit=unit, modality=str(getattr(ds, "Modality", "")),
-                      description=str(getattr(ds, "SeriesDescription", "")),
-                      metadata={"format": "dicom", "path": str(source), "series": getattr(ds, "SeriesInstanceUID", "")})
+        return Volume(
+            data,
+            (*spacing_xy, 1.0),
+            unit=unit,
+            modality=str(getattr(ds, "Modality", "")),
+            description=str(getattr(ds, "SeriesDescription", "")),
+            metadata={
+                "format": "dicom",
+                "path": str(source),
+                "series": getattr(ds, "SeriesInstanceUID", ""),
+            },
+        )
     r, c = ori[:3], ori[3:]
     n = np.cross(r, c)
     order = np.argsort(np.asarray(positions) @ n, kind="stable")
@@ -292,11 +322,19 @@ def _load_enhanced(s: _Slice, source) -> Volume:
     dz = _spacing_from_positions(positions, n, s.path) if frames > 1 else 1.0
     data = _output(a, slopes, intercepts)
     return Volume(
-        np.ascontiguousarray(data), (*spacing_xy, dz), positions[0], np.column_stack([r, c, n]),
-        unit=unit, modality=str(getattr(ds, "Modality", "")),
+        np.ascontiguousarray(data),
+        (*spacing_xy, dz),
+        positions[0],
+        np.column_stack([r, c, n]),
+        unit=unit,
+        modality=str(getattr(ds, "Modality", "")),
         description=str(getattr(ds, "SeriesDescription", "")),
-        metadata={"format": "dicom", "path": str(source), "series": str(getattr(ds, "SeriesInstanceUID", "")),
-                  "enhanced": True},
+        metadata={
+            "format": "dicom",
+            "path": str(source),
+            "series": str(getattr(ds, "SeriesInstanceUID", "")),
+            "enhanced": True,
+        },
     )
 
 
@@ -322,8 +360,11 @@ def load_dicom(path, series: str | None = None, **meta) -> Volume:
         if len(chosen) > 1:
             chosen = [g for g in chosen if g.key == series]
         if not chosen:
-            raise LoadError(path, f"no series {series!r} here; the choices are:\n  " +
-                            "\n  ".join(g.describe() for g in groups))
+            raise LoadError(
+                path,
+                f"no series {series!r} here; the choices are:\n  "
+                + "\n  ".join(g.describe() for g in groups),
+            )
         g = chosen[0]
     elif len(groups) > 1:
         raise LoadError(
@@ -336,7 +377,9 @@ def load_dicom(path, series: str | None = None, **meta) -> Volume:
     first = g.slices[0]
     if int(getattr(first.ds, "NumberOfFrames", 1) or 1) > 1:
         if len(g.slices) > 1:
-            raise LoadError(path, "several multi-frame files in one series are not supported; load one file")
+            raise LoadError(
+                path, "several multi-frame files in one series are not supported; load one file"
+            )
         return _load_enhanced(first, path)
 
     no_geometry = [s for s in g.slices if s.position is None or s.orientation is None]
@@ -348,28 +391,54 @@ def load_dicom(path, series: str | None = None, **meta) -> Volume:
     info = {"format": "dicom", "path": str(path), "series": g.uid}
     if no_geometry:
         if len(g.slices) > 1:
-            raise LoadError(path, f"{len(no_geometry)} of {len(g.slices)} images lack ImagePositionPatient/"
-                            "ImageOrientationPatient, so they cannot be stacked into a volume")
+            raise LoadError(
+                path,
+                f"{len(no_geometry)} of {len(g.slices)} images lack ImagePositionPatient/"
+                "ImageOrientationPatient, so they cannot be stacked into a volume",
+            )
         sop = str(getattr(ds0, "SOPClassUID", ""))
         kind = "a secondary capture" if sop.startswith("1.2.840.10008.5.1.4.1.1.7") else "an image"
-        warnings.warn(f"{first.path}: {kind} without patient geometry; loaded as one slice at the "
-                      "origin with identity orientation", stacklevel=2)
+        warnings.warn(
+            f"{first.path}: {kind} without patient geometry; loaded as one slice at the "
+            "origin with identity orientation",
+            stacklevel=2,
+        )
         ds, a = _pixels(first)
         sl, ic = _rescale(ds)
         data = _output(a[np.newaxis], [sl], [ic])
         info["no_geometry"] = True
-        return Volume(data, (*spacing_xy, 1.0), unit=_unit(ds), modality=modality,
-                      description=description, metadata=info, **meta)
+        return Volume(
+            data,
+            (*spacing_xy, 1.0),
+            unit=_unit(ds),
+            modality=modality,
+            description=description,
+            metadata=info,
+            **meta,
+        )
 
     ori = g.slices[0].orientation
     r, c = ori[:3], ori[3:]
-    if abs(np.dot(r, c)) > 1e-3 or abs(np.linalg.norm(r) - 1) > 1e-3 or abs(np.linalg.norm(c) - 1) > 1e-3:
-        raise LoadError(first.path, f"ImageOrientationPatient {list(ori)} is not two orthonormal directions")
+    if (
+        abs(np.dot(r, c)) > 1e-3
+        or abs(np.linalg.norm(r) - 1) > 1e-3
+        or abs(np.linalg.norm(c) - 1) > 1e-3
+    ):
+        raise LoadError(
+            first.path, f"ImageOrientationPatient {list(ori)} is not two orthonormal directions"
+        )
     n = np.cross(r, c)
     g.slices.sort(key=lambda s: float(s.position @ n))
     positions = np.array([s.position for s in g.slices])
-    dz = _spacing_from_positions(positions, n, path) if len(g.slices) > 1 else float(
-        getattr(ds0, "SpacingBetweenSlices", None) or getattr(ds0, "SliceThickness", None) or 1.0)
+    dz = (
+        _spacing_from_positions(positions, n, path)
+        if len(g.slices) > 1
+        else float(
+            getattr(ds0, "SpacingBetweenSlices", None)
+            or getattr(ds0, "SliceThickness", None)
+            or 1.0
+        )
+    )
     rows, cols = int(ds0.Rows), int(ds0.Columns)
     bits = int(getattr(ds0, "BitsAllocated", 16) or 16)
     check_allocation(path, (len(g.slices), rows, cols), np.dtype(f"u{max(1, bits // 8)}"))
@@ -378,7 +447,9 @@ def load_dicom(path, series: str | None = None, **meta) -> Volume:
     for k, s in enumerate(g.slices):
         ds, a = _pixels(s)
         if a.shape != (rows, cols):
-            raise LoadError(s.path, f"image is {a.shape[1]}×{a.shape[0]}, the series is {cols}×{rows}")
+            raise LoadError(
+                s.path, f"image is {a.shape[1]}×{a.shape[0]}, the series is {cols}×{rows}"
+            )
         if stack is None:
             stack = np.empty((len(g.slices), rows, cols), dtype=a.dtype)
         elif a.dtype != stack.dtype:
@@ -390,5 +461,14 @@ def load_dicom(path, series: str | None = None, **meta) -> Volume:
         intercepts.append(ic)
     data = _output(stack, slopes, intercepts)
     info["files"] = len(g.slices)
-    return Volume(data, (*spacing_xy, dz), positions[0], np.column_stack([r, c, n]),
-                  unit=_unit(ds0), modality=modality, description=description, metadata=info, **meta)
+    return Volume(
+        data,
+        (*spacing_xy, dz),
+        positions[0],
+        np.column_stack([r, c, n]),
+        unit=_unit(ds0),
+        modality=modality,
+        description=description,
+        metadata=info,
+        **meta,
+    )

@@ -10,7 +10,9 @@ from pathlib import Path
 import numpy as np
 
 
-def save_dicom_series(volume, folder, *, modality: str = "CT", series_description: str = "voxray") -> Path:
+def save_dicom_series(
+    volume, folder, *, modality: str = "CT", series_description: str = "voxray"
+) -> Path:
     import pydicom
     from pydicom.dataset import FileDataset, FileMetaDataset
     from pydicom.uid import ExplicitVRLittleEndian, generate_uid
@@ -23,8 +25,10 @@ def save_dicom_series(volume, folder, *, modality: str = "CT", series_descriptio
     out.mkdir(parents=True, exist_ok=True)
     d = volume.direction
     if np.linalg.det(d) < 0:
-        raise ValueError("DICOM slices stack along row × column: a left-handed direction matrix "
-                         "cannot be written as a series")
+        raise ValueError(
+            "DICOM slices stack along row × column: a left-handed direction matrix "
+            "cannot be written as a series"
+        )
     a = volume.array
     if a.dtype.kind == "f" or a.dtype.itemsize > 2:
         raise ValueError(f"write {a.dtype} volumes as DICOM after converting to 16-bit integers")
@@ -38,7 +42,9 @@ def save_dicom_series(volume, folder, *, modality: str = "CT", series_descriptio
         meta.MediaStorageSOPClassUID = sop_class
         meta.MediaStorageSOPInstanceUID = generate_uid()
         meta.TransferSyntaxUID = ExplicitVRLittleEndian
-        ds = FileDataset(str(out / f"slice_{k + 1:04d}.dcm"), {}, file_meta=meta, preamble=b"\0" * 128)
+        ds = FileDataset(
+            str(out / f"slice_{k + 1:04d}.dcm"), {}, file_meta=meta, preamble=b"\0" * 128
+        )
         ds.SOPClassUID = sop_class
         ds.SOPInstanceUID = meta.MediaStorageSOPInstanceUID
         ds.StudyInstanceUID, ds.SeriesInstanceUID, ds.FrameOfReferenceUID = study, series, frame

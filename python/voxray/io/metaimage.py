@@ -14,8 +14,14 @@ from ..volume import Volume
 from ._common import check_allocation, require_file, to_native
 
 _TYPES = {
-    "MET_UCHAR": "u1", "MET_CHAR": "i1", "MET_USHORT": "u2", "MET_SHORT": "i2",
-    "MET_UINT": "u4", "MET_INT": "i4", "MET_FLOAT": "f4", "MET_DOUBLE": "f8",
+    "MET_UCHAR": "u1",
+    "MET_CHAR": "i1",
+    "MET_USHORT": "u2",
+    "MET_SHORT": "i2",
+    "MET_UINT": "u4",
+    "MET_INT": "i4",
+    "MET_FLOAT": "f4",
+    "MET_DOUBLE": "f8",
 }
 _NAMES = {np.dtype(v).name: k for k, v in _TYPES.items()}
 
@@ -67,11 +73,18 @@ def load_metaimage(path, **meta) -> Volume:
     et = fields.get("ElementType", "")
     if et not in _TYPES:
         raise LoadError(p, f"unknown ElementType {et!r}; expected one of {', '.join(_TYPES)}")
-    msb = fields.get("ElementByteOrderMSB", fields.get("BinaryDataByteOrderMSB", "False")).lower() == "true"
+    msb = (
+        fields.get("ElementByteOrderMSB", fields.get("BinaryDataByteOrderMSB", "False")).lower()
+        == "true"
+    )
     dt = np.dtype((">" if msb else "<") + _TYPES[et])
     nx, ny, nz = dims
     check_allocation(p, (nz, ny, nx), dt)
-    spacing = _nums(p, fields, "ElementSpacing", ndims) or _nums(p, fields, "ElementSize", ndims) or [1.0] * ndims
+    spacing = (
+        _nums(p, fields, "ElementSpacing", ndims)
+        or _nums(p, fields, "ElementSize", ndims)
+        or [1.0] * ndims
+    )
     origin = None
     for k in ("Offset", "Origin", "Position"):
         origin = origin or _nums(p, fields, k, ndims)
@@ -115,13 +128,18 @@ def load_metaimage(path, **meta) -> Volume:
             else:
                 start += header_size
             if size - start != need:
-                raise LoadError(src, f"file size does not match: expected {need} bytes of voxel data "
-                                f"after {start} header bytes, found {size - start}")
+                raise LoadError(
+                    src,
+                    f"file size does not match: expected {need} bytes of voxel data "
+                    f"after {start} header bytes, found {size - start}",
+                )
             f.seek(start)
             a = np.fromfile(f, dtype=dt, count=count)
     a = to_native(a).reshape(nz, ny, nx)
     try:
-        return Volume(a, spacing, origin, direction, metadata={"format": "metaimage", "path": str(p)}, **meta)
+        return Volume(
+            a, spacing, origin, direction, metadata={"format": "metaimage", "path": str(p)}, **meta
+        )
     except ValueError as e:
         raise LoadError(p, str(e)) from None
 
@@ -139,15 +157,20 @@ def save_metaimage(volume: Volume, path, compress: bool = False) -> Path:
         payload = zlib.compress(payload)
     d = volume.direction
     lines = [
-        "ObjectType = Image", "NDims = 3", "BinaryData = True", "BinaryDataByteOrderMSB = False",
+        "ObjectType = Image",
+        "NDims = 3",
+        "BinaryData = True",
+        "BinaryDataByteOrderMSB = False",
         f"CompressedData = {'True' if compress else 'False'}",
         *([f"CompressedDataSize = {len(payload)}"] if compress else []),
         "TransformMatrix = " + " ".join(repr(float(x)) for x in d.T.reshape(-1)),
         "Offset = " + " ".join(repr(x) for x in volume.origin),
-        "CenterOfRotation = 0 0 0", "AnatomicalOrientation = RAI",
+        "CenterOfRotation = 0 0 0",
+        "AnatomicalOrientation = RAI",
         "ElementSpacing = " + " ".join(repr(x) for x in volume.spacing),
         "DimSize = " + " ".join(str(n) for n in volume.dims),
-        f"ElementType = {_NAMES[a.dtype.name]}", f"ElementDataFile = {data_name}",
+        f"ElementType = {_NAMES[a.dtype.name]}",
+        f"ElementDataFile = {data_name}",
     ]
     header = ("\n".join(lines) + "\n").encode()
     if local:

@@ -29,7 +29,9 @@ def load_nifti(path, **meta) -> Volume:
     if len(shape) == 2:
         shape = (*shape, 1)
     if len(shape) != 3:
-        raise LoadError(p, f"only 3D scalar NIfTI volumes are supported, this one has shape {img.shape}")
+        raise LoadError(
+            p, f"only 3D scalar NIfTI volumes are supported, this one has shape {img.shape}"
+        )
     hdr = img.header
     check_allocation(p, shape[::-1], hdr.get_data_dtype())
     try:
@@ -50,8 +52,14 @@ def load_nifti(path, **meta) -> Volume:
     if np.any(spacing <= 0):
         raise LoadError(p, f"the affine has a zero-length axis: {img.affine.tolist()}")
     try:
-        return Volume(a, spacing, aff[:, 3] * scale, m / spacing,
-                      metadata={"format": "nifti", "path": str(p)}, **meta)
+        return Volume(
+            a,
+            spacing,
+            aff[:, 3] * scale,
+            m / spacing,
+            metadata={"format": "nifti", "path": str(p)},
+            **meta,
+        )
     except ValueError as e:
         raise LoadError(p, str(e)) from None
 

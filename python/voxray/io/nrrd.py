@@ -10,10 +10,14 @@ from ._common import check_allocation, require_file, to_native
 
 # NRRD space → sign flips that take it to LPS
 _SPACES = {
-    "left-posterior-superior": (1, 1, 1), "lps": (1, 1, 1),
-    "right-anterior-superior": (-1, -1, 1), "ras": (-1, -1, 1),
-    "left-anterior-superior": (1, -1, 1), "las": (1, -1, 1),
-    "scanner-xyz": (1, 1, 1), "3d-right-handed": (1, 1, 1),
+    "left-posterior-superior": (1, 1, 1),
+    "lps": (1, 1, 1),
+    "right-anterior-superior": (-1, -1, 1),
+    "ras": (-1, -1, 1),
+    "left-anterior-superior": (1, -1, 1),
+    "las": (1, -1, 1),
+    "scanner-xyz": (1, 1, 1),
+    "3d-right-handed": (1, 1, 1),
 }
 
 
@@ -38,7 +42,9 @@ def load_nrrd(path, **meta) -> Volume:
     if "space directions" in header and header["space directions"] is not None:
         sd = np.asarray(header["space directions"], dtype=float)
         if sd.shape != (3, 3) or not np.all(np.isfinite(sd)):
-            raise LoadError(p, f"space directions {header['space directions']!r} are not three 3-vectors")
+            raise LoadError(
+                p, f"space directions {header['space directions']!r} are not three 3-vectors"
+            )
         cols = (sd * flip).T  # row k of space directions is axis k's vector
         spacing = np.linalg.norm(cols, axis=0)
         direction = cols / spacing
@@ -48,8 +54,14 @@ def load_nrrd(path, **meta) -> Volume:
         direction = np.diag(flip)
     origin = np.asarray(header.get("space origin", [0.0, 0.0, 0.0]), dtype=float) * flip
     try:
-        return Volume(to_native(np.ascontiguousarray(data)), spacing, origin, direction,
-                      metadata={"format": "nrrd", "path": str(p)}, **meta)
+        return Volume(
+            to_native(np.ascontiguousarray(data)),
+            spacing,
+            origin,
+            direction,
+            metadata={"format": "nrrd", "path": str(p)},
+            **meta,
+        )
     except ValueError as e:
         raise LoadError(p, str(e)) from None
 
@@ -61,7 +73,15 @@ _NRRD_TYPES = {
     "u2": ("ushort", "unsigned short", "unsigned short int", "uint16", "uint16_t"),
     "i4": ("int", "signed int", "int32", "int32_t"),
     "u4": ("uint", "unsigned int", "uint32", "uint32_t"),
-    "i8": ("longlong", "long long", "long long int", "signed long long", "signed long long int", "int64", "int64_t"),
+    "i8": (
+        "longlong",
+        "long long",
+        "long long int",
+        "signed long long",
+        "signed long long int",
+        "int64",
+        "int64_t",
+    ),
     "u8": ("ulonglong", "unsigned long long", "unsigned long long int", "uint64", "uint64_t"),
     "f4": ("float",),
     "f8": ("double",),

@@ -14,7 +14,9 @@ from ._common import require_file, to_native
 _GEOMETRY = ("spacing", "origin", "direction")
 
 
-def load_numpy(path, key: str | None = None, spacing=None, origin=None, direction=None, **meta) -> Volume:
+def load_numpy(
+    path, key: str | None = None, spacing=None, origin=None, direction=None, **meta
+) -> Volume:
     p = require_file(path)
     geo = {}
     try:
@@ -24,7 +26,9 @@ def load_numpy(path, key: str | None = None, spacing=None, origin=None, directio
                 if key is None:
                     key = "data" if "data" in names else (names[0] if len(names) == 1 else None)
                 if key is None or key not in z.files:
-                    raise LoadError(p, f"pick the array with key=...; the file holds {', '.join(z.files)}")
+                    raise LoadError(
+                        p, f"pick the array with key=...; the file holds {', '.join(z.files)}"
+                    )
                 a = z[key]
                 geo = {n: z[n] for n in _GEOMETRY if n in z.files}
         else:
@@ -41,8 +45,14 @@ def load_numpy(path, key: str | None = None, spacing=None, origin=None, directio
     origin = origin if origin is not None else geo.get("origin", (0.0, 0.0, 0.0))
     direction = direction if direction is not None else geo.get("direction")
     try:
-        return Volume(to_native(a), spacing, origin, direction,
-                      metadata={"format": "numpy", "path": str(p), **({"key": key} if key else {})}, **meta)
+        return Volume(
+            to_native(a),
+            spacing,
+            origin,
+            direction,
+            metadata={"format": "numpy", "path": str(p), **({"key": key} if key else {})},
+            **meta,
+        )
     except ValueError as e:
         raise LoadError(p, str(e)) from None
 
@@ -52,6 +62,11 @@ def save_numpy(volume: Volume, path) -> Path:
     if p.suffix.lower() == ".npy":
         np.save(str(p), volume.array)
     else:
-        np.savez_compressed(str(p), data=volume.array, spacing=np.array(volume.spacing),
-                            origin=np.array(volume.origin), direction=volume.direction)
+        np.savez_compressed(
+            str(p),
+            data=volume.array,
+            spacing=np.array(volume.spacing),
+            origin=np.array(volume.origin),
+            direction=volume.direction,
+        )
     return p

@@ -92,15 +92,22 @@ def slice_series_files(path) -> list[Path]:
         files = [f for f in p.iterdir() if f.is_file() and _NUMBERED.match(f.name)]
         stems = {_NUMBERED.match(f.name)[1] for f in files}
         if len(stems) > 1:
-            raise LoadError(p, f"the folder holds several numbered series ({', '.join(sorted(stems))}); "
-                            "pass one file or the prefix of the one you want")
+            raise LoadError(
+                p,
+                f"the folder holds several numbered series ({', '.join(sorted(stems))}); "
+                "pass one file or the prefix of the one you want",
+            )
     else:
         m = _NUMBERED.match(p.name)
         stems = {m[1]} if (m and p.exists()) else {p.name, p.name + "."}
         parent = p.parent
         if not parent.is_dir():
             raise LoadError(p, "no such file or directory")
-        files = [f for f in parent.iterdir() if f.is_file() and (g := _NUMBERED.match(f.name)) and g[1] in stems]
+        files = [
+            f
+            for f in parent.iterdir()
+            if f.is_file() and (g := _NUMBERED.match(f.name)) and g[1] in stems
+        ]
     if not files:
         raise LoadError(p, "no numbered slice files found (expected names like name.1, name.2, …)")
     files.sort(key=lambda f: natural_key(f.name))
@@ -150,7 +157,9 @@ def load_slices(
         n = size - offset
         side = int(round((n / itemsize) ** 0.5))
         if side * side * itemsize != n:
-            raise LoadError(first, f"cannot infer the slice size from {size} bytes: pass dims=(nx, ny)")
+            raise LoadError(
+                first, f"cannot infer the slice size from {size} bytes: pass dims=(nx, ny)"
+            )
         nx = ny = side
     else:
         d = tuple(int(x) for x in dims)
@@ -161,10 +170,15 @@ def load_slices(
         if itemsize == 1:
             endian = "little"
         else:
-            probe = read_exact(files[len(files) // 2], offset, nx * ny, parse_dtype(dtype, "little"))
+            probe = read_exact(
+                files[len(files) // 2], offset, nx * ny, parse_dtype(dtype, "little")
+            )
             endian = _guess_endian(probe.view(np.uint16) if itemsize == 2 else probe)
-            warnings.warn(f"{path}: byte order not given; the data look {endian}-endian "
-                          "(pass endian=... / --endian to set it)", stacklevel=2)
+            warnings.warn(
+                f"{path}: byte order not given; the data look {endian}-endian "
+                "(pass endian=... / --endian to set it)",
+                stacklevel=2,
+            )
     dt = parse_dtype(dtype, endian, path=first)
     check_allocation(path, (len(files), ny, nx), dt)
     out = np.empty((len(files), ny, nx), dtype=dt.newbyteorder("="))

@@ -13,10 +13,22 @@ from ._common import check_allocation, natural_key, require_file, to_native
 
 # ImageJ unit names → millimetres per unit
 _UNITS = {
-    "mm": 1.0, "millimeter": 1.0, "millimetre": 1.0,
-    "um": 1e-3, "µm": 1e-3, "\u00b5m": 1e-3, "micron": 1e-3, "microns": 1e-3, "micrometer": 1e-3,
-    "nm": 1e-6, "nanometer": 1e-6, "cm": 10.0, "centimeter": 10.0, "m": 1e3, "meter": 1e3,
-    "inch": 25.4, "in": 25.4,
+    "mm": 1.0,
+    "millimeter": 1.0,
+    "millimetre": 1.0,
+    "um": 1e-3,
+    "µm": 1e-3,
+    "micron": 1e-3,
+    "microns": 1e-3,
+    "micrometer": 1e-3,
+    "nm": 1e-6,
+    "nanometer": 1e-6,
+    "cm": 10.0,
+    "centimeter": 10.0,
+    "m": 1e3,
+    "meter": 1e3,
+    "inch": 25.4,
+    "in": 25.4,
 }
 _TIFF_EXT = (".tif", ".tiff")
 
@@ -26,7 +38,7 @@ def _resolution(page, tag):
     if t is None:
         return None
     v = t.value
-    num, den = (v if isinstance(v, tuple) else (v, 1))
+    num, den = v if isinstance(v, tuple) else (v, 1)
     return (num / den) if den else None
 
 
@@ -58,7 +70,10 @@ def load_tiff(path, **meta) -> Volume:
     p = require_file(path)
     files = [p]
     if p.is_dir():
-        files = sorted((f for f in p.iterdir() if f.suffix.lower() in _TIFF_EXT), key=lambda f: natural_key(f.name))
+        files = sorted(
+            (f for f in p.iterdir() if f.suffix.lower() in _TIFF_EXT),
+            key=lambda f: natural_key(f.name),
+        )
         if not files:
             raise LoadError(p, "no .tif/.tiff files in the folder")
     try:
@@ -74,8 +89,11 @@ def load_tiff(path, **meta) -> Volume:
                 squeeze = [i for i, ax in enumerate(axes) if ax in "CTQI" and shape[i] == 1]
                 keep = [ax for i, ax in enumerate(axes) if i not in squeeze]
                 if any(ax in "CT" for ax in keep):
-                    raise LoadError(p, f"the TIFF has axes {axes} {shape}: several channels or time "
-                                    "points; extract one channel first")
+                    raise LoadError(
+                        p,
+                        f"the TIFF has axes {axes} {shape}: several channels or time "
+                        "points; extract one channel first",
+                    )
                 check_allocation(p, shape, series.dtype)
                 a = series.asarray()
                 a = a.reshape([s for i, s in enumerate(shape) if i not in squeeze])
@@ -105,7 +123,9 @@ def load_tiff(path, **meta) -> Volume:
     if "voxray_spacing" in ij:
         spacing = _floats(ij.get("voxray_spacing"), 3) or spacing
     return Volume(
-        np.ascontiguousarray(to_native(a)), spacing, origin,
+        np.ascontiguousarray(to_native(a)),
+        spacing,
+        origin,
         None if direction is None else np.reshape(direction, (3, 3)),
         metadata={"format": "tiff", "path": str(p), "file_unit": unit, "pages": a.shape[0]},
         **meta,
@@ -132,9 +152,14 @@ def save_tiff(volume: Volume, path) -> Path:
     if a.dtype.name in ("int8", "uint32", "int32", "float64"):
         raise ValueError(f"ImageJ TIFF cannot store {a.dtype}; convert it first")
     tifffile.imwrite(
-        str(path), a, imagej=True, resolution=(1.0 / sx, 1.0 / sy),
+        str(path),
+        a,
+        imagej=True,
+        resolution=(1.0 / sx, 1.0 / sy),
         metadata={
-            "spacing": sz, "unit": "mm", "axes": "ZYX",
+            "spacing": sz,
+            "unit": "mm",
+            "axes": "ZYX",
             "voxray_spacing": ",".join(repr(x) for x in volume.spacing),
             "voxray_origin": ",".join(repr(x) for x in volume.origin),
             "voxray_direction": ",".join(repr(float(x)) for x in volume.direction.reshape(-1)),

@@ -81,7 +81,8 @@ fn classify_at<T: Voxel>(
             if a <= 0.0 {
                 return None;
             }
-            let color = [(ac[0] / a).clamp(0.0, 1.0), (ac[1] / a).clamp(0.0, 1.0), (ac[2] / a).clamp(0.0, 1.0)];
+            let color =
+                [(ac[0] / a).clamp(0.0, 1.0), (ac[1] / a).clamp(0.0, 1.0), (ac[2] / a).clamp(0.0, 1.0)];
             Optical { kappa: cls.kappa_of(a), color }
         }
     };

@@ -27,6 +27,17 @@ pub fn integrate_projection<T: Voxel>(
         ProjectionKind::Average => 0.0,
     };
     let mut weight = 0.0f32;
+    if kind != ProjectionKind::Average && ray.t1 > ray.t0 {
+        // The extremes of a ray often sit where it enters or leaves the box (a ramp, a cut
+        // object), which segment midpoints never reach: look there too.
+        for t in [ray.t0, ray.t1] {
+            let v = s.sample(ray.at(t));
+            if !v.is_nan() {
+                best = if kind == ProjectionKind::Max { best.max(v) } else { best.min(v) };
+                weight = weight.max(f32::MIN_POSITIVE);
+            }
+        }
+    }
     for k in 0..segs.count() {
         let (t, len) = segs.get(k);
         if len <= 0.0 {

@@ -82,7 +82,12 @@ fn absorption_and_emission_only_slabs() {
     let kappa = -(1.0 - alpha).ln();
     let bg = [0.5f32, 0.25, 1.0];
     for step in [0.3, 1.0] {
-        let st = RenderSettings { optical: OpticalModel::Absorption, background: bg, early_termination: 1.0, ..settings(step) };
+        let st = RenderSettings {
+            optical: OpticalModel::Absorption,
+            background: bg,
+            early_termination: 1.0,
+            ..settings(step)
+        };
         let p = render(&v, &cam, Some(&cls), &st, None).unwrap().pixel(2, 2);
         let a = 1.0 - (-kappa * l).exp();
         assert!((p[3] - a).abs() < 1e-4);
@@ -103,8 +108,12 @@ fn absorption_and_emission_only_slabs() {
 #[test]
 fn front_to_back_equals_back_to_front() {
     // A non-constant volume, a perspective view, several TFs.
-    let g = Geometry::new([20, 18, 16], [1.0, 0.8, 1.3], [3.0, -2.0, 1.0], math::rotation([1.0, 2.0, 0.5], 0.4)).unwrap();
-    let v = Volume::from_fn(g, |x, y, z| ((x as f32 * 0.7).sin() + (y as f32 * 0.3).cos() + z as f32 * 0.05) * 100.0);
+    let g =
+        Geometry::new([20, 18, 16], [1.0, 0.8, 1.3], [3.0, -2.0, 1.0], math::rotation([1.0, 2.0, 0.5], 0.4))
+            .unwrap();
+    let v = Volume::from_fn(g, |x, y, z| {
+        ((x as f32 * 0.7).sin() + (y as f32 * 0.3).cos() + z as f32 * 0.05) * 100.0
+    });
     let tf = TransferFunction::new(
         vec![(-100.0, [1.0, 0.0, 0.0]), (0.0, [0.0, 1.0, 0.0]), (150.0, [0.2, 0.3, 1.0])],
         vec![(-200.0, 0.0), (0.0, 0.3), (100.0, 0.05), (200.0, 0.6)],
@@ -113,9 +122,17 @@ fn front_to_back_equals_back_to_front() {
     let cls = Classifier::new(vec![tf], 1.0).unwrap();
     let cam = Camera::orbit(v.geometry(), 30.0, 20.0, 0.0, 1.0, true).unwrap();
     for filter in [Filter::Trilinear, Filter::CatmullRom] {
-        let base = RenderSettings { width: 24, height: 20, filter, early_termination: 1.0, ..Default::default() };
+        let base =
+            RenderSettings { width: 24, height: 20, filter, early_termination: 1.0, ..Default::default() };
         let f2b = render(&v, &cam, Some(&cls), &base, None).unwrap();
-        let b2f = render(&v, &cam, Some(&cls), &RenderSettings { compositing: Compositing::BackToFront, ..base.clone() }, None).unwrap();
+        let b2f = render(
+            &v,
+            &cam,
+            Some(&cls),
+            &RenderSettings { compositing: Compositing::BackToFront, ..base.clone() },
+            None,
+        )
+        .unwrap();
         let max_diff = f2b.rgba.iter().zip(&b2f.rgba).map(|(a, b)| (a - b).abs()).fold(0.0, f32::max);
         assert!(max_diff < 1e-4, "{max_diff}");
         assert!(f2b.rgba.iter().skip(3).step_by(4).any(|&a| a > 0.5), "the scene is not empty");
@@ -127,8 +144,11 @@ fn early_termination_stops_at_the_threshold() {
     let v = constant([5, 5, 41], [1.0; 3], 0.0);
     let cls = Classifier::new(vec![flat_tf([1.0; 3], 0.5)], 1.0).unwrap();
     let cam = axis_camera(v.geometry(), 2);
-    let full = render(&v, &cam, Some(&cls), &RenderSettings { early_termination: 1.0, ..settings(1.0) }, None).unwrap();
-    let et = render(&v, &cam, Some(&cls), &RenderSettings { early_termination: 0.9, ..settings(1.0) }, None).unwrap();
+    let full =
+        render(&v, &cam, Some(&cls), &RenderSettings { early_termination: 1.0, ..settings(1.0) }, None)
+            .unwrap();
+    let et = render(&v, &cam, Some(&cls), &RenderSettings { early_termination: 0.9, ..settings(1.0) }, None)
+        .unwrap();
     let (a_full, a_et) = (full.pixel(1, 1)[3], et.pixel(1, 1)[3]);
     assert!(a_full > 0.999);
     assert!((0.9..0.96).contains(&a_et), "{a_et}");
@@ -141,7 +161,13 @@ fn mip_nearest_axis_aligned_equals_max_along_axis() {
     let v = Volume::from_fn(g.clone(), |x, y, z| ((x * 37 + y * 11 + z * 53) % 17) as u8 * 10);
     // Orthographic view down −z, pixel centres on voxel centres.
     let c = [(nx - 1) as f64 / 2.0, (ny - 1) as f64 / 2.0, (nz - 1) as f64 / 2.0];
-    let cam = Camera::look_at([c[0], c[1], 100.0], c, [0.0, 1.0, 0.0], Projection::Orthographic { parallel_scale: ny as f64 / 2.0 }).unwrap();
+    let cam = Camera::look_at(
+        [c[0], c[1], 100.0],
+        c,
+        [0.0, 1.0, 0.0],
+        Projection::Orthographic { parallel_scale: ny as f64 / 2.0 },
+    )
+    .unwrap();
     for kind in [ProjectionKind::Max, ProjectionKind::Min] {
         let st = RenderSettings {
             width: nx,
@@ -156,7 +182,11 @@ fn mip_nearest_axis_aligned_equals_max_along_axis() {
             for px in 0..nx {
                 let y = ny - 1 - py; // image rows go down, +y goes up
                 let col = (0..nz).map(|z| v.get(px, y, z) as f32);
-                let want = if kind == ProjectionKind::Max { col.fold(f32::MIN, f32::max) } else { col.fold(f32::MAX, f32::min) };
+                let want = if kind == ProjectionKind::Max {
+                    col.fold(f32::MIN, f32::max)
+                } else {
+                    col.fold(f32::MAX, f32::min)
+                };
                 let grey = want.clamp(0.0, 1.0);
                 assert_eq!(img.pixel(px, py), [grey, grey, grey, 1.0]);
             }
@@ -166,7 +196,11 @@ fn mip_nearest_axis_aligned_equals_max_along_axis() {
         let img = render(&v, &cam, None, &st, None).unwrap();
         for px in 0..nx {
             let col = (0..nz).map(|z| v.get(px, ny - 1, z) as f32);
-            let want = if kind == ProjectionKind::Max { col.fold(f32::MIN, f32::max) } else { col.fold(f32::MAX, f32::min) };
+            let want = if kind == ProjectionKind::Max {
+                col.fold(f32::MIN, f32::max)
+            } else {
+                col.fold(f32::MAX, f32::min)
+            };
             assert_eq!(img.pixel(px, 0)[0], want / 256.0);
         }
     }
@@ -177,7 +211,11 @@ fn average_projection_of_a_linear_ramp() {
     let g = Geometry::unit([3, 3, 11]);
     let v = Volume::from_fn(g.clone(), |_, _, z| z as f32);
     let cam = axis_camera(&g, 2);
-    let st = RenderSettings { mode: Mode::Projection(ProjectionKind::Average), window_level: Some((10.0, 5.0)), ..settings(0.37) };
+    let st = RenderSettings {
+        mode: Mode::Projection(ProjectionKind::Average),
+        window_level: Some((10.0, 5.0)),
+        ..settings(0.37)
+    };
     let p = render(&v, &cam, None, &st, None).unwrap().pixel(1, 1);
     assert!((p[0] - 0.5).abs() < 1e-4, "{p:?}"); // mean of z over [0, 10] is 5
 }
@@ -186,7 +224,13 @@ fn average_projection_of_a_linear_ramp() {
 fn misses_have_zero_alpha_and_the_background() {
     let v = constant([4, 4, 4], [1.0; 3], 0.0);
     let cls = Classifier::new(vec![flat_tf([1.0; 3], 1.0)], 1.0).unwrap();
-    let cam = Camera::look_at([100.0, 100.0, 100.0], [200.0, 100.0, 100.0], [0.0, 1.0, 0.0], Projection::Perspective { view_angle: 10.0 }).unwrap();
+    let cam = Camera::look_at(
+        [100.0, 100.0, 100.0],
+        [200.0, 100.0, 100.0],
+        [0.0, 1.0, 0.0],
+        Projection::Perspective { view_angle: 10.0 },
+    )
+    .unwrap();
     let st = RenderSettings { background: [0.1, 0.2, 0.3], ..settings(0.5) };
     assert_eq!(render(&v, &cam, Some(&cls), &st, None).unwrap().pixel(0, 0), [0.1, 0.2, 0.3, 0.0]);
     let st = RenderSettings { mode: Mode::Projection(ProjectionKind::Max), ..st };
@@ -210,7 +254,11 @@ fn identical_for_any_thread_count_and_run() {
     let cam = Camera::orbit(v.geometry(), 10.0, 30.0, 5.0, 1.2, true).unwrap();
     let st = RenderSettings { width: 37, height: 29, seed: 42, ..Default::default() };
     let run = |n: usize| {
-        rayon::ThreadPoolBuilder::new().num_threads(n).build().unwrap().install(|| render(&v, &cam, Some(&cls), &st, None).unwrap())
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(n)
+            .build()
+            .unwrap()
+            .install(|| render(&v, &cam, Some(&cls), &st, None).unwrap())
     };
     let one = run(1);
     assert_eq!(one.rgba, run(2).rgba);
@@ -230,15 +278,33 @@ fn pre_and_post_classification_agree_on_a_linear_tf_of_a_smooth_field() {
     let tf = TransferFunction::new(vec![(0.0, [1.0, 0.5, 0.25])], vec![(0.0, 0.0), (33.0, 0.33)]).unwrap();
     let cls = Classifier::new(vec![tf], 1.0).unwrap();
     let cam = Camera::orbit(&g, 20.0, 10.0, 0.0, 1.0, false).unwrap();
-    let post = render(&v, &cam, Some(&cls), &RenderSettings { width: 16, height: 16, ..Default::default() }, None).unwrap();
-    let pre = render(&v, &cam, Some(&cls), &RenderSettings { width: 16, height: 16, classification: Classification::Pre, ..Default::default() }, None).unwrap();
+    let post =
+        render(&v, &cam, Some(&cls), &RenderSettings { width: 16, height: 16, ..Default::default() }, None)
+            .unwrap();
+    let pre = render(
+        &v,
+        &cam,
+        Some(&cls),
+        &RenderSettings { width: 16, height: 16, classification: Classification::Pre, ..Default::default() },
+        None,
+    )
+    .unwrap();
     let d = post.rgba.iter().zip(&pre.rgba).map(|(a, b)| (a - b).abs()).fold(0.0, f32::max);
     assert!(d < 1e-4, "{d}");
     // A step TF makes them differ: pre-classification smooths the step.
     let step = TransferFunction::new(vec![(0.0, [1.0; 3])], vec![(16.4, 0.0), (16.6, 0.8)]).unwrap();
     let cls = Classifier::new(vec![step], 1.0).unwrap();
-    let post = render(&v, &cam, Some(&cls), &RenderSettings { width: 16, height: 16, ..Default::default() }, None).unwrap();
-    let pre = render(&v, &cam, Some(&cls), &RenderSettings { width: 16, height: 16, classification: Classification::Pre, ..Default::default() }, None).unwrap();
+    let post =
+        render(&v, &cam, Some(&cls), &RenderSettings { width: 16, height: 16, ..Default::default() }, None)
+            .unwrap();
+    let pre = render(
+        &v,
+        &cam,
+        Some(&cls),
+        &RenderSettings { width: 16, height: 16, classification: Classification::Pre, ..Default::default() },
+        None,
+    )
+    .unwrap();
     let d = post.rgba.iter().zip(&pre.rgba).map(|(a, b)| (a - b).abs()).fold(0.0, f32::max);
     assert!(d > 1e-3);
 }
@@ -253,9 +319,21 @@ fn rotated_volume_renders_like_its_axis_aligned_twin() {
     let v0 = Volume::from_fn(g0.clone(), f);
     let v1 = Volume::from_fn(g1.clone(), f);
     let cls = Classifier::new(vec![TransferFunction::ramp(0.0, 20.0, 0.2).unwrap()], 1.0).unwrap();
-    let c0 = Camera::look_at([30.0, 20.0, 40.0], [4.5, 2.75, 7.0], [0.0, 1.0, 0.0], Projection::Perspective { view_angle: 40.0 }).unwrap();
+    let c0 = Camera::look_at(
+        [30.0, 20.0, 40.0],
+        [4.5, 2.75, 7.0],
+        [0.0, 1.0, 0.0],
+        Projection::Perspective { view_angle: 40.0 },
+    )
+    .unwrap();
     let to1 = |p: V3| math::add([5.0, 6.0, 7.0], math::mat_vec(&r, p));
-    let c1 = Camera::look_at(to1(c0.position), to1(c0.focal_point), math::mat_vec(&r, [0.0, 1.0, 0.0]), c0.projection).unwrap();
+    let c1 = Camera::look_at(
+        to1(c0.position),
+        to1(c0.focal_point),
+        math::mat_vec(&r, [0.0, 1.0, 0.0]),
+        c0.projection,
+    )
+    .unwrap();
     let st = RenderSettings { width: 20, height: 20, ..Default::default() };
     let i0 = render(&v0, &c0, Some(&cls), &st, None).unwrap();
     let i1 = render(&v1, &c1, Some(&cls), &st, None).unwrap();

@@ -63,11 +63,7 @@ impl<'a, T: Voxel> Sampler<'a, T> {
 
     #[inline(always)]
     fn nearest(&self, q: [f32; 3]) -> f32 {
-        self.at(
-            (q[0] + 0.5).floor() as isize,
-            (q[1] + 0.5).floor() as isize,
-            (q[2] + 0.5).floor() as isize,
-        )
+        self.at((q[0] + 0.5).floor() as isize, (q[1] + 0.5).floor() as isize, (q[2] + 0.5).floor() as isize)
     }
 
     #[inline(always)]

@@ -79,13 +79,16 @@ fn bspline_reproduces_linear_functions_and_smooths() {
         assert!((s.sample(q) - want).abs() < 2e-4);
     }
     // A spike is smoothed: the B-spline does not pass through the samples (weights 1/6 2/3 1/6).
-    let spike = Volume::from_fn(Geometry::unit([5, 5, 5]), |x, y, z| {
-        if (x, y, z) == (2, 2, 2) {
-            1.0f32
-        } else {
-            0.0
-        }
-    });
+    let spike = Volume::from_fn(
+        Geometry::unit([5, 5, 5]),
+        |x, y, z| {
+            if (x, y, z) == (2, 2, 2) {
+                1.0f32
+            } else {
+                0.0
+            }
+        },
+    );
     let b = Sampler::new(&spike, Filter::BSpline);
     assert!((b.sample([2.0, 2.0, 2.0]) - (2.0f32 / 3.0).powi(3)).abs() < 1e-6);
 }
@@ -141,7 +144,8 @@ fn catmull_rom_beats_trilinear_on_marschner_lobb() {
         let e: f64 = pts
             .iter()
             .map(|q| {
-                let want = marschner_lobb(-1.0 + q[0] as f64 * h, -1.0 + q[1] as f64 * h, -1.0 + q[2] as f64 * h);
+                let want =
+                    marschner_lobb(-1.0 + q[0] as f64 * h, -1.0 + q[1] as f64 * h, -1.0 + q[2] as f64 * h);
                 (s.sample(*q) as f64 - want).powi(2)
             })
             .sum();

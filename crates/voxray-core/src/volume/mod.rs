@@ -115,8 +115,14 @@ impl Geometry {
 
     /// Axis-aligned world bounds `[xmin, xmax, ymin, ymax, zmin, zmax]` (as VTK's GetBounds).
     pub fn world_bounds(&self) -> [f64; 6] {
-        let mut b = [f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY,
-            f64::INFINITY, f64::NEG_INFINITY];
+        let mut b = [
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+        ];
         for c in self.world_corners() {
             for k in 0..3 {
                 b[2 * k] = b[2 * k].min(c[k]);

@@ -1,0 +1,301 @@
+"""voxray.render through Python: closed-form answers, determinism, the interface, bad input."""
+
+import json
+
+import numpy as np
+import pytest
+
+import voxray
+from voxray import Camera, TransferFunction
+
+from .conftest import shared
+
+
+def _slab(spacing=(1, 1, 1), dims=(9, 9, 9), value=1.0):
+    nx, ny, nz = dims
+    return voxray.Volume(np.full((nz, ny, nx), value, np.float32), spacing=spacing)
+
+
+def _axis_camera(vol, axis):
+    lo = np.zeros(3)
+    hi = np.asarray(vol.extent)
+    c = (lo + hi) / 2
+    pos = c.copy()
+    pos[axis] += 500
+    up = (0, 0, 1) if axis == 1 else (0, 1, 0)
+    return Camera.look_at(pos, c, up, projection="orthographic", parallel_scale=0.5)
+
+
+def _flat(rgb, alpha):
+    return TransferFunction(color=[(0, *rgb)], opacity=[(0, alpha)])
+
+
+@pytest.mark.parametrize("step_voxels", [0.1, 0.5, 1.0, 0.37, 1.7])
+def test_constant_slab_closed_form(step_voxels):
+    vol = _slab()
+    c, alpha = (0.9, 0.4, 0.2), 0.08
+    img = voxray.render(
+        vol,
+        tf=_flat(c, alpha),
+        camera=_axis_camera(vol, 2),
+        size=(4, 4),
+        step=step_voxels,
+        early_termination=1.0,
+    )
+    want = 1 - (1 - alpha) ** 8.0  # L = 8 mm, Δs₀ = 1 mm
+    assert img.shape == (4, 4, 4) and img.dtype == np.float32
+    assert np.allclose(img[..., 3], want, atol=1e-3)
+    assert np.allclose(img[..., :3], np.multiply(c, want), atol=1e-3)
+
+
+@pytest.mark.parametrize("axis", [0, 1, 2])
+def test_anisotropic_slab_along_each_axis(axis):
+    vol = _slab(spacing=(1, 1, 3), dims=(6, 7, 5))
+    length = [5.0, 6.0, 12.0][axis]
+    for step in (0.37, 1.7):
+        img = voxray.render(
+            vol,
+            tf=_flat((1, 1, 1), 0.1),
+            camera=_axis_camera(vol, axis),
+            size=(3, 3),
+            step=step,
+            early_termination=1.0,
+        )
+        assert abs(img[1, 1, 3] - (1 - 0.9**length)) < 1e-3
+
+
+def test_optical_models_and_background():
+    vol = _slab(dims=(5, 5, 11))
+    cam = _axis_camera(vol, 2)
+    tf = _flat((0.2, 0.4, 0.8), 0.2)
+    kappa = -np.log(0.8)
+    a = voxray.render(
+        vol,
+        tf=tf,
+        camera=cam,
+        size=(2, 2),
+        optical_model="absorption",
+        background=(1, 1, 1),
+        early_termination=1.0,
+    )
+    assert np.allclose(a[..., 3], 1 - np.exp(-kappa * 10), atol=1e-4)
+    assert np.allclose(a[..., :3], np.exp(-kappa * 10), atol=1e-4)  # the dimmed white background
+    e = voxray.render(vol, tf=tf, camera=cam, size=(2, 2), optical_model="emission")
+    assert np.allclose(e[..., 3], 0)
+    assert np.allclose(e[0, 0, :3], np.multiply((0.2, 0.4, 0.8), kappa * 10), rtol=1e-3)
+    assert e.max() > 1  # not clamped
+
+
+def test_step_size_does_not_change_the_image():
+    vol = voxray.datasets.phantom("ct", 48)
+    cam = Camera.orbit(vol, azimuth=20, elevation=10)
+    fine = voxray.render(vol, tf="ct-bone", camera=cam, size=(48, 48), step=0.1, jitter=False)
+    coarse = voxray.render(vol, tf="ct-bone", camera=cam, size=(48, 48), step=0.5)
+    assert fine[..., 3].max() > 0.5
+    assert np.abs(fine - coarse).mean() < 0.01
+
+
+def test_front_to_back_equals_back_to_front():
+    vol = voxray.datasets.phantom("ct", 40)
+    kw = dict(
+        tf="ct-bone-skin", camera=Camera.orbit(vol, 40, 30), size=(40, 40), early_termination=1.0
+    )
+    f2b = voxray.render(vol, **kw)
+    b2f = voxray.render(vol, compositing="back-to-front", **kw)
+    assert np.abs(f2b - b2f).max() < 1e-4
+
+
+def test_mip_equals_numpy_max():
+    rng = np.random.default_rng(3)
+    a = rng.integers(0, 1000, size=(9, 5, 7)).astype(np.uint16)  # nz=9, ny=5, nx=7
+    vol = voxray.Volume(a)
+    c = np.asarray(vol.extent) / 2
+    cam = Camera.look_at(
+        (c[0], c[1], 100), c, (0, 1, 0), projection="orthographic", parallel_scale=2.5
+    )
+    for mode, f in (("mip", np.max), ("minip", np.min)):
+        img = voxray.render(
+            vol, mode=mode, camera=cam, size=(7, 5), interpolation="nearest", window=1000, level=500
+        )
+        want = f(a, axis=0)[::-1].astype(np.float32) / np.float32(1000)  # rows go down, +y up
+        assert np.array_equal(img[..., 0], want)
+        assert np.all(img[..., 3] == 1)
+
+
+def test_average_projection_and_window_level():
+    a = np.broadcast_to(np.arange(11, dtype=np.float32)[:, None, None], (11, 3, 3)).copy()
+    vol = voxray.Volume(a)
+    img = voxray.render(
+        vol, mode="average", camera=_axis_camera(vol, 2), size=(2, 2), window=10, level=5
+    )
+    assert np.allclose(img[..., 0], 0.5, atol=1e-4)
+    img = voxray.render(
+        vol, mode="mip", camera=_axis_camera(vol, 2), size=(2, 2), window=4, level=8
+    )
+    assert np.allclose(img[..., 0], 1.0)  # the maximum, 10, sits where the rays leave the box
+    img = voxray.render(
+        vol, mode="minip", camera=_axis_camera(vol, 2), size=(2, 2), window=4, level=2
+    )
+    assert np.allclose(img[..., 0], 0.0)
+
+
+def test_threads_do_not_change_the_image():
+    vol = voxray.datasets.phantom("ct", 40)
+    kw = dict(tf="ct-bone-skin", camera=Camera.orbit(vol, 10, 20), size=(33, 29), seed=5)
+    voxray.set_num_threads(1)
+    one = voxray.render(vol, **kw)
+    voxray.set_num_threads(2)
+    two = voxray.render(vol, **kw)
+    voxray.set_num_threads(0)
+    again = voxray.render(vol, **kw)
+    assert np.array_equal(one, two) and np.array_equal(one, again)
+    assert not np.array_equal(one, voxray.render(vol, **{**kw, "seed": 6}))
+
+
+def test_interpolations_and_pre_classification_run():
+    vol = voxray.datasets.phantom("ct", 32)
+    for interp in ("nearest", "trilinear", "catmull-rom", "bspline"):
+        for cls in ("post", "pre"):
+            img = voxray.render(
+                vol, tf="ct-bone", size=(16, 16), interpolation=interp, classification=cls
+            )
+            assert np.isfinite(img).all() and img[..., 3].max() > 0.1
+
+
+def test_tf_json_round_trip_and_presets(tmp_path):
+    tf = TransferFunction(
+        color=[(-100, 1, 0, 0), (500, 0, 1, 0)], opacity=[(0, 0), (200, 0.5)], name="x"
+    )
+    back = TransferFunction.from_json(tf.to_json())
+    assert back == tf
+    p = tmp_path / "tf.json"
+    tf.to_json(p)
+    assert TransferFunction.from_json(str(p)) == tf
+    for name in (
+        "ct-bone",
+        "ct-skin",
+        "ct-bone-skin",
+        "ct-soft-tissue",
+        "ct-lung",
+        "mr-default",
+        "grey-ramp",
+    ):
+        assert name in voxray.presets
+    assert voxray.presets["CT bone+skin"] is voxray.presets["ct-bone-skin"]
+    assert len(voxray.presets["ct-bone-skin"]) == 2
+    s = voxray.presets["ct-bone-skin"]
+    assert len(TransferFunction.from_json(s.to_json())) == 2
+
+
+def test_presets_scale_to_the_data_range():
+    ramp = voxray.presets["grey-ramp"]
+    vol = voxray.Volume(np.linspace(100, 300, 27, dtype=np.float32).reshape(3, 3, 3))
+    scaled = ramp.for_volume(vol)
+    assert scaled.opacity[0][0] == 100 and scaled.opacity[-1][0] == 300
+    bone = voxray.presets["ct-bone"]
+    hu = voxray.datasets.phantom("ct", 16)
+    assert bone.for_volume(hu) is bone  # HU data: applied as is
+    u8 = voxray.Volume(np.arange(27, dtype=np.uint8).reshape(3, 3, 3) * 9)
+    mapped = bone.for_volume(u8)
+    assert 0 <= mapped.opacity[1][0] <= 255
+
+
+def test_2d_transfer_function_selects_boundaries():
+    vol = voxray.datasets.phantom("sphere", 32)
+    r = vol.metadata["radius"]
+    # the distance field has gradient magnitude 1 everywhere: a TF that needs ≥ 2 shows nothing
+    none = voxray.TransferFunction2D.boundary(r, 2.0, min_gradient=2.0, max_gradient=4.0)
+    some = voxray.TransferFunction2D.boundary(r, 2.0, min_gradient=0.5, max_gradient=4.0)
+    assert voxray.render(vol, tf=none, size=(16, 16))[..., 3].max() < 1e-6
+    assert voxray.render(vol, tf=some, size=(16, 16))[..., 3].max() > 0.2
+
+
+def test_image_conventions():
+    vol = voxray.datasets.phantom("ct", 24)
+    img = voxray.render(vol, size=(20, 10), background=(0.2, 0.3, 0.4))
+    assert img.shape == (10, 20, 4)
+    assert np.allclose(img[0, 0], (0.2, 0.3, 0.4, 0.0))  # a corner ray misses
+
+
+def test_nan_is_empty_and_said_so():
+    a = np.full((5, 5, 5), np.nan, np.float32)
+    a[2] = 1.0
+    with pytest.warns(UserWarning, match="NaN"):
+        img = voxray.render(voxray.Volume(a), tf=_flat((1, 1, 1), 0.5), size=(8, 8))
+    assert np.isfinite(img).all()
+
+
+@pytest.mark.parametrize(
+    "kwargs,match",
+    [
+        ({"tf": "no-such-preset"}, "unknown preset"),
+        ({"step": -1.0}, "step"),
+        ({"step": 0.0}, "step"),
+        ({"size": (0, 10)}, "size"),
+        ({"mode": "xray"}, "unknown mode"),
+        ({"interpolation": "sinc"}, "interpolation"),
+        ({"classification": "mid"}, "classification"),
+        ({"optical_model": "glow"}, "optical_model"),
+        ({"early_termination": 1.5}, "early_termination"),
+        ({"window": -3}, "window"),
+    ],
+)
+def test_bad_render_arguments(kwargs, match):
+    vol = voxray.datasets.phantom("ct", 16)
+    with pytest.raises(ValueError, match=match):
+        voxray.render(vol, **{"size": (8, 8), **kwargs})
+
+
+def test_malformed_tf_json(tmp_path):
+    with pytest.raises(voxray.TransferFunctionError, match="malformed JSON"):
+        TransferFunction.from_json("{not json")
+    with pytest.raises(voxray.TransferFunctionError, match="missing"):
+        TransferFunction.from_json(json.dumps({"color": [[0, 1, 1, 1]]}))
+    p = tmp_path / "bad.json"
+    p.write_text(json.dumps({"color": [[0, 1, 1, 1]], "opacity": [[5, 0.1], [1, 0.2]]}))
+    with pytest.raises(voxray.TransferFunctionError) as e:
+        TransferFunction.from_json(str(p))
+    assert "bad.json" in str(e.value) and "increasing order" in str(e.value)
+    with pytest.raises(voxray.TransferFunctionError, match="outside"):
+        TransferFunction(color=[(0, 2, 0, 0)], opacity=[(0, 0.1)])
+
+
+def test_save_image_writes_srgb_png(tmp_path):
+    from PIL import Image
+
+    img = np.zeros((4, 6, 4), np.float32)
+    img[..., :3] = 0.5
+    img[..., 3] = 1
+    p = voxray.save_image(img, tmp_path / "x.png")
+    px = np.asarray(Image.open(p))
+    assert px.shape == (4, 6, 3) and px.dtype == np.uint8
+    assert px[0, 0, 0] == 188  # linear 0.5 in sRGB
+
+
+def test_ankle_ct_bone_preset_shows_the_bones(tmp_path):
+    from PIL import Image
+
+    from voxray.cli import main
+
+    folder = shared("vhp-female-ankle-ct")
+    out = tmp_path / "ankle.png"
+    assert (
+        main(
+            [
+                "render",
+                str(folder),
+                "--preset",
+                "ct-bone",
+                "--size",
+                "128x128",
+                "--zoom",
+                "2.5",
+                "--out",
+                str(out),
+            ]
+        )
+        == 0
+    )
+    px = np.asarray(Image.open(out)).astype(float)
+    bright = (px.mean(axis=2) > 120).mean()
+    assert 0.05 < bright < 0.6, bright  # bones fill part of the view, not nothing and not all

@@ -71,6 +71,7 @@ def render(
     window: float | None = None,
     level: float | None = None,
     progress: bool | None = None,
+    empty_space_skipping: bool = True,
 ) -> np.ndarray:
     """Renders `volume`; returns float32 ``(h, w, 4)`` premultiplied linear RGBA in [0, 1].
 
@@ -85,6 +86,8 @@ def render(
     * ``window``/``level``: the grey map of projections,
       grey = clamp((v − (level − window/2)) / window, 0, 1); default the value range.
     * ``progress``: show a progress bar on a terminal after one second (None = auto).
+    * ``empty_space_skipping``: skip macrocells that cannot contribute (never changes the
+      image; off only to measure or to prove that).
 
     RGB is the accumulated colour plus (1 − A)·background; alpha is the accumulated opacity A
     (projections: 1 where the ray crosses the volume, 0 where it misses). NaN voxels are
@@ -138,6 +141,7 @@ def render(
         seed=int(seed),
         background=bg,
         window_level=_window_level(volume, window, level),
+        empty_space_skipping=bool(empty_space_skipping),
     )
 
     def call(p):

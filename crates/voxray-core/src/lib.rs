@@ -13,6 +13,8 @@
 //! * [`camera`]: perspective and orthographic cameras that make one ray per pixel.
 //! * [`integrate`]: what happens along a ray: the volume rendering integral (DVR) and the
 //!   intensity projections (MIP, MinIP, average).
+//! * [`accel`]: acceleration structures (the min–max macrocell grid for empty-space
+//!   skipping); they change the speed, never the image.
 //! * [`render`]: the image driver: tiles spread over rayon threads, deterministic jitter,
 //!   progress and cancellation.
 //!
@@ -23,6 +25,7 @@
 // Checks are written `!(x > 0.0)` on purpose: that form also rejects NaN.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
+pub mod accel;
 pub mod camera;
 pub mod classify;
 pub mod error;

@@ -5,6 +5,7 @@
 
 use rayon::prelude::*;
 
+use crate::accel::MacroGrid;
 use crate::camera::{Camera, CameraFrame};
 use crate::classify::{Classification, Classifier};
 use crate::error::{invalid, Error, Result};
@@ -46,6 +47,9 @@ pub struct RenderSettings {
     pub classification: Classification,
     /// Projections: `(window, level)` of the grey map; `None` spans the value range.
     pub window_level: Option<(f64, f64)>,
+    /// Skip samples in macrocells that cannot contribute. Never changes the image; off only
+    /// to prove that.
+    pub empty_space_skipping: bool,
 }
 
 impl Default for RenderSettings {
@@ -64,6 +68,7 @@ impl Default for RenderSettings {
             early_termination: 0.99,
             classification: Classification::Post,
             window_level: None,
+            empty_space_skipping: true,
         }
     }
 }
@@ -192,6 +197,13 @@ pub fn render<T: Voxel>(
         inv_spacing: [(1.0 / s[0]) as f32, (1.0 / s[1]) as f32, (1.0 / s[2]) as f32],
     };
     let bg = st.background;
+    let use_grid = st.empty_space_skipping && st.mode != Mode::Projection(ProjectionKind::Average);
+    let grid = use_grid.then(|| MacroGrid::build(volume, st.filter));
+    let empty = match (&grid, classifier, st.mode) {
+        (Some(g), Some(c), Mode::Dvr) => Some(g.classify(c)),
+        _ => None,
+    };
+    let skip = grid.as_ref().zip(empty.as_deref());
 
     let shade_pixel = |px: usize, py: usize| -> [f32; 4] {
         let Some(ray) = index_ray(geom, &frame, px as f64 + 0.5, py as f64 + 0.5) else {
@@ -201,21 +213,23 @@ pub fn render<T: Voxel>(
         match st.mode {
             Mode::Dvr => {
                 let cls = classifier.expect("validated above");
-                let [r, g, b, a] = integrate_dvr(&sampler, cls, &ray, j, &params);
+                let [r, g, b, a] = integrate_dvr(&sampler, cls, &ray, j, &params, skip);
                 let t = 1.0 - a;
                 [r + t * bg[0], g + t * bg[1], b + t * bg[2], a]
             }
-            Mode::Projection(kind) => match integrate_projection(&sampler, &ray, j, step, kind) {
-                None => [bg[0], bg[1], bg[2], 0.0],
-                Some(v) => {
-                    let c = match classifier {
-                        Some(cls) => cls.color_map(v),
-                        // a division, not a reciprocal product: exact where numpy's f32 division is
-                        None => [((v - grey_lo) / window).clamp(0.0, 1.0); 3],
-                    };
-                    [c[0], c[1], c[2], 1.0]
+            Mode::Projection(kind) => {
+                match integrate_projection(&sampler, &ray, j, step, kind, grid.as_ref()) {
+                    None => [bg[0], bg[1], bg[2], 0.0],
+                    Some(v) => {
+                        let c = match classifier {
+                            Some(cls) => cls.color_map(v),
+                            // a division, not a reciprocal product: exact where numpy's f32 division is
+                            None => [((v - grey_lo) / window).clamp(0.0, 1.0); 3],
+                        };
+                        [c[0], c[1], c[2], 1.0]
+                    }
                 }
-            },
+            }
         }
     };
 

@@ -218,6 +218,7 @@ fn options(
     seed: u64,
     background: [f64; 3],
     window_level: Option<(f64, f64)>,
+    empty_space_skipping: bool,
 ) -> PyResult<Options> {
     let _ = dims;
     let ((pos, fp, up), perspective, p) = camera;
@@ -289,6 +290,7 @@ fn options(
         early_termination: early_termination as f32,
         classification,
         window_level,
+        empty_space_skipping,
     };
     Ok(Options { settings, camera, classifier })
 }
@@ -315,7 +317,7 @@ fn render_typed<T: Voxel + numpy::Element>(
 #[allow(clippy::too_many_arguments)]
 #[pyo3(signature = (array, spacing, origin, direction, camera, *, mode, size, tfs, tf2d, opacity_unit_distance,
     step, interpolation, classification, optical_model, compositing, early_termination, jitter, seed,
-    background, window_level, progress=None))]
+    background, window_level, empty_space_skipping=true, progress=None))]
 fn render_volume<'py>(
     py: Python<'py>,
     array: &Bound<'py, PyAny>,
@@ -338,6 +340,7 @@ fn render_volume<'py>(
     seed: u64,
     background: [f64; 3],
     window_level: Option<(f64, f64)>,
+    empty_space_skipping: bool,
     progress: Option<PyRef<'py, Progress>>,
 ) -> PyResult<Bound<'py, PyArray3<f32>>> {
     let shape = array.getattr("shape")?.extract::<Vec<usize>>()?;
@@ -361,6 +364,7 @@ fn render_volume<'py>(
         seed,
         background,
         window_level,
+        empty_space_skipping,
     )?;
     let p = progress.as_deref();
     macro_rules! try_types {

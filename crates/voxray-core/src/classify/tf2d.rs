@@ -46,7 +46,7 @@ impl TransferFunction2D {
             return (0, 0, 0.0);
         }
         let t = ((x - lo) / (hi - lo)).clamp(0.0, 1.0) * (n - 1) as f32;
-        let i = (t.floor() as usize).min(n - 2);
+        let i = (t as usize).min(n - 2); // t ≥ 0: truncation is floor
         (i, i + 1, t - i as f32)
     }
 

@@ -1,6 +1,7 @@
 //! Direct volume rendering: the emission–absorption integral, absorption-only and emission-only.
 
 use super::{IndexRay, Segments};
+use crate::accel::MacroGrid;
 use crate::classify::{Classification, Classifier, Optical};
 use crate::sampler::Sampler;
 use crate::volume::Voxel;
@@ -93,6 +94,17 @@ fn classify_at<T: Voxel>(
     }
 }
 
+/// Empty-space skipping: a macrocell grid and its transparency flags for the current TF.
+pub type Skip<'a> = Option<(&'a MacroGrid, &'a [bool])>;
+
+#[inline(always)]
+fn skipped(skip: Skip<'_>, q: [f32; 3]) -> bool {
+    match skip {
+        Some((g, empty)) => empty[g.cell_of(q)],
+        None => false,
+    }
+}
+
 /// Integrates one ray; returns premultiplied RGB and the accumulated opacity A (no background).
 pub fn integrate_dvr<T: Voxel>(
     s: &Sampler<'_, T>,
@@ -100,6 +112,7 @@ pub fn integrate_dvr<T: Voxel>(
     ray: &IndexRay,
     jitter: f32,
     p: &DvrParams,
+    skip: Skip<'_>,
 ) -> [f32; 4] {
     let segs = Segments::new(ray.t0, ray.t1, p.step, jitter);
     let mut c = [0.0f32; 3];
@@ -112,7 +125,11 @@ pub fn integrate_dvr<T: Voxel>(
                 if len <= 0.0 {
                     continue;
                 }
-                let Some(o) = classify_at(s, cls, p, ray.at(t)) else { continue };
+                let q = ray.at(t);
+                if skipped(skip, q) {
+                    continue;
+                }
+                let Some(o) = classify_at(s, cls, p, q) else { continue };
                 match p.optical {
                     OpticalModel::Emission => {
                         let e = o.kappa * len;
@@ -143,7 +160,11 @@ pub fn integrate_dvr<T: Voxel>(
                 if len <= 0.0 {
                     continue;
                 }
-                let Some(o) = classify_at(s, cls, p, ray.at(t)) else { continue };
+                let q = ray.at(t);
+                if skipped(skip, q) {
+                    continue;
+                }
+                let Some(o) = classify_at(s, cls, p, q) else { continue };
                 match p.optical {
                     OpticalModel::Emission => {
                         let e = o.kappa * len;

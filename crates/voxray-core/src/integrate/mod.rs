@@ -10,7 +10,7 @@ mod dvr;
 mod projection;
 mod segments;
 
-pub use dvr::{integrate_dvr, Compositing, DvrParams, OpticalModel};
+pub use dvr::{integrate_dvr, Compositing, DvrParams, OpticalModel, Skip};
 pub use projection::{integrate_projection, ProjectionKind};
 pub use segments::Segments;
 

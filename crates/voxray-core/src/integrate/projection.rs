@@ -1,6 +1,7 @@
 //! Intensity projections: maximum (MIP), minimum (MinIP) and average along the ray.
 
 use super::{IndexRay, Segments};
+use crate::accel::MacroGrid;
 use crate::sampler::Sampler;
 use crate::volume::Voxel;
 
@@ -19,6 +20,7 @@ pub fn integrate_projection<T: Voxel>(
     jitter: f32,
     step: f32,
     kind: ProjectionKind,
+    grid: Option<&MacroGrid>,
 ) -> Option<f32> {
     let segs = Segments::new(ray.t0, ray.t1, step, jitter);
     let mut best = match kind {
@@ -43,7 +45,16 @@ pub fn integrate_projection<T: Voxel>(
         if len <= 0.0 {
             continue;
         }
-        let v = s.sample(ray.at(t));
+        let q = ray.at(t);
+        if let (Some(g), true) = (grid, weight > 0.0) {
+            // a block whose bound cannot beat the running extreme changes nothing
+            let (lo, hi) = g.range(g.cell_of(q));
+            if (kind == ProjectionKind::Max && hi <= best) || (kind == ProjectionKind::Min && lo >= best) {
+                weight += len;
+                continue;
+            }
+        }
+        let v = s.sample(q);
         if v.is_nan() {
             continue;
         }

@@ -370,3 +370,37 @@ fn cancellation_is_honoured() {
     render(&v, &axis_camera(v.geometry(), 2), Some(&cls), &settings(1.0), Some(&p)).unwrap();
     assert_eq!(p.get(), (1, 1));
 }
+
+#[test]
+fn empty_space_skipping_never_changes_the_image() {
+    let g = Geometry::new([40, 36, 30], [1.0, 0.9, 1.4], [0.0; 3], math::IDENTITY).unwrap();
+    // a blob in air: most macrocells are empty
+    let v = Volume::from_fn(g, |x, y, z| {
+        let d = ((x as f32 - 20.0).powi(2) + (y as f32 - 15.0).powi(2) + (z as f32 - 12.0).powi(2)).sqrt();
+        (1000.0 - 60.0 * d).max(-1000.0) as i16
+    });
+    let tf = TransferFunction::new(vec![(0.0, [1.0, 0.8, 0.6])], vec![(100.0, 0.0), (500.0, 0.4)]).unwrap();
+    let cls = Classifier::new(vec![tf], 1.0).unwrap();
+    let cam = Camera::orbit(v.geometry(), 25.0, 15.0, 0.0, 1.0, true).unwrap();
+    for filter in [Filter::Nearest, Filter::Trilinear, Filter::CatmullRom, Filter::BSpline] {
+        for mode in [Mode::Dvr, Mode::Projection(ProjectionKind::Max), Mode::Projection(ProjectionKind::Min)]
+        {
+            for classification in [Classification::Post, Classification::Pre] {
+                let st = RenderSettings {
+                    width: 32,
+                    height: 28,
+                    filter,
+                    mode,
+                    classification,
+                    ..Default::default()
+                };
+                let with = render(&v, &cam, Some(&cls), &st, None).unwrap();
+                let without =
+                    render(&v, &cam, Some(&cls), &RenderSettings { empty_space_skipping: false, ..st }, None)
+                        .unwrap();
+                assert_eq!(with.rgba, without.rgba, "{filter:?} {mode:?} {classification:?}");
+                assert!(with.rgba.iter().skip(3).step_by(4).any(|&a| a > 0.1));
+            }
+        }
+    }
+}

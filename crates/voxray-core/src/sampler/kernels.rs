@@ -1,5 +1,17 @@
 //! One-dimensional reconstruction kernels; 3D filters are their tensor products.
 
+/// `floor` without a libm call: the x86-64 baseline has no SSE4.1 `roundss`, and `f32::floor`
+/// compiles to a function call there, which cost a fifth of the ray loop. Exact for |t| < 2³¹.
+#[inline(always)]
+pub fn fast_floor(t: f32) -> f32 {
+    let i = t as i32 as f32;
+    if i > t {
+        i - 1.0
+    } else {
+        i
+    }
+}
+
 /// How the field is reconstructed between voxel centres.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Filter {
@@ -50,15 +62,15 @@ impl Filter {
     #[inline(always)]
     pub fn taps(self, t: f32) -> ([isize; 4], [f32; 4], usize) {
         match self {
-            Filter::Nearest => ([(t + 0.5).floor() as isize, 0, 0, 0], [1.0, 0.0, 0.0, 0.0], 1),
+            Filter::Nearest => ([fast_floor(t + 0.5) as isize, 0, 0, 0], [1.0, 0.0, 0.0, 0.0], 1),
             Filter::Trilinear => {
-                let f = t.floor();
+                let f = fast_floor(t);
                 let u = t - f;
                 let i = f as isize;
                 ([i, i + 1, 0, 0], [1.0 - u, u, 0.0, 0.0], 2)
             }
             Filter::CatmullRom => {
-                let f = t.floor();
+                let f = fast_floor(t);
                 let u = t - f;
                 let i = f as isize;
                 let (u2, u3) = (u * u, u * u * u);
@@ -71,7 +83,7 @@ impl Filter {
                 ([i - 1, i, i + 1, i + 2], w, 4)
             }
             Filter::BSpline => {
-                let f = t.floor();
+                let f = fast_floor(t);
                 let u = t - f;
                 let i = f as isize;
                 let (u2, u3) = (u * u, u * u * u);

@@ -11,7 +11,7 @@
 use crate::volume::{Volume, Voxel};
 
 mod kernels;
-pub use kernels::Filter;
+pub use kernels::{fast_floor, Filter};
 
 /// Reads one volume through one filter.
 #[derive(Clone, Copy)]
@@ -48,7 +48,7 @@ impl<'a, T: Voxel> Sampler<'a, T> {
     }
 
     /// The reconstructed value at continuous index `q`.
-    #[inline]
+    #[inline(always)]
     pub fn sample(&self, q: [f32; 3]) -> f32 {
         match self.filter {
             Filter::Nearest => self.nearest(q),
@@ -63,24 +63,44 @@ impl<'a, T: Voxel> Sampler<'a, T> {
 
     #[inline(always)]
     fn nearest(&self, q: [f32; 3]) -> f32 {
-        self.at((q[0] + 0.5).floor() as isize, (q[1] + 0.5).floor() as isize, (q[2] + 0.5).floor() as isize)
+        // Inside the box q ≥ −½, so truncation is floor; clamping keeps the rest at the edge.
+        let i = |t: f32, k: usize| ((t + 0.5).max(0.0) as usize).min(self.n[k] - 1);
+        let (x, y, z) = (i(q[0], 0), i(q[1], 1), i(q[2], 2));
+        self.data[x + y * self.stride[1] + z * self.stride[2]].to_f32()
+    }
+
+    /// Cell origin and blend along one axis: the cell is clamped into the grid once, so the
+    /// eight corner reads need no clamping of their own (clamp-to-edge is kept: outside the
+    /// grid the blend saturates at 0 or 1, which reads the border voxel).
+    #[inline(always)]
+    fn cell(&self, t: f32, axis: usize) -> (usize, usize, f32) {
+        let n = self.n[axis];
+        if n == 1 {
+            return (0, 0, 0.0);
+        }
+        // clamp first, then truncate: for t ≥ 0 truncation is floor (no libm call)
+        let c = t.clamp(0.0, (n - 1) as f32);
+        let i = (c as usize).min(n - 2);
+        let u = c - i as f32;
+        (i * self.stride[axis], self.stride[axis], u)
     }
 
     #[inline(always)]
     fn trilinear(&self, q: [f32; 3]) -> f32 {
-        let fx = q[0].floor();
-        let fy = q[1].floor();
-        let fz = q[2].floor();
-        let (tx, ty, tz) = (q[0] - fx, q[1] - fy, q[2] - fz);
-        let (x, y, z) = (fx as isize, fy as isize, fz as isize);
-        let c000 = self.at(x, y, z);
-        let c100 = self.at(x + 1, y, z);
-        let c010 = self.at(x, y + 1, z);
-        let c110 = self.at(x + 1, y + 1, z);
-        let c001 = self.at(x, y, z + 1);
-        let c101 = self.at(x + 1, y, z + 1);
-        let c011 = self.at(x, y + 1, z + 1);
-        let c111 = self.at(x + 1, y + 1, z + 1);
+        let (ox, sx, tx) = self.cell(q[0], 0);
+        let (oy, sy, ty) = self.cell(q[1], 1);
+        let (oz, sz, tz) = self.cell(q[2], 2);
+        let d = self.data;
+        let b = ox + oy + oz;
+        let r = |i: usize| d[i].to_f32();
+        let c000 = r(b);
+        let c100 = r(b + sx);
+        let c010 = r(b + sy);
+        let c110 = r(b + sx + sy);
+        let c001 = r(b + sz);
+        let c101 = r(b + sx + sz);
+        let c011 = r(b + sy + sz);
+        let c111 = r(b + sx + sy + sz);
         let c00 = c000 + tx * (c100 - c000);
         let c10 = c010 + tx * (c110 - c010);
         let c01 = c001 + tx * (c101 - c001);

@@ -1,0 +1,12 @@
+//! Acceleration structures: they change how fast an image is made, never what it shows.
+//!
+//! [`MacroGrid`] is a min–max grid over blocks of voxels. Classified against the current
+//! transfer function it marks blocks where every reconstructed sample is transparent, and the
+//! integrators skip the samples that fall there; the same grid serves MIP (skip blocks whose
+//! maximum cannot raise the running maximum) and, later, iso-surfaces (blocks whose range
+//! misses the iso-value). Skipped samples are exactly those that would have contributed
+//! nothing, so an image with skipping is bit-identical to one without.
+
+mod macrocell;
+
+pub use macrocell::{MacroGrid, MACROCELL};

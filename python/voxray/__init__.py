@@ -24,7 +24,7 @@ from .io import (
     load_tiff,
     save,
 )
-from .render import get_num_threads, render, set_num_threads
+from .render import get_num_threads, gradient, render, set_num_threads
 from .transfer import (
     TransferFunction,
     TransferFunction2D,
@@ -50,6 +50,7 @@ __all__ = [
     "datasets",
     "detect_format",
     "get_num_threads",
+    "gradient",
     "io",
     "load",
     "load_dicom",

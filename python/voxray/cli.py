@@ -110,7 +110,29 @@ def _color(text: str):
 
 
 def _add_render_args(p):
-    p.add_argument("--mode", default="dvr", choices=("dvr", "mip", "minip", "average"))
+    p.add_argument("--mode", default="dvr", choices=("dvr", "mip", "minip", "average", "iso"))
+    p.add_argument(
+        "--iso",
+        type=float,
+        action="append",
+        metavar="V",
+        help="iso-value (repeat for several surfaces) for --mode iso",
+    )
+    p.add_argument(
+        "--iso-color",
+        type=_color,
+        action="append",
+        metavar="COLOR",
+        help="colour of each --iso surface, in order",
+    )
+    p.add_argument(
+        "--gradient", default="central", choices=("central", "forward", "backward", "sobel")
+    )
+    p.add_argument(
+        "--shading",
+        choices=("none", "lambert", "phong"),
+        help="default: lambert for iso, none otherwise",
+    )
     tf = p.add_mutually_exclusive_group()
     tf.add_argument("--preset", help="a transfer function preset (see `voxray presets`)")
     tf.add_argument("--tf", metavar="FILE.json", help="a transfer function saved as JSON")
@@ -174,6 +196,10 @@ def _render(args) -> int:
         level=args.level,
         seed=args.seed,
         jitter=not args.no_jitter,
+        iso=args.iso,
+        iso_colors=args.iso_color,
+        gradient=args.gradient,
+        shading=args.shading,
     )
     save_image(img, out)
     print(f"wrote {out} ({args.size[0]}×{args.size[1]}, {args.mode})")

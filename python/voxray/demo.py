@@ -37,15 +37,8 @@ def run_demo(args) -> list[Path]:
     for k, v in vol.info().items():
         print(f"  {k:10s} {v}")
     size = args.size
-    cam = Camera.orbit(vol, azimuth=30, elevation=-60, zoom=1.3)
-    views = [
-        (
-            "dvr_bone_skin.png",
-            "DVR with two transfer functions: bone and skin",
-            dict(mode="dvr", tf="ct-bone-skin", camera=cam, size=size),
-        ),
-        ("mip.png", "Maximum intensity projection", dict(mode="mip", camera=cam, size=size)),
-    ]
+    cam = Camera.orbit(vol, azimuth=20, elevation=-60, zoom=1.3 if not args.data else 2.0)
+    views = exercise_views(vol, cam, size)
     written = []
     rows = []
     for name, title, kw in views:
@@ -61,6 +54,41 @@ def run_demo(args) -> list[Path]:
     page.write_text(_page(label, vol, rows))
     print(f"wrote {page}")
     return written + [page]
+
+
+SKIN_HU = -400.0
+
+
+def exercise_views(vol, cam, size):
+    """The course exercise: (a) a Lambert-shaded skin iso-surface, (b) a DVR whose two
+    transfer functions classify bone and skin, (c) a MIP."""
+    if vol.unit == "HU":
+        iso, tf, what = SKIN_HU, "ct-bone-skin", f"skin at {SKIN_HU:g} HU"
+    else:
+        lo, hi = vol.range
+        iso = lo + 0.3 * (hi - lo)
+        tf = "mr-default" if vol.modality == "MR" else "grey-ramp"
+        what = f"iso-value {iso:g} (30% of the range)"
+    return [
+        (
+            "a_skin_iso.png",
+            f"(a) Lambert-shaded iso-surface, {what}",
+            dict(
+                mode="iso",
+                iso=iso,
+                iso_colors=[(0.93, 0.78, 0.68)],
+                shading="lambert",
+                camera=cam,
+                size=size,
+            ),
+        ),
+        (
+            "b_dvr_bone_skin.png",
+            f"(b) DVR with two transfer functions ({tf}), Blinn–Phong shaded",
+            dict(mode="dvr", tf=tf, shading="phong", camera=cam, size=size),
+        ),
+        ("c_mip.png", "(c) Maximum intensity projection", dict(mode="mip", camera=cam, size=size)),
+    ]
 
 
 def _page(label, vol, rows) -> str:

@@ -14,7 +14,16 @@ from .camera import Camera, _rows
 from .transfer import resolve
 from .volume import Volume
 
-MODES = ("dvr", "mip", "minip", "average")
+MODES = ("dvr", "mip", "minip", "average", "iso")
+SHADINGS = ("none", "lambert", "phong")
+GRADIENTS = ("central", "forward", "backward", "sobel")
+# (ambient, diffuse, specular, shininess) of each shading model
+MATERIALS = {
+    "none": (0.0, 1.0, 0.0, 1.0),
+    "lambert": (0.0, 1.0, 0.0, 1.0),
+    "phong": (0.15, 0.75, 0.3, 32.0),
+}
+_ISO_PALETTE = [(0.93, 0.78, 0.68), (0.95, 0.93, 0.85), (0.55, 0.75, 0.95), (0.9, 0.45, 0.4)]
 INTERPOLATIONS = ("nearest", "trilinear", "catmull-rom", "bspline")
 
 
@@ -52,6 +61,61 @@ def _window_level(volume, window, level):
     return float(window), float(level)
 
 
+def _light(light):
+    if light is None or light == "headlight":
+        return "headlight", (0.0, 0.0, 1.0)
+    if isinstance(light, dict) and len(light) == 1:
+        ((kind, vec),) = light.items()
+    elif isinstance(light, (list, tuple)) and len(light) == 2 and isinstance(light[0], str):
+        kind, vec = light
+    else:
+        kind, vec = "camera", light
+    v = tuple(float(x) for x in vec)
+    if kind not in ("camera", "world") or len(v) != 3 or not any(v):
+        raise ValueError(
+            f"light must be 'headlight', ('camera', (x, y, z)) or ('world', (x, y, z)), got {light!r}"
+        )
+    return kind, v
+
+
+def _surfaces(iso, iso_colors):
+    values = [float(iso)] if np.isscalar(iso) else [float(v) for v in iso]
+    if not values or not all(np.isfinite(values)):
+        raise ValueError(f"iso must be a finite value or a list of them, got {iso!r}")
+    if iso_colors is None:
+        iso_colors = [_ISO_PALETTE[i % len(_ISO_PALETTE)] for i in range(len(values))]
+    elif len(iso_colors) and np.isscalar(iso_colors[0]):
+        iso_colors = [iso_colors]
+    if len(iso_colors) != len(values):
+        raise ValueError(
+            f"iso_colors needs one RGB or RGBA tuple per iso value ({len(values)}), got {len(iso_colors)}"
+        )
+    out = []
+    for v, c in zip(values, iso_colors, strict=True):
+        c = tuple(float(x) for x in c)
+        if len(c) not in (3, 4) or not all(0 <= x <= 1 for x in c):
+            raise ValueError(f"iso colour {c} must be RGB or RGBA in [0, 1]")
+        out.append((v, c[:3], c[3] if len(c) == 4 else 1.0))
+    return out
+
+
+def gradient(volume: Volume, scheme: str = "central") -> np.ndarray:
+    """The world-space gradient at every voxel: float32 ``(3, nz, ny, nx)``, components in
+    (x, y, z) order, in value per mm, honest about spacing and orientation. Central
+    differences turn one-sided at the borders, so a linear ramp is exact everywhere.
+
+    Note the size: 12 bytes per voxel (the renderer never needs this array; it computes
+    gradients on the fly)."""
+    if not isinstance(volume, Volume):
+        volume = Volume(volume)
+    if scheme not in GRADIENTS:
+        raise ValueError(
+            f"unknown gradient scheme {scheme!r}; choose one of {', '.join(GRADIENTS)}"
+        )
+    a = np.ascontiguousarray(volume.array)
+    return _core.gradient(a, volume.spacing, volume.origin, _rows(volume.direction), scheme)
+
+
 def render(
     volume: Volume,
     mode: str = "dvr",
@@ -72,7 +136,15 @@ def render(
     level: float | None = None,
     progress: bool | None = None,
     empty_space_skipping: bool = True,
-) -> np.ndarray:
+    iso=None,
+    iso_colors=None,
+    gradient: str = "central",
+    shading: str | None = None,
+    light=None,
+    material: dict | None = None,
+    gradient_threshold: float | None = None,
+    return_depth: bool = False,
+):
     """Renders `volume`; returns float32 ``(h, w, 4)`` premultiplied linear RGBA in [0, 1].
 
     * ``mode``: ``"dvr"`` (the volume rendering integral), ``"mip"``, ``"minip"``, ``"average"``.
@@ -88,6 +160,15 @@ def render(
     * ``progress``: show a progress bar on a terminal after one second (None = auto).
     * ``empty_space_skipping``: skip macrocells that cannot contribute (never changes the
       image; off only to measure or to prove that).
+    * ``mode="iso"``: shaded iso-surfaces of the trilinear interpolant at ``iso`` (a value or a
+      list), found by exact cell traversal; ``iso_colors`` holds one RGB or RGBA per value.
+    * ``gradient``: ``"central"``, ``"forward"``, ``"backward"`` or ``"sobel"`` (the normals).
+    * ``shading``: ``"none"``, ``"lambert"`` or ``"phong"`` (default: lambert for iso, none
+      otherwise); ``light``: ``"headlight"``, ``("camera", (x, y, z))`` or ``("world", (x, y,
+      z))``, the direction toward the light; ``material``: ambient, diffuse, specular,
+      shininess. In DVR the shading fades out below ``gradient_threshold`` (value per mm).
+    * ``return_depth``: also return the per-pixel depth (world mm along the ray from the eye,
+      or from the camera plane for orthographic views; ``inf`` where nothing was hit).
 
     RGB is the accumulated colour plus (1 − A)·background; alpha is the accumulated opacity A
     (projections: 1 where the ray crosses the volume, 0 where it misses). NaN voxels are
@@ -110,10 +191,33 @@ def render(
         raise ValueError(f"opacity_unit_distance must be positive, got {opacity_unit_distance}")
     if camera is None:
         camera = Camera.orbit(volume)
-    if mode == "dvr" or tf is not None:
+    if mode == "dvr" or (tf is not None and mode != "iso"):
         tfs, tf2d = resolve(tf, volume)
     else:
         tfs, tf2d = [], None
+    surfaces = []
+    if mode == "iso":
+        if iso is None:
+            raise ValueError("mode='iso' needs iso=VALUE (or a list of values)")
+        surfaces = _surfaces(iso, iso_colors)
+    if shading is None:
+        shading = "lambert" if mode == "iso" else "none"
+    if shading not in SHADINGS:
+        raise ValueError(f"unknown shading {shading!r}; choose one of {', '.join(SHADINGS)}")
+    if gradient not in GRADIENTS:
+        raise ValueError(f"unknown gradient {gradient!r}; choose one of {', '.join(GRADIENTS)}")
+    mat = dict(
+        zip(("ambient", "diffuse", "specular", "shininess"), MATERIALS[shading], strict=True)
+    )
+    unknown = set(material or {}) - set(mat)
+    if unknown:
+        raise ValueError(
+            f"unknown material keys {sorted(unknown)}; use ambient, diffuse, specular, shininess"
+        )
+    mat.update({k: float(v) for k, v in (material or {}).items()})
+    light_kind, light_vec = _light(light)
+    if gradient_threshold is not None and not gradient_threshold > 0:
+        raise ValueError(f"gradient_threshold must be positive, got {gradient_threshold}")
     if volume.dtype.kind == "f" and volume.nan_count:
         warnings.warn(
             f"the volume has {volume.nan_count} NaN voxels; they are treated as empty space",
@@ -142,6 +246,15 @@ def render(
         background=bg,
         window_level=_window_level(volume, window, level),
         empty_space_skipping=bool(empty_space_skipping),
+        surfaces=surfaces,
+        shading=(
+            shading,
+            tuple(mat.values()),
+            light_kind,
+            light_vec,
+            gradient,
+            None if gradient_threshold is None else float(gradient_threshold),
+        ),
     )
 
     def call(p):
@@ -155,7 +268,8 @@ def render(
             **kwargs,
         )
 
-    return run_with_progress(call, progress, label=f"render {mode} {w}×{h}")
+    rgba, depth = run_with_progress(call, progress, label=f"render {mode} {w}×{h}")
+    return (rgba, depth) if return_depth else rgba
 
 
 def run_with_progress(call, progress: bool | None, label: str):

@@ -8,6 +8,7 @@
 //! * [`volume`]: a regular grid of scalars in its native type plus its world geometry.
 //! * [`sampler`]: reconstruction of the continuous field from the grid (nearest, trilinear,
 //!   Catmull–Rom, cubic B-spline).
+//! * [`gradient`]: forward, backward, central and Sobel gradients in world space.
 //! * [`classify`]: transfer functions that turn a value (and gradient magnitude) into an
 //!   extinction coefficient and a colour.
 //! * [`camera`]: perspective and orthographic cameras that make one ray per pixel.
@@ -15,6 +16,7 @@
 //!   intensity projections (MIP, MinIP, average).
 //! * [`accel`]: acceleration structures (the min–max macrocell grid for empty-space
 //!   skipping); they change the speed, never the image.
+//! * [`shade`]: Lambert and Blinn–Phong shading with a directional light.
 //! * [`render`]: the image driver: tiles spread over rayon threads, deterministic jitter,
 //!   progress and cancellation.
 //!
@@ -29,12 +31,14 @@ pub mod accel;
 pub mod camera;
 pub mod classify;
 pub mod error;
+pub mod gradient;
 pub mod integrate;
 pub mod math;
 pub mod progress;
 pub mod render;
 pub mod rng;
 pub mod sampler;
+pub mod shade;
 pub mod volume;
 
 pub use error::{Error, Result};

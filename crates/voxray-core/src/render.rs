@@ -9,12 +9,15 @@ use crate::accel::MacroGrid;
 use crate::camera::{Camera, CameraFrame};
 use crate::classify::{Classification, Classifier};
 use crate::error::{invalid, Error, Result};
+use crate::gradient::{GradientFrame, GradientScheme};
 use crate::integrate::{
-    integrate_dvr, integrate_projection, Compositing, DvrParams, IndexRay, OpticalModel, ProjectionKind,
+    integrate_dvr, integrate_iso, integrate_projection, Compositing, DvrParams, IndexRay, IsoParams,
+    IsoSurface, OpticalModel, ProjectionKind,
 };
 use crate::progress::Progress;
 use crate::rng::pixel_jitter;
 use crate::sampler::{Filter, Sampler};
+use crate::shade::Shading;
 use crate::volume::{Geometry, Volume, Voxel};
 
 /// Pixels per tile side. 16×16 rays that start close together read nearby voxels.
@@ -27,6 +30,8 @@ const MAX_SAMPLES_PER_RAY: f64 = 1e7;
 pub enum Mode {
     Dvr,
     Projection(ProjectionKind),
+    /// Shaded iso-surfaces of the trilinear interpolant, found by exact cell traversal.
+    Iso,
 }
 
 /// Everything about a render except the volume, the camera and the transfer functions.
@@ -50,6 +55,13 @@ pub struct RenderSettings {
     /// Skip samples in macrocells that cannot contribute. Never changes the image; off only
     /// to prove that.
     pub empty_space_skipping: bool,
+    /// Iso mode: the surfaces, front to back in whatever order the ray meets them.
+    pub surfaces: Vec<IsoSurface>,
+    pub shading: Shading,
+    pub gradient: GradientScheme,
+    /// DVR shading fades out below this gradient magnitude (value per mm); `None` is 2% of
+    /// the value range per smallest spacing.
+    pub gradient_threshold: Option<f64>,
 }
 
 impl Default for RenderSettings {
@@ -69,6 +81,10 @@ impl Default for RenderSettings {
             classification: Classification::Post,
             window_level: None,
             empty_space_skipping: true,
+            surfaces: Vec::new(),
+            shading: Shading::NONE,
+            gradient: GradientScheme::Central,
+            gradient_threshold: None,
         }
     }
 }
@@ -80,6 +96,10 @@ pub struct Image {
     pub width: usize,
     pub height: usize,
     pub rgba: Vec<f32>,
+    /// Per pixel, world mm along the ray from the eye (perspective) or the camera plane
+    /// (orthographic) to the first surface (iso) or first contributing sample (DVR); `inf`
+    /// where there is none. Projections give the entry into the volume.
+    pub depth: Vec<f32>,
 }
 
 impl Image {
@@ -148,6 +168,31 @@ fn validate(volume_geom: &Geometry, st: &RenderSettings, classifier: Option<&Cla
             return invalid(format!("window must be positive and level finite, got window {w}, level {l}"));
         }
     }
+    if st.mode == Mode::Iso {
+        if st.surfaces.is_empty() {
+            return invalid("iso mode needs at least one iso value");
+        }
+        if st.filter != Filter::Trilinear {
+            return invalid(format!(
+                "iso mode finds surfaces of the trilinear interpolant exactly; interpolation must be \
+                 trilinear, not {}",
+                st.filter.name()
+            ));
+        }
+        if volume_geom.dims.contains(&1) {
+            return invalid("iso mode needs at least two voxels along every axis");
+        }
+        for sf in &st.surfaces {
+            if !sf.value.is_finite()
+                || !(0.0..=1.0).contains(&sf.alpha)
+                || sf.color.iter().any(|c| !(0.0..=1.0).contains(c))
+            {
+                return invalid(format!(
+                    "iso surface {sf:?} needs a finite value and colour/opacity in [0, 1]"
+                ));
+            }
+        }
+    }
     if st.mode == Mode::Dvr {
         match classifier {
             None => return invalid("direct volume rendering needs a transfer function"),
@@ -172,18 +217,30 @@ pub fn render<T: Voxel>(
     let geom = volume.geometry();
     let step = validate(geom, st, classifier)?;
     let frame = camera.frame(st.width, st.height)?;
-    let sampler = Sampler::new(volume, st.filter);
+    let sampler_filter = if st.mode == Mode::Iso { Filter::Trilinear } else { st.filter };
+    let sampler = Sampler::new(volume, sampler_filter);
     let (w, h) = (st.width, st.height);
     let (tiles_x, tiles_y) = (w.div_ceil(TILE), h.div_ceil(TILE));
     if let Some(p) = progress {
         p.start(tiles_x * tiles_y);
     }
+    let needs_range = (st.window_level.is_none() && matches!(st.mode, Mode::Projection(_)))
+        || (st.gradient_threshold.is_none() && st.shading.is_on());
+    let range = if needs_range { volume.value_range().0.unwrap_or((0.0, 1.0)) } else { (0.0, 1.0) };
     let (window, level) = match st.window_level {
         Some(wl) => wl,
-        None => match volume.value_range().0 {
-            Some((lo, hi)) => ((hi - lo).max(f64::MIN_POSITIVE), 0.5 * (lo + hi)),
-            None => (1.0, 0.5),
-        },
+        None => ((range.1 - range.0).max(f64::MIN_POSITIVE), 0.5 * (range.0 + range.1)),
+    };
+    let grad_threshold = st
+        .gradient_threshold
+        .unwrap_or(0.02 * (range.1 - range.0) / geom.min_spacing())
+        .max(f64::MIN_POSITIVE) as f32;
+    let gframe = GradientFrame::new(geom.spacing, &geom.direction);
+    let light = {
+        let fwd = frame.forward();
+        let right = crate::math::normalize(crate::math::cross(fwd, camera.view_up));
+        let up = crate::math::cross(right, fwd);
+        st.shading.light_dir(right, up, fwd)
     };
     let grey_lo = (level - window / 2.0) as f32;
     let window = window as f32;
@@ -195,45 +252,70 @@ pub fn render<T: Voxel>(
         early_termination: st.early_termination,
         classification: st.classification,
         inv_spacing: [(1.0 / s[0]) as f32, (1.0 / s[1]) as f32, (1.0 / s[2]) as f32],
+        shading: st.shading,
+        scheme: st.gradient,
+        frame: gframe,
+        light,
+        grad_threshold,
     };
     let bg = st.background;
     let use_grid = st.empty_space_skipping && st.mode != Mode::Projection(ProjectionKind::Average);
-    let grid = use_grid.then(|| MacroGrid::build(volume, st.filter));
+    let filter = if st.mode == Mode::Iso { Filter::Trilinear } else { st.filter };
+    let grid = use_grid.then(|| MacroGrid::build(volume, filter));
     let empty = match (&grid, classifier, st.mode) {
         (Some(g), Some(c), Mode::Dvr) => Some(g.classify(c)),
         _ => None,
     };
     let skip = grid.as_ref().zip(empty.as_deref());
+    let iso = IsoParams {
+        surfaces: &st.surfaces,
+        shading: st.shading,
+        scheme: st.gradient,
+        frame: gframe,
+        light,
+        early_termination: st.early_termination,
+        grid: grid.as_ref(),
+    };
 
-    let shade_pixel = |px: usize, py: usize| -> [f32; 4] {
-        let Some(ray) = index_ray(geom, &frame, px as f64 + 0.5, py as f64 + 0.5) else {
-            return [bg[0], bg[1], bg[2], 0.0];
+    let shade_pixel = |px: usize, py: usize| -> ([f32; 4], f32) {
+        let (wx, wy) = (px as f64 + 0.5, py as f64 + 0.5);
+        let Some(ray) = index_ray(geom, &frame, wx, wy) else {
+            return ([bg[0], bg[1], bg[2], 0.0], f32::INFINITY);
         };
+        let d = frame.ray(wx, wy).dir;
+        let view = [-d[0] as f32, -d[1] as f32, -d[2] as f32];
         let j = if st.jitter { pixel_jitter(st.seed, px, py) } else { 1.0 };
+        let over = |[r, g, b, a]: [f32; 4]| {
+            let t = 1.0 - a;
+            [r + t * bg[0], g + t * bg[1], b + t * bg[2], a]
+        };
         match st.mode {
             Mode::Dvr => {
                 let cls = classifier.expect("validated above");
-                let [r, g, b, a] = integrate_dvr(&sampler, cls, &ray, j, &params, skip);
-                let t = 1.0 - a;
-                [r + t * bg[0], g + t * bg[1], b + t * bg[2], a]
+                let (c, depth) = integrate_dvr(&sampler, cls, &ray, j, &params, skip, view);
+                (over(c), depth)
+            }
+            Mode::Iso => {
+                let (c, depth) = integrate_iso(&sampler, &ray, &iso, view);
+                (over(c), depth)
             }
             Mode::Projection(kind) => {
                 match integrate_projection(&sampler, &ray, j, step, kind, grid.as_ref()) {
-                    None => [bg[0], bg[1], bg[2], 0.0],
+                    None => ([bg[0], bg[1], bg[2], 0.0], f32::INFINITY),
                     Some(v) => {
                         let c = match classifier {
                             Some(cls) => cls.color_map(v),
                             // a division, not a reciprocal product: exact where numpy's f32 division is
                             None => [((v - grey_lo) / window).clamp(0.0, 1.0); 3],
                         };
-                        [c[0], c[1], c[2], 1.0]
+                        ([c[0], c[1], c[2], 1.0], ray.t0)
                     }
                 }
             }
         }
     };
 
-    let tiles: Vec<Vec<[f32; 4]>> = (0..tiles_x * tiles_y)
+    let tiles: Vec<Vec<([f32; 4], f32)>> = (0..tiles_x * tiles_y)
         .into_par_iter()
         .map(|ti| {
             if progress.is_some_and(|p| p.is_cancelled()) {
@@ -256,17 +338,22 @@ pub fn render<T: Voxel>(
         .collect::<Result<_>>()?;
 
     let mut rgba = vec![0.0f32; w * h * 4];
+    let mut depth = vec![f32::INFINITY; w * h];
     for (ti, tile) in tiles.iter().enumerate() {
         let (tx, ty) = (ti % tiles_x, ti / tiles_x);
         let (x0, y0) = (tx * TILE, ty * TILE);
         let tw = (x0 + TILE).min(w) - x0;
-        for (k, px) in tile.iter().enumerate() {
+        for (k, (px, d)) in tile.iter().enumerate() {
             let (x, y) = (x0 + k % tw, y0 + k / tw);
             rgba[(y * w + x) * 4..(y * w + x) * 4 + 4].copy_from_slice(px);
+            depth[y * w + x] = *d;
         }
     }
-    Ok(Image { width: w, height: h, rgba })
+    Ok(Image { width: w, height: h, rgba, depth })
 }
 
 #[cfg(test)]
 mod tests;
+
+#[cfg(test)]
+mod iso_tests;

@@ -9,18 +9,20 @@
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::sync::{Arc, Mutex};
 
-use numpy::ndarray::Array3;
-use numpy::{IntoPyArray, PyArray3, PyArrayMethods, PyReadonlyArray2, PyReadonlyArray3};
+use numpy::ndarray::{Array2, Array3, Array4};
+use numpy::{IntoPyArray, PyArray2, PyArray3, PyArray4, PyArrayMethods, PyReadonlyArray2, PyReadonlyArray3};
 use pyo3::exceptions::{PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
 
 use voxray_core::camera::{Camera, Projection};
 use voxray_core::classify::{Classification, Classifier, TransferFunction, TransferFunction2D};
-use voxray_core::integrate::{Compositing, OpticalModel, ProjectionKind};
+use voxray_core::gradient::{grid_gradient, GradientScheme};
+use voxray_core::integrate::{Compositing, IsoSurface, OpticalModel, ProjectionKind};
 use voxray_core::math::M3;
 use voxray_core::progress::Progress as CoreProgress;
 use voxray_core::render::{render, Mode, RenderSettings};
 use voxray_core::sampler::Filter;
+use voxray_core::shade::{Light, Shading, ShadingModel};
 use voxray_core::volume::{Geometry, Volume, Voxel};
 use voxray_core::Error;
 
@@ -30,6 +32,13 @@ type CameraArgs = (([f64; 3], [f64; 3], [f64; 3]), bool, f64);
 type Tf2dArgs<'py> = (PyReadonlyArray3<'py, f64>, (f64, f64), (f64, f64));
 /// `Camera.orbit`'s result: (position, focal point, view up, view angle or parallel scale).
 type OrbitResult = ([f64; 3], [f64; 3], [f64; 3], f64);
+/// Shading as Python passes it: (model, (ambient, diffuse, specular, shininess), light kind,
+/// light vector, gradient scheme, gradient threshold).
+type ShadingArgs<'a> = (&'a str, (f64, f64, f64, f64), &'a str, [f64; 3], &'a str, Option<f64>);
+/// `render_volume`'s result: the (h, w, 4) RGBA image and the (h, w) depth.
+type RenderResult<'py> = (Bound<'py, PyArray3<f32>>, Bound<'py, PyArray2<f32>>);
+/// One iso-surface: (value, (r, g, b), alpha).
+type SurfaceArgs = (f64, [f64; 3], f64);
 
 fn to_py(e: Error) -> PyErr {
     match e {
@@ -219,6 +228,8 @@ fn options(
     background: [f64; 3],
     window_level: Option<(f64, f64)>,
     empty_space_skipping: bool,
+    surfaces: Vec<SurfaceArgs>,
+    shading: ShadingArgs<'_>,
 ) -> PyResult<Options> {
     let _ = dims;
     let ((pos, fp, up), perspective, p) = camera;
@@ -231,8 +242,41 @@ fn options(
         "mip" => Mode::Projection(ProjectionKind::Max),
         "minip" => Mode::Projection(ProjectionKind::Min),
         "average" => Mode::Projection(ProjectionKind::Average),
-        m => return Err(bad("mode", m, "dvr, mip, minip, average")),
+        "iso" => Mode::Iso,
+        m => return Err(bad("mode", m, "dvr, mip, minip, average, iso")),
     };
+    let (model, (ambient, diffuse, specular, shininess), light_kind, light_vec, scheme, gradient_threshold) =
+        shading;
+    let model = match model {
+        "none" => ShadingModel::None,
+        "lambert" => ShadingModel::Lambert,
+        "phong" => ShadingModel::Phong,
+        m => return Err(bad("shading", m, "none, lambert, phong")),
+    };
+    let light = match light_kind {
+        "headlight" => Light::Headlight,
+        "camera" => Light::Camera(light_vec),
+        "world" => Light::World(light_vec),
+        l => return Err(bad("light", l, "headlight, camera, world")),
+    };
+    let gradient = GradientScheme::from_name(scheme)
+        .ok_or_else(|| bad("gradient", scheme, "central, forward, backward, sobel"))?;
+    let shading = Shading {
+        model,
+        ambient: ambient as f32,
+        diffuse: diffuse as f32,
+        specular: specular as f32,
+        shininess: shininess as f32,
+        light,
+    };
+    let surfaces = surfaces
+        .into_iter()
+        .map(|(value, c, a)| IsoSurface {
+            value: value as f32,
+            color: [c[0] as f32, c[1] as f32, c[2] as f32],
+            alpha: a as f32,
+        })
+        .collect();
     let filter = Filter::from_name(interpolation)
         .ok_or_else(|| bad("interpolation", interpolation, "nearest, trilinear, catmull-rom, bspline"))?;
     let classification = match classification {
@@ -291,6 +335,10 @@ fn options(
         classification,
         window_level,
         empty_space_skipping,
+        surfaces,
+        shading,
+        gradient,
+        gradient_threshold,
     };
     Ok(Options { settings, camera, classifier })
 }
@@ -301,7 +349,7 @@ fn render_typed<T: Voxel + numpy::Element>(
     g: Geometry,
     o: &Options,
     progress: Option<&Progress>,
-) -> PyResult<Option<Vec<f32>>> {
+) -> PyResult<Option<(Vec<f32>, Vec<f32>)>> {
     let Ok(arr) = array.cast::<PyArray3<T>>() else { return Ok(None) };
     let ro = arr.readonly();
     let data = ro.as_slice().map_err(|_| PyValueError::new_err("the volume array must be C-contiguous"))?;
@@ -309,7 +357,7 @@ fn render_typed<T: Voxel + numpy::Element>(
     let prog = progress.map(|p| p.inner.clone());
     let img =
         run_detached(py, || render(&vol, &o.camera, o.classifier.as_ref(), &o.settings, prog.as_deref()))?;
-    Ok(Some(img.rgba))
+    Ok(Some((img.rgba, img.depth)))
 }
 
 /// Renders a `[z, y, x]` array; returns float32 `(h, w, 4)` premultiplied linear RGBA.
@@ -317,7 +365,8 @@ fn render_typed<T: Voxel + numpy::Element>(
 #[allow(clippy::too_many_arguments)]
 #[pyo3(signature = (array, spacing, origin, direction, camera, *, mode, size, tfs, tf2d, opacity_unit_distance,
     step, interpolation, classification, optical_model, compositing, early_termination, jitter, seed,
-    background, window_level, empty_space_skipping=true, progress=None))]
+    background, window_level, empty_space_skipping=true, surfaces=Vec::new(),
+    shading=("none", (0.0, 1.0, 0.0, 1.0), "headlight", [0.0, 0.0, 1.0], "central", None), progress=None))]
 fn render_volume<'py>(
     py: Python<'py>,
     array: &Bound<'py, PyAny>,
@@ -341,8 +390,10 @@ fn render_volume<'py>(
     background: [f64; 3],
     window_level: Option<(f64, f64)>,
     empty_space_skipping: bool,
+    surfaces: Vec<SurfaceArgs>,
+    shading: ShadingArgs<'_>,
     progress: Option<PyRef<'py, Progress>>,
-) -> PyResult<Bound<'py, PyArray3<f32>>> {
+) -> PyResult<RenderResult<'py>> {
     let shape = array.getattr("shape")?.extract::<Vec<usize>>()?;
     let dims = dims_of(&shape)?;
     let g = geometry(dims, spacing, origin, direction)?;
@@ -365,6 +416,8 @@ fn render_volume<'py>(
         background,
         window_level,
         empty_space_skipping,
+        surfaces,
+        shading,
     )?;
     let p = progress.as_deref();
     macro_rules! try_types {
@@ -374,13 +427,59 @@ fn render_volume<'py>(
             out
         }};
     }
-    let rgba = try_types!(u8, i8, u16, i16, u32, i32, f32, f64).ok_or_else(|| {
+    let (rgba, depth) = try_types!(u8, i8, u16, i16, u32, i32, f32, f64).ok_or_else(|| {
         let dt = array.getattr("dtype").map(|d| d.to_string()).unwrap_or_default();
         PyValueError::new_err(format!("unsupported voxel type {dt}: use uint8, int8, uint16, int16, uint32, int32, float32 or float64 in native byte order"))
     })?;
     let (w, h) = size;
     let img = Array3::from_shape_vec((h, w, 4), rgba).map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
-    Ok(img.into_pyarray(py))
+    let depth = Array2::from_shape_vec((h, w), depth).map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
+    Ok((img.into_pyarray(py), depth.into_pyarray(py)))
+}
+
+fn gradient_typed<T: Voxel + numpy::Element>(
+    py: Python<'_>,
+    array: &Bound<'_, PyAny>,
+    g: Geometry,
+    scheme: GradientScheme,
+) -> PyResult<Option<Vec<f32>>> {
+    let Ok(arr) = array.cast::<PyArray3<T>>() else { return Ok(None) };
+    let ro = arr.readonly();
+    let data = ro.as_slice().map_err(|_| PyValueError::new_err("the volume array must be C-contiguous"))?;
+    let vol = Volume::new(data, g).map_err(to_py)?;
+    Ok(Some(run_detached(py, || Ok(grid_gradient(&vol, scheme)))?))
+}
+
+/// World-space gradient at every voxel: float32 `(3, nz, ny, nx)`, components (x, y, z).
+#[pyfunction]
+fn gradient<'py>(
+    py: Python<'py>,
+    array: &Bound<'py, PyAny>,
+    spacing: [f64; 3],
+    origin: [f64; 3],
+    direction: [[f64; 3]; 3],
+    scheme: &str,
+) -> PyResult<Bound<'py, PyArray4<f32>>> {
+    let shape = array.getattr("shape")?.extract::<Vec<usize>>()?;
+    let dims = dims_of(&shape)?;
+    let g = geometry(dims, spacing, origin, direction)?;
+    let scheme = GradientScheme::from_name(scheme).ok_or_else(|| {
+        PyValueError::new_err(format!(
+            "unknown gradient scheme {scheme:?}; choose one of central, forward, backward, sobel"
+        ))
+    })?;
+    macro_rules! try_types {
+        ($($t:ty),*) => {{
+            let mut out = None;
+            $( if out.is_none() { out = gradient_typed::<$t>(py, array, g.clone(), scheme)?; } )*
+            out
+        }};
+    }
+    let v = try_types!(u8, i8, u16, i16, u32, i32, f32, f64)
+        .ok_or_else(|| PyValueError::new_err("unsupported voxel type"))?;
+    let a = Array4::from_shape_vec((3, shape[0], shape[1], shape[2]), v)
+        .map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
+    Ok(a.into_pyarray(py))
 }
 
 #[pymodule]
@@ -392,5 +491,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(orbit_camera, m)?)?;
     m.add_function(wrap_pyfunction!(check_camera, m)?)?;
     m.add_function(wrap_pyfunction!(render_volume, m)?)?;
+    m.add_function(wrap_pyfunction!(gradient, m)?)?;
     Ok(())
 }

@@ -3,7 +3,9 @@
 use super::{IndexRay, Segments};
 use crate::accel::MacroGrid;
 use crate::classify::{Classification, Classifier, Optical};
+use crate::gradient::{index_gradient, GradientFrame, GradientScheme};
 use crate::sampler::Sampler;
+use crate::shade::{shade, Shading};
 use crate::volume::Voxel;
 
 /// Which optical model the volume rendering integral uses (Max 1995).
@@ -37,6 +39,14 @@ pub struct DvrParams {
     pub classification: Classification,
     /// 1 / spacing per axis: turns index-space differences into value per mm.
     pub inv_spacing: [f32; 3],
+    /// Shading of each sample; fades out below `grad_threshold` (value per mm), where a
+    /// homogeneous region has no reliable normal.
+    pub shading: Shading,
+    pub scheme: GradientScheme,
+    pub frame: GradientFrame,
+    /// Unit vector toward the light, world space.
+    pub light: [f32; 3],
+    pub grad_threshold: f32,
 }
 
 /// Optical properties of the sample at `q`, or `None` where it is empty (NaN or no opacity).
@@ -94,6 +104,26 @@ fn classify_at<T: Voxel>(
     }
 }
 
+/// The sample's colour under the shading model, blended toward the unshaded colour where the
+/// gradient is too weak to give a normal.
+#[inline(always)]
+fn shaded<T: Voxel>(
+    s: &Sampler<'_, T>,
+    p: &DvrParams,
+    q: [f32; 3],
+    color: [f32; 3],
+    view: [f32; 3],
+) -> [f32; 3] {
+    let g = p.frame.to_world(index_gradient(s, q, p.scheme));
+    let m = (g[0] * g[0] + g[1] * g[1] + g[2] * g[2]).sqrt();
+    if !(m > 0.0) {
+        return color;
+    }
+    let w = (m / p.grad_threshold).min(1.0);
+    let c = shade(&p.shading, color, [-g[0] / m, -g[1] / m, -g[2] / m], view, p.light);
+    [color[0] + w * (c[0] - color[0]), color[1] + w * (c[1] - color[1]), color[2] + w * (c[2] - color[2])]
+}
+
 /// Empty-space skipping: a macrocell grid and its transparency flags for the current TF.
 pub type Skip<'a> = Option<(&'a MacroGrid, &'a [bool])>;
 
@@ -105,7 +135,9 @@ fn skipped(skip: Skip<'_>, q: [f32; 3]) -> bool {
     }
 }
 
-/// Integrates one ray; returns premultiplied RGB and the accumulated opacity A (no background).
+/// Integrates one ray; returns premultiplied RGB and the accumulated opacity A (no
+/// background), and the depth (world mm) of the first sample that contributes (`inf` if none).
+/// `view` is the unit vector toward the viewer.
 pub fn integrate_dvr<T: Voxel>(
     s: &Sampler<'_, T>,
     cls: &Classifier,
@@ -113,7 +145,10 @@ pub fn integrate_dvr<T: Voxel>(
     jitter: f32,
     p: &DvrParams,
     skip: Skip<'_>,
-) -> [f32; 4] {
+    view: [f32; 3],
+) -> ([f32; 4], f32) {
+    let mut depth = f32::INFINITY;
+    let shading = p.shading.is_on();
     let segs = Segments::new(ray.t0, ray.t1, p.step, jitter);
     let mut c = [0.0f32; 3];
     let mut a = 0.0f32;
@@ -129,7 +164,11 @@ pub fn integrate_dvr<T: Voxel>(
                 if skipped(skip, q) {
                     continue;
                 }
-                let Some(o) = classify_at(s, cls, p, q) else { continue };
+                let Some(mut o) = classify_at(s, cls, p, q) else { continue };
+                if shading {
+                    o.color = shaded(s, p, q, o.color, view);
+                }
+                depth = depth.min(t);
                 match p.optical {
                     OpticalModel::Emission => {
                         let e = o.kappa * len;
@@ -164,7 +203,11 @@ pub fn integrate_dvr<T: Voxel>(
                 if skipped(skip, q) {
                     continue;
                 }
-                let Some(o) = classify_at(s, cls, p, q) else { continue };
+                let Some(mut o) = classify_at(s, cls, p, q) else { continue };
+                if shading {
+                    o.color = shaded(s, p, q, o.color, view);
+                }
+                depth = depth.min(t);
                 match p.optical {
                     OpticalModel::Emission => {
                         let e = o.kappa * len;
@@ -185,5 +228,5 @@ pub fn integrate_dvr<T: Voxel>(
             }
         }
     }
-    [c[0], c[1], c[2], a]
+    ([c[0], c[1], c[2], a], depth)
 }

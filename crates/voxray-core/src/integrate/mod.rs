@@ -7,10 +7,12 @@
 //! and a constant medium integrates exactly whatever the step and the jitter.
 
 mod dvr;
+mod iso;
 mod projection;
 mod segments;
 
 pub use dvr::{integrate_dvr, Compositing, DvrParams, OpticalModel, Skip};
+pub use iso::{integrate_iso, IsoParams, IsoSurface};
 pub use projection::{integrate_projection, ProjectionKind};
 pub use segments::Segments;
 

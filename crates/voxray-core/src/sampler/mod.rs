@@ -37,6 +37,12 @@ impl<'a, T: Voxel> Sampler<'a, T> {
         self.n
     }
 
+    /// The value of the voxel at flat index `i` (x fastest).
+    #[inline(always)]
+    pub fn voxel(&self, i: usize) -> f32 {
+        self.data[i].to_f32()
+    }
+
     /// The value at voxel index `(x, y, z)`, clamped into the grid.
     #[inline(always)]
     fn at(&self, x: isize, y: isize, z: isize) -> f32 {

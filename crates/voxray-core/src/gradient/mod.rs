@@ -1,0 +1,198 @@
+//! Gradients of the reconstructed field: forward, backward and central differences, and the
+//! 3×3×3 Sobel operator.
+//!
+//! Differences are taken in index space (one voxel apart), divided by the per-axis spacing
+//! (a gradient in the volume's local frame, value per mm) and rotated by the direction matrix
+//! into the world. So a linear ramp f = a·x + b·y + c·z in world mm has gradient (a, b, c) under
+//! any spacing and orientation. Normals are n = −∇f/|∇f|: they point out of objects brighter
+//! than their surroundings.
+
+// Stencil loops index the weights and the offsets with the same counter.
+#![allow(clippy::needless_range_loop)]
+
+use rayon::prelude::*;
+
+use crate::math::M3;
+use crate::sampler::Sampler;
+use crate::volume::{Volume, Voxel};
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum GradientScheme {
+    /// f(x + h) − f(x): first order.
+    Forward,
+    /// f(x) − f(x − h): first order.
+    Backward,
+    /// (f(x + h) − f(x − h)) / 2: second order.
+    Central,
+    /// Central differences smoothed by [1 2 1] across the other two axes (27 taps): second
+    /// order, less sensitive to noise.
+    Sobel,
+}
+
+impl GradientScheme {
+    pub fn from_name(name: &str) -> Option<Self> {
+        match name {
+            "forward" => Some(Self::Forward),
+            "backward" => Some(Self::Backward),
+            "central" => Some(Self::Central),
+            "sobel" => Some(Self::Sobel),
+            _ => None,
+        }
+    }
+}
+
+/// Turns index-space partial derivatives into a world-space gradient.
+#[derive(Debug, Clone, Copy)]
+pub struct GradientFrame {
+    inv_spacing: [f32; 3],
+    /// Row-major direction matrix (columns: world directions of the index axes).
+    direction: [[f32; 3]; 3],
+}
+
+impl GradientFrame {
+    pub fn new(spacing: [f64; 3], direction: &M3) -> Self {
+        let mut d = [[0.0f32; 3]; 3];
+        for r in 0..3 {
+            for c in 0..3 {
+                d[r][c] = direction[r][c] as f32;
+            }
+        }
+        GradientFrame {
+            inv_spacing: [(1.0 / spacing[0]) as f32, (1.0 / spacing[1]) as f32, (1.0 / spacing[2]) as f32],
+            direction: d,
+        }
+    }
+
+    /// World gradient from per-voxel index differences.
+    #[inline(always)]
+    pub fn to_world(&self, g: [f32; 3]) -> [f32; 3] {
+        let l = [g[0] * self.inv_spacing[0], g[1] * self.inv_spacing[1], g[2] * self.inv_spacing[2]];
+        let d = &self.direction;
+        [
+            d[0][0] * l[0] + d[0][1] * l[1] + d[0][2] * l[2],
+            d[1][0] * l[0] + d[1][1] * l[1] + d[1][2] * l[2],
+            d[2][0] * l[0] + d[2][1] * l[1] + d[2][2] * l[2],
+        ]
+    }
+
+    /// Local-frame magnitude only (rotation keeps lengths): value per mm.
+    #[inline(always)]
+    pub fn magnitude(&self, g: [f32; 3]) -> f32 {
+        let l = [g[0] * self.inv_spacing[0], g[1] * self.inv_spacing[1], g[2] * self.inv_spacing[2]];
+        (l[0] * l[0] + l[1] * l[1] + l[2] * l[2]).sqrt()
+    }
+}
+
+/// Index-space partial derivatives of the reconstructed field at continuous position `q`.
+#[inline]
+pub fn index_gradient<T: Voxel>(s: &Sampler<'_, T>, q: [f32; 3], scheme: GradientScheme) -> [f32; 3] {
+    let at = |dx: f32, dy: f32, dz: f32| s.sample([q[0] + dx, q[1] + dy, q[2] + dz]);
+    match scheme {
+        GradientScheme::Central => s.central_difference(q),
+        GradientScheme::Forward => {
+            let c = s.sample(q);
+            [at(1.0, 0.0, 0.0) - c, at(0.0, 1.0, 0.0) - c, at(0.0, 0.0, 1.0) - c]
+        }
+        GradientScheme::Backward => {
+            let c = s.sample(q);
+            [c - at(-1.0, 0.0, 0.0), c - at(0.0, -1.0, 0.0), c - at(0.0, 0.0, -1.0)]
+        }
+        GradientScheme::Sobel => {
+            const W: [f32; 3] = [1.0, 2.0, 1.0];
+            let mut g = [0.0f32; 3];
+            for c in 0..3 {
+                for b in 0..3 {
+                    for a in 0..3 {
+                        let v = at(a as f32 - 1.0, b as f32 - 1.0, c as f32 - 1.0);
+                        g[0] += (a as f32 - 1.0) * W[b] * W[c] * v;
+                        g[1] += (b as f32 - 1.0) * W[a] * W[c] * v;
+                        g[2] += (c as f32 - 1.0) * W[a] * W[b] * v;
+                    }
+                }
+            }
+            [g[0] / 32.0, g[1] / 32.0, g[2] / 32.0]
+        }
+    }
+}
+
+/// The world-space gradient at every voxel centre: `3 × nz × ny × nx` floats, component-major
+/// (all x components, then y, then z). Central differences become one-sided at the border
+/// faces (as numpy.gradient does), so a linear ramp is exact everywhere; the other schemes
+/// clamp to the edge voxel.
+pub fn grid_gradient<T: Voxel>(volume: &Volume<'_, T>, scheme: GradientScheme) -> Vec<f32> {
+    let [nx, ny, nz] = volume.dims();
+    let g = volume.geometry();
+    let frame = GradientFrame::new(g.spacing, &g.direction);
+    let n = nx * ny * nz;
+    let slab = nx * ny;
+    let mut out = vec![0.0f32; 3 * n];
+    let (gx, rest) = out.split_at_mut(n);
+    let (gy, gz) = rest.split_at_mut(n);
+    let v = |x: isize, y: isize, z: isize| {
+        let c = |i: isize, m: usize| i.clamp(0, m as isize - 1) as usize;
+        volume.get(c(x, nx), c(y, ny), c(z, nz)).to_f32()
+    };
+    let dims = [nx as isize, ny as isize, nz as isize];
+    gx.par_chunks_mut(slab).zip(gy.par_chunks_mut(slab)).zip(gz.par_chunks_mut(slab)).enumerate().for_each(
+        |(z, ((sx, sy), sz))| {
+            let z = z as isize;
+            for y in 0..ny as isize {
+                for x in 0..nx as isize {
+                    let p = [x, y, z];
+                    let mut d = [0.0f32; 3];
+                    for (k, dk) in d.iter_mut().enumerate() {
+                        let step = |o: isize| {
+                            let mut q = p;
+                            q[k] += o;
+                            q
+                        };
+                        let val = |q: [isize; 3]| v(q[0], q[1], q[2]);
+                        *dk = match scheme {
+                            GradientScheme::Forward => val(step(1)) - val(p),
+                            GradientScheme::Backward => val(p) - val(step(-1)),
+                            GradientScheme::Central => {
+                                if dims[k] == 1 {
+                                    0.0
+                                } else if p[k] == 0 {
+                                    val(step(1)) - val(p)
+                                } else if p[k] == dims[k] - 1 {
+                                    val(p) - val(step(-1))
+                                } else {
+                                    0.5 * (val(step(1)) - val(step(-1)))
+                                }
+                            }
+                            GradientScheme::Sobel => {
+                                const W: [f32; 3] = [1.0, 2.0, 1.0];
+                                let (a, b) = ((k + 1) % 3, (k + 2) % 3);
+                                let mut acc = 0.0;
+                                for i in 0..3 {
+                                    for j in 0..3 {
+                                        let mut hi = p;
+                                        let mut lo = p;
+                                        hi[k] += 1;
+                                        lo[k] -= 1;
+                                        hi[a] += i as isize - 1;
+                                        lo[a] += i as isize - 1;
+                                        hi[b] += j as isize - 1;
+                                        lo[b] += j as isize - 1;
+                                        acc += W[i] * W[j] * (val(hi) - val(lo));
+                                    }
+                                }
+                                acc / 32.0
+                            }
+                        };
+                    }
+                    let w = frame.to_world(d);
+                    let i = (y as usize) * nx + x as usize;
+                    sx[i] = w[0];
+                    sy[i] = w[1];
+                    sz[i] = w[2];
+                }
+            }
+        },
+    );
+    out
+}
+
+#[cfg(test)]
+mod tests;

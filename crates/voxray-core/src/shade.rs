@@ -1,0 +1,145 @@
+//! Local illumination: Lambert and Blinn–Phong with one directional light.
+//!
+//! Shading is two-sided: the normal is turned toward the viewer first, so a surface looks the
+//! same whichever side of the iso-value is inside.
+
+use crate::math::{self, V3};
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ShadingModel {
+    None,
+    /// colour · (ambient + diffuse · max(0, n·l))
+    Lambert,
+    /// Lambert plus a white specular term specular · max(0, n·h)^shininess (Blinn 1977).
+    Phong,
+}
+
+/// Where the directional light comes from: the unit vector *toward* the light.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Light {
+    /// Along the view direction, from the camera.
+    Headlight,
+    /// In camera space: x right, y up, z toward the viewer (out of the screen).
+    Camera(V3),
+    /// In world space (LPS mm).
+    World(V3),
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Shading {
+    pub model: ShadingModel,
+    pub ambient: f32,
+    pub diffuse: f32,
+    pub specular: f32,
+    pub shininess: f32,
+    pub light: Light,
+}
+
+impl Shading {
+    pub const NONE: Shading = Shading {
+        model: ShadingModel::None,
+        ambient: 0.0,
+        diffuse: 1.0,
+        specular: 0.0,
+        shininess: 1.0,
+        light: Light::Headlight,
+    };
+
+    /// Pure Lambert: the diffuse term alone, so a headlit sphere shows cos θ.
+    pub fn lambert() -> Self {
+        Shading { model: ShadingModel::Lambert, ambient: 0.0, diffuse: 1.0, ..Self::NONE }
+    }
+
+    pub fn phong() -> Self {
+        Shading {
+            model: ShadingModel::Phong,
+            ambient: 0.15,
+            diffuse: 0.75,
+            specular: 0.3,
+            shininess: 32.0,
+            light: Light::Headlight,
+        }
+    }
+
+    pub fn is_on(&self) -> bool {
+        self.model != ShadingModel::None
+    }
+
+    /// The light direction in the world for a camera with basis (right, up, forward).
+    pub fn light_dir(&self, right: V3, up: V3, forward: V3) -> [f32; 3] {
+        let l = match self.light {
+            Light::Headlight => math::scale(forward, -1.0),
+            Light::Camera(d) => math::add(
+                math::add(math::scale(right, d[0]), math::scale(up, d[1])),
+                math::scale(forward, -d[2]),
+            ),
+            Light::World(d) => d,
+        };
+        let l = math::normalize(l);
+        [l[0] as f32, l[1] as f32, l[2] as f32]
+    }
+}
+
+#[inline(always)]
+fn dot(a: [f32; 3], b: [f32; 3]) -> f32 {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}
+
+/// Shades `color` at a point with unit normal `n`, unit vector `v` toward the viewer and unit
+/// `l` toward the light.
+#[inline]
+pub fn shade(s: &Shading, color: [f32; 3], n: [f32; 3], v: [f32; 3], l: [f32; 3]) -> [f32; 3] {
+    if s.model == ShadingModel::None {
+        return color;
+    }
+    let n = if dot(n, v) < 0.0 { [-n[0], -n[1], -n[2]] } else { n };
+    let diff = s.ambient + s.diffuse * dot(n, l).max(0.0);
+    let mut out = [color[0] * diff, color[1] * diff, color[2] * diff];
+    if s.model == ShadingModel::Phong && s.specular > 0.0 {
+        let h = [l[0] + v[0], l[1] + v[1], l[2] + v[2]];
+        let hn = dot(h, h).sqrt();
+        if hn > 0.0 {
+            let spec = s.specular * (dot(n, h) / hn).max(0.0).powf(s.shininess);
+            for c in out.iter_mut() {
+                *c += spec;
+            }
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn lambert_is_cosine_and_two_sided() {
+        let s = Shading::lambert();
+        let l = [0.0, 0.0, 1.0];
+        let v = l;
+        let th = 0.6f32;
+        let n = [th.sin(), 0.0, th.cos()];
+        let c = shade(&s, [1.0, 0.5, 0.25], n, v, l);
+        assert!((c[0] - th.cos()).abs() < 1e-6 && (c[1] - 0.5 * th.cos()).abs() < 1e-6);
+        let flipped = shade(&s, [1.0, 0.5, 0.25], [-n[0], -n[1], -n[2]], v, l);
+        assert_eq!(c, flipped);
+    }
+
+    #[test]
+    fn phong_highlight_peaks_at_the_half_vector() {
+        let s = Shading::phong();
+        let l = [0.0, 0.0, 1.0];
+        let head_on = shade(&s, [0.0; 3], [0.0, 0.0, 1.0], l, l);
+        let off = shade(&s, [0.0; 3], [0.5f32.sin(), 0.0, 0.5f32.cos()], l, l);
+        assert!((head_on[0] - 0.3).abs() < 1e-6 && off[0] < 0.1);
+    }
+
+    #[test]
+    fn camera_space_light() {
+        let s = Shading { light: Light::Camera([1.0, 0.0, 0.0]), ..Shading::lambert() };
+        let l = s.light_dir([0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [1.0, 0.0, 0.0]);
+        assert_eq!(l, [0.0, 1.0, 0.0]);
+        let h = Shading::lambert().light_dir([0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [1.0, 0.0, 0.0]);
+        assert_eq!(h, [-1.0, 0.0, 0.0]);
+    }
+}

@@ -134,3 +134,12 @@ def test_ankle_skin_surface_and_bone_inside_skin():
         dvr[..., :3].sum(axis=2)[bone_px].mean()
         > dvr[..., :3].sum(axis=2)[~bone_px & (dvr[..., 3] > 0.05)].mean()
     )
+
+
+def test_gradient_cache_gives_nearly_the_same_picture():
+    vol = voxray.datasets.phantom("ct", 48)
+    kw = dict(tf="ct-bone", shading="phong", size=(32, 32))
+    a = voxray.render(vol, **kw)
+    b = voxray.render(vol, gradient_cache=True, **kw)
+    assert not np.array_equal(a, b)
+    assert np.abs(a - b).mean() < 0.01

@@ -143,6 +143,7 @@ def render(
     light=None,
     material: dict | None = None,
     gradient_threshold: float | None = None,
+    gradient_cache: bool = False,
     return_depth: bool = False,
 ):
     """Renders `volume`; returns float32 ``(h, w, 4)`` premultiplied linear RGBA in [0, 1].
@@ -167,6 +168,8 @@ def render(
       otherwise); ``light``: ``"headlight"``, ``("camera", (x, y, z))`` or ``("world", (x, y,
       z))``, the direction toward the light; ``material``: ambient, diffuse, specular,
       shininess. In DVR the shading fades out below ``gradient_threshold`` (value per mm).
+    * ``gradient_cache``: precompute the gradient once (6 bytes per voxel: an octahedral
+      normal and a bfloat16 magnitude) instead of computing it at every sample.
     * ``return_depth``: also return the per-pixel depth (world mm along the ray from the eye,
       or from the camera plane for orthographic views; ``inf`` where nothing was hit).
 
@@ -254,6 +257,7 @@ def render(
             light_vec,
             gradient,
             None if gradient_threshold is None else float(gradient_threshold),
+            bool(gradient_cache),
         ),
     )
 

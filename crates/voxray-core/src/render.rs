@@ -9,7 +9,7 @@ use crate::accel::MacroGrid;
 use crate::camera::{Camera, CameraFrame};
 use crate::classify::{Classification, Classifier};
 use crate::error::{invalid, Error, Result};
-use crate::gradient::{GradientFrame, GradientScheme};
+use crate::gradient::{GradientCache, GradientFrame, GradientScheme, GradientSource};
 use crate::integrate::{
     integrate_dvr, integrate_iso, integrate_projection, Compositing, DvrParams, IndexRay, IsoParams,
     IsoSurface, OpticalModel, ProjectionKind,
@@ -62,6 +62,9 @@ pub struct RenderSettings {
     /// DVR shading fades out below this gradient magnitude (value per mm); `None` is 2% of
     /// the value range per smallest spacing.
     pub gradient_threshold: Option<f64>,
+    /// Precompute the gradient once into a compact cache (6 bytes per voxel) instead of
+    /// computing it on the fly at every sample.
+    pub gradient_cache: bool,
 }
 
 impl Default for RenderSettings {
@@ -85,6 +88,7 @@ impl Default for RenderSettings {
             shading: Shading::NONE,
             gradient: GradientScheme::Central,
             gradient_threshold: None,
+            gradient_cache: false,
         }
     }
 }
@@ -236,6 +240,13 @@ pub fn render<T: Voxel>(
         .unwrap_or(0.02 * (range.1 - range.0) / geom.min_spacing())
         .max(f64::MIN_POSITIVE) as f32;
     let gframe = GradientFrame::new(geom.spacing, &geom.direction);
+    let needs_gradient =
+        st.shading.is_on() || classifier.is_some_and(|c| c.needs_gradient() && st.mode == Mode::Dvr);
+    let cache = (st.gradient_cache && needs_gradient).then(|| GradientCache::build(volume, st.gradient));
+    let gradient = match &cache {
+        Some(c) => GradientSource::Cached(c),
+        None => GradientSource::OnTheFly(st.gradient, gframe),
+    };
     let light = {
         let fwd = frame.forward();
         let right = crate::math::normalize(crate::math::cross(fwd, camera.view_up));
@@ -244,17 +255,14 @@ pub fn render<T: Voxel>(
     };
     let grey_lo = (level - window / 2.0) as f32;
     let window = window as f32;
-    let s = geom.spacing;
     let params = DvrParams {
         step,
         optical: st.optical,
         compositing: st.compositing,
         early_termination: st.early_termination,
         classification: st.classification,
-        inv_spacing: [(1.0 / s[0]) as f32, (1.0 / s[1]) as f32, (1.0 / s[2]) as f32],
         shading: st.shading,
-        scheme: st.gradient,
-        frame: gframe,
+        gradient,
         light,
         grad_threshold,
     };
@@ -270,8 +278,7 @@ pub fn render<T: Voxel>(
     let iso = IsoParams {
         surfaces: &st.surfaces,
         shading: st.shading,
-        scheme: st.gradient,
-        frame: gframe,
+        gradient,
         light,
         early_termination: st.early_termination,
         grid: grid.as_ref(),

@@ -33,8 +33,8 @@ type Tf2dArgs<'py> = (PyReadonlyArray3<'py, f64>, (f64, f64), (f64, f64));
 /// `Camera.orbit`'s result: (position, focal point, view up, view angle or parallel scale).
 type OrbitResult = ([f64; 3], [f64; 3], [f64; 3], f64);
 /// Shading as Python passes it: (model, (ambient, diffuse, specular, shininess), light kind,
-/// light vector, gradient scheme, gradient threshold).
-type ShadingArgs<'a> = (&'a str, (f64, f64, f64, f64), &'a str, [f64; 3], &'a str, Option<f64>);
+/// light vector, gradient scheme, gradient threshold, precomputed gradient cache?).
+type ShadingArgs<'a> = (&'a str, (f64, f64, f64, f64), &'a str, [f64; 3], &'a str, Option<f64>, bool);
 /// `render_volume`'s result: the (h, w, 4) RGBA image and the (h, w) depth.
 type RenderResult<'py> = (Bound<'py, PyArray3<f32>>, Bound<'py, PyArray2<f32>>);
 /// One iso-surface: (value, (r, g, b), alpha).
@@ -245,8 +245,15 @@ fn options(
         "iso" => Mode::Iso,
         m => return Err(bad("mode", m, "dvr, mip, minip, average, iso")),
     };
-    let (model, (ambient, diffuse, specular, shininess), light_kind, light_vec, scheme, gradient_threshold) =
-        shading;
+    let (
+        model,
+        (ambient, diffuse, specular, shininess),
+        light_kind,
+        light_vec,
+        scheme,
+        gradient_threshold,
+        cache,
+    ) = shading;
     let model = match model {
         "none" => ShadingModel::None,
         "lambert" => ShadingModel::Lambert,
@@ -339,6 +346,7 @@ fn options(
         shading,
         gradient,
         gradient_threshold,
+        gradient_cache: cache,
     };
     Ok(Options { settings, camera, classifier })
 }
@@ -366,7 +374,7 @@ fn render_typed<T: Voxel + numpy::Element>(
 #[pyo3(signature = (array, spacing, origin, direction, camera, *, mode, size, tfs, tf2d, opacity_unit_distance,
     step, interpolation, classification, optical_model, compositing, early_termination, jitter, seed,
     background, window_level, empty_space_skipping=true, surfaces=Vec::new(),
-    shading=("none", (0.0, 1.0, 0.0, 1.0), "headlight", [0.0, 0.0, 1.0], "central", None), progress=None))]
+    shading=("none", (0.0, 1.0, 0.0, 1.0), "headlight", [0.0, 0.0, 1.0], "central", None, false), progress=None))]
 fn render_volume<'py>(
     py: Python<'py>,
     array: &Bound<'py, PyAny>,

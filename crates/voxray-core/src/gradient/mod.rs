@@ -16,6 +16,9 @@ use crate::math::M3;
 use crate::sampler::Sampler;
 use crate::volume::{Volume, Voxel};
 
+mod cache;
+pub use cache::{GradientCache, GRADIENT_CACHE_BYTES_PER_VOXEL};
+
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum GradientScheme {
     /// f(x + h) − f(x): first order.
@@ -83,6 +86,25 @@ impl GradientFrame {
     }
 }
 
+/// Where an integrator gets its world-space gradients: computed on the fly through the
+/// reconstruction filter, or read from a precomputed [`GradientCache`].
+#[derive(Debug, Clone, Copy)]
+pub enum GradientSource<'a> {
+    OnTheFly(GradientScheme, GradientFrame),
+    Cached(&'a GradientCache),
+}
+
+impl GradientSource<'_> {
+    /// The world-space gradient (value per mm) at continuous index `q`.
+    #[inline(always)]
+    pub fn world<T: Voxel>(&self, s: &Sampler<'_, T>, q: [f32; 3]) -> [f32; 3] {
+        match self {
+            GradientSource::OnTheFly(scheme, frame) => frame.to_world(index_gradient(s, q, *scheme)),
+            GradientSource::Cached(c) => c.sample(q),
+        }
+    }
+}
+
 /// Index-space partial derivatives of the reconstructed field at continuous position `q`.
 #[inline]
 pub fn index_gradient<T: Voxel>(s: &Sampler<'_, T>, q: [f32; 3], scheme: GradientScheme) -> [f32; 3] {
@@ -115,6 +137,76 @@ pub fn index_gradient<T: Voxel>(s: &Sampler<'_, T>, q: [f32; 3], scheme: Gradien
     }
 }
 
+/// The index-space difference of one voxel along `axis` under `scheme`, with the border rule
+/// of [`grid_gradient`].
+#[inline]
+fn voxel_difference<T: Voxel>(
+    volume: &Volume<'_, T>,
+    p: [isize; 3],
+    k: usize,
+    scheme: GradientScheme,
+) -> f32 {
+    let dims = volume.dims();
+    let val = |q: [isize; 3]| {
+        let c = |i: isize, m: usize| i.clamp(0, m as isize - 1) as usize;
+        volume.get(c(q[0], dims[0]), c(q[1], dims[1]), c(q[2], dims[2])).to_f32()
+    };
+    let step = |o: isize| {
+        let mut q = p;
+        q[k] += o;
+        q
+    };
+    let n = dims[k] as isize;
+    match scheme {
+        GradientScheme::Forward => val(step(1)) - val(p),
+        GradientScheme::Backward => val(p) - val(step(-1)),
+        GradientScheme::Central => {
+            if n == 1 {
+                0.0
+            } else if p[k] == 0 {
+                val(step(1)) - val(p)
+            } else if p[k] == n - 1 {
+                val(p) - val(step(-1))
+            } else {
+                0.5 * (val(step(1)) - val(step(-1)))
+            }
+        }
+        GradientScheme::Sobel => {
+            const W: [f32; 3] = [1.0, 2.0, 1.0];
+            let (a, b) = ((k + 1) % 3, (k + 2) % 3);
+            let mut acc = 0.0;
+            for i in 0..3 {
+                for j in 0..3 {
+                    let mut hi = p;
+                    let mut lo = p;
+                    hi[k] += 1;
+                    lo[k] -= 1;
+                    hi[a] += i as isize - 1;
+                    lo[a] += i as isize - 1;
+                    hi[b] += j as isize - 1;
+                    lo[b] += j as isize - 1;
+                    acc += W[i] * W[j] * (val(hi) - val(lo));
+                }
+            }
+            acc / 32.0
+        }
+    }
+}
+
+/// The world-space gradient of voxel `(x, y, z)`.
+#[inline]
+pub fn voxel_gradient<T: Voxel>(
+    volume: &Volume<'_, T>,
+    frame: &GradientFrame,
+    x: usize,
+    y: usize,
+    z: usize,
+    scheme: GradientScheme,
+) -> [f32; 3] {
+    let p = [x as isize, y as isize, z as isize];
+    frame.to_world([0, 1, 2].map(|k| voxel_difference(volume, p, k, scheme)))
+}
+
 /// The world-space gradient at every voxel centre: `3 × nz × ny × nx` floats, component-major
 /// (all x components, then y, then z). Central differences become one-sided at the border
 /// faces (as numpy.gradient does), so a linear ramp is exact everywhere; the other schemes
@@ -128,62 +220,12 @@ pub fn grid_gradient<T: Voxel>(volume: &Volume<'_, T>, scheme: GradientScheme) -
     let mut out = vec![0.0f32; 3 * n];
     let (gx, rest) = out.split_at_mut(n);
     let (gy, gz) = rest.split_at_mut(n);
-    let v = |x: isize, y: isize, z: isize| {
-        let c = |i: isize, m: usize| i.clamp(0, m as isize - 1) as usize;
-        volume.get(c(x, nx), c(y, ny), c(z, nz)).to_f32()
-    };
-    let dims = [nx as isize, ny as isize, nz as isize];
     gx.par_chunks_mut(slab).zip(gy.par_chunks_mut(slab)).zip(gz.par_chunks_mut(slab)).enumerate().for_each(
         |(z, ((sx, sy), sz))| {
-            let z = z as isize;
-            for y in 0..ny as isize {
-                for x in 0..nx as isize {
-                    let p = [x, y, z];
-                    let mut d = [0.0f32; 3];
-                    for (k, dk) in d.iter_mut().enumerate() {
-                        let step = |o: isize| {
-                            let mut q = p;
-                            q[k] += o;
-                            q
-                        };
-                        let val = |q: [isize; 3]| v(q[0], q[1], q[2]);
-                        *dk = match scheme {
-                            GradientScheme::Forward => val(step(1)) - val(p),
-                            GradientScheme::Backward => val(p) - val(step(-1)),
-                            GradientScheme::Central => {
-                                if dims[k] == 1 {
-                                    0.0
-                                } else if p[k] == 0 {
-                                    val(step(1)) - val(p)
-                                } else if p[k] == dims[k] - 1 {
-                                    val(p) - val(step(-1))
-                                } else {
-                                    0.5 * (val(step(1)) - val(step(-1)))
-                                }
-                            }
-                            GradientScheme::Sobel => {
-                                const W: [f32; 3] = [1.0, 2.0, 1.0];
-                                let (a, b) = ((k + 1) % 3, (k + 2) % 3);
-                                let mut acc = 0.0;
-                                for i in 0..3 {
-                                    for j in 0..3 {
-                                        let mut hi = p;
-                                        let mut lo = p;
-                                        hi[k] += 1;
-                                        lo[k] -= 1;
-                                        hi[a] += i as isize - 1;
-                                        lo[a] += i as isize - 1;
-                                        hi[b] += j as isize - 1;
-                                        lo[b] += j as isize - 1;
-                                        acc += W[i] * W[j] * (val(hi) - val(lo));
-                                    }
-                                }
-                                acc / 32.0
-                            }
-                        };
-                    }
-                    let w = frame.to_world(d);
-                    let i = (y as usize) * nx + x as usize;
+            for y in 0..ny {
+                for x in 0..nx {
+                    let w = voxel_gradient(volume, &frame, x, y, z, scheme);
+                    let i = y * nx + x;
                     sx[i] = w[0];
                     sy[i] = w[1];
                     sz[i] = w[2];
@@ -191,6 +233,7 @@ pub fn grid_gradient<T: Voxel>(volume: &Volume<'_, T>, scheme: GradientScheme) -
             }
         },
     );
+    debug_assert_eq!(nz * slab, n);
     out
 }
 

@@ -3,7 +3,7 @@
 use super::{IndexRay, Segments};
 use crate::accel::MacroGrid;
 use crate::classify::{Classification, Classifier, Optical};
-use crate::gradient::{index_gradient, GradientFrame, GradientScheme};
+use crate::gradient::GradientSource;
 use crate::sampler::Sampler;
 use crate::shade::{shade, Shading};
 use crate::volume::Voxel;
@@ -29,7 +29,7 @@ pub enum Compositing {
 
 /// Per-render parameters of the DVR integrator.
 #[derive(Debug, Clone, Copy)]
-pub struct DvrParams {
+pub struct DvrParams<'a> {
     /// World-space step Δs in mm.
     pub step: f32,
     pub optical: OpticalModel,
@@ -37,13 +37,10 @@ pub struct DvrParams {
     /// Front-to-back stops once the accumulated opacity reaches this; 1 disables it.
     pub early_termination: f32,
     pub classification: Classification,
-    /// 1 / spacing per axis: turns index-space differences into value per mm.
-    pub inv_spacing: [f32; 3],
     /// Shading of each sample; fades out below `grad_threshold` (value per mm), where a
     /// homogeneous region has no reliable normal.
     pub shading: Shading,
-    pub scheme: GradientScheme,
-    pub frame: GradientFrame,
+    pub gradient: GradientSource<'a>,
     /// Unit vector toward the light, world space.
     pub light: [f32; 3],
     pub grad_threshold: f32,
@@ -54,7 +51,7 @@ pub struct DvrParams {
 fn classify_at<T: Voxel>(
     s: &Sampler<'_, T>,
     cls: &Classifier,
-    p: &DvrParams,
+    p: &DvrParams<'_>,
     q: [f32; 3],
 ) -> Option<Optical> {
     let o = match p.classification {
@@ -64,8 +61,7 @@ fn classify_at<T: Voxel>(
                 return None;
             }
             let g = if cls.needs_gradient() {
-                let d = s.central_difference(q);
-                let g = [d[0] * p.inv_spacing[0], d[1] * p.inv_spacing[1], d[2] * p.inv_spacing[2]];
+                let g = p.gradient.world(s, q);
                 (g[0] * g[0] + g[1] * g[1] + g[2] * g[2]).sqrt()
             } else {
                 0.0
@@ -109,12 +105,12 @@ fn classify_at<T: Voxel>(
 #[inline(always)]
 fn shaded<T: Voxel>(
     s: &Sampler<'_, T>,
-    p: &DvrParams,
+    p: &DvrParams<'_>,
     q: [f32; 3],
     color: [f32; 3],
     view: [f32; 3],
 ) -> [f32; 3] {
-    let g = p.frame.to_world(index_gradient(s, q, p.scheme));
+    let g = p.gradient.world(s, q);
     let m = (g[0] * g[0] + g[1] * g[1] + g[2] * g[2]).sqrt();
     if !(m > 0.0) {
         return color;
@@ -143,7 +139,7 @@ pub fn integrate_dvr<T: Voxel>(
     cls: &Classifier,
     ray: &IndexRay,
     jitter: f32,
-    p: &DvrParams,
+    p: &DvrParams<'_>,
     skip: Skip<'_>,
     view: [f32; 3],
 ) -> ([f32; 4], f32) {

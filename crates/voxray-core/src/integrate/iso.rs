@@ -10,7 +10,7 @@
 
 use super::IndexRay;
 use crate::accel::MacroGrid;
-use crate::gradient::{index_gradient, GradientFrame, GradientScheme};
+use crate::gradient::GradientSource;
 use crate::sampler::Sampler;
 use crate::shade::{shade, Shading};
 use crate::volume::Voxel;
@@ -27,8 +27,7 @@ pub struct IsoSurface {
 pub struct IsoParams<'a> {
     pub surfaces: &'a [IsoSurface],
     pub shading: Shading,
-    pub scheme: GradientScheme,
-    pub frame: GradientFrame,
+    pub gradient: GradientSource<'a>,
     /// Unit vector toward the light, world space.
     pub light: [f32; 3],
     pub early_termination: f32,
@@ -225,7 +224,7 @@ pub fn integrate_iso<T: Voxel>(
                         depth = th;
                     }
                     let q = ray.at(th);
-                    let g = p.frame.to_world(index_gradient(s, q, p.scheme));
+                    let g = p.gradient.world(s, q);
                     let gl = (g[0] * g[0] + g[1] * g[1] + g[2] * g[2]).sqrt();
                     let nrm = if gl > 0.0 { [-g[0] / gl, -g[1] / gl, -g[2] / gl] } else { view };
                     let c = shade(&p.shading, sf.color, nrm, view, p.light);

@@ -201,3 +201,30 @@ fn iso_rejects_other_filters_and_needs_values() {
     let st = RenderSettings { surfaces: vec![], ..iso_settings(4, Shading::NONE) };
     assert!(render(&v, &cam, None, &st, None).is_err());
 }
+
+#[test]
+fn gradient_cache_renders_like_on_the_fly_gradients() {
+    let (v, c) = sphere([1.0; 3]);
+    let cam = Camera::look_at(
+        math::add(c, [30.0, 20.0, 90.0]),
+        c,
+        [0.0, 1.0, 0.0],
+        Projection::Perspective { view_angle: 35.0 },
+    )
+    .unwrap();
+    let iso = iso_settings(40, Shading::phong());
+    let tf =
+    // a tent: only the shell is visible (a step would make the box faces opaque, where the
+    // border rules of cached and on-the-fly differences legitimately differ)
+        crate::classify::TransferFunction::new(vec![(0.0, [1.0, 0.9, 0.8])], vec![(18.5, 0.0), (20.0, 0.6), (21.5, 0.0)])
+            .unwrap();
+    let cls = crate::classify::Classifier::new(vec![tf], 1.0).unwrap();
+    let dvr = RenderSettings { width: 40, height: 40, shading: Shading::phong(), ..Default::default() };
+    for (st, cls) in [(iso, None), (dvr, Some(&cls))] {
+        let a = render(&v, &cam, cls, &st, None).unwrap();
+        let b = render(&v, &cam, cls, &RenderSettings { gradient_cache: true, ..st.clone() }, None).unwrap();
+        let d = a.rgba.iter().zip(&b.rgba).map(|(x, y)| (x - y).abs()).fold(0.0, f32::max);
+        assert!(d < 0.02, "{:?}: max difference {d}", st.mode);
+        assert_ne!(a.rgba, b.rgba, "the cache was not used");
+    }
+}

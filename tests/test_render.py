@@ -299,3 +299,33 @@ def test_ankle_ct_bone_preset_shows_the_bones(tmp_path):
     px = np.asarray(Image.open(out)).astype(float)
     bright = (px.mean(axis=2) > 120).mean()
     assert 0.05 < bright < 0.6, bright  # bones fill part of the view, not nothing and not all
+
+
+def test_rayon_num_threads_is_honoured():
+    import subprocess
+    import sys
+
+    out = subprocess.run(
+        [sys.executable, "-c", "import voxray; print(voxray.get_num_threads())"],
+        env={**__import__("os").environ, "RAYON_NUM_THREADS": "1"},
+        capture_output=True,
+        text=True,
+        check=True,
+    )
+    assert out.stdout.strip() == "1"
+
+
+def test_progress_bar_after_one_second(capsys):
+    import time
+
+    from voxray.render import run_with_progress
+
+    def slow(handle):
+        time.sleep(1.3)
+        return 42
+
+    assert run_with_progress(slow, True, label="test") == 42
+    err = capsys.readouterr().err
+    assert "test [" in err and "100.0%" in err
+    assert run_with_progress(lambda h: 7, True, label="quick") == 7
+    assert "quick" not in capsys.readouterr().err  # fast work draws no bar

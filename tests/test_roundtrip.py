@@ -124,3 +124,17 @@ def test_save_never_overwrites(tmp_path, rotated_volume):
         voxray.save(rotated_volume, p)
     assert p.read_bytes() == before
     voxray.save(rotated_volume, p, overwrite=True)
+
+
+def test_rle_compressed_dicom_series(tmp_path, rotated_volume):
+    """A compressed transfer syntax that pydicom decodes itself (RLE Lossless)."""
+    import pydicom
+    from pydicom.uid import RLELossless
+
+    folder = voxray.save(rotated_volume, tmp_path / "rle", format="dicom")
+    for f in folder.iterdir():
+        ds = pydicom.dcmread(f)
+        ds.compress(RLELossless)
+        ds.save_as(f)
+    assert pydicom.dcmread(next(folder.iterdir())).file_meta.TransferSyntaxUID == RLELossless
+    _same(rotated_volume, voxray.load(folder))

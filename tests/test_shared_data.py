@@ -80,6 +80,10 @@ def test_dataset_loads_with_its_documented_geometry(name, sub, hints, dims, dtyp
     assert np.allclose(v.spacing, spacing, rtol=1e-5)
     assert v.range == rng
     assert v.array.flags.c_contiguous
+    # orientation: identity for every format without one, LPS from RAS for the MNI template
+    want = {"mni152-t1-template-nifti": np.diag([-1.0, -1.0, 1.0])}.get(name, np.eye(3))
+    if name != "dipy-aniso-vox-mri-nifti":  # oblique: checked against nibabel below
+        assert np.allclose(v.direction, want)
 
 
 def test_ankle_ct_geometry_and_units():

@@ -306,8 +306,7 @@ def run_with_progress(call, progress: bool | None, label: str):
         t.join()
         raise
     if shown:
-        done, total = handle.get()
-        _bar(label, total, total, time.monotonic() - t0)
+        _bar(label, 1, 1, time.monotonic() - t0)  # finished
         sys.stderr.write("\n")
     if "error" in result:
         raise result["error"]

@@ -25,6 +25,7 @@ from .io import (
     save,
 )
 from .render import get_num_threads, gradient, render, set_num_threads
+from .slicing import Plane, SlicePlane, orientation_letters, sample, slice
 from .transfer import (
     TransferFunction,
     TransferFunction2D,
@@ -51,6 +52,11 @@ __all__ = [
     "detect_format",
     "get_num_threads",
     "gradient",
+    "Plane",
+    "SlicePlane",
+    "orientation_letters",
+    "sample",
+    "slice",
     "io",
     "load",
     "load_dicom",

@@ -8,6 +8,8 @@ import sys
 import warnings
 from pathlib import Path
 
+import numpy as np
+
 from . import datasets
 from .errors import VoxrayError
 from .io import detect_format, load
@@ -206,6 +208,37 @@ def _render(args) -> int:
     return 0
 
 
+def _slice(args) -> int:
+    from PIL import Image
+
+    from .image import to_srgb8
+    from .slicing import apply_window, slice_volume_cli
+
+    out = Path(args.out)
+    if out.suffix.lower() != ".png":
+        raise VoxrayError(f"{out}: --out must name a .png file")
+    vol, _ = _open(args)
+    if args.layout == "mpr":
+        from .mpr import mpr_image
+
+        img, letters = mpr_image(vol, window=args.window, level=args.level, size=args.tile)
+        Image.fromarray(img).save(out)
+        print(
+            f"wrote {out} (MPR layout; "
+            + ", ".join(
+                f"{a}: {v['left']}-{v['right']}/{v['top']}-{v['bottom']}"
+                for a, v in letters.items()
+            )
+            + ")"
+        )
+        return 0
+    vals = slice_volume_cli(vol, args)
+    grey = np.nan_to_num(apply_window(vals, vol, args.window, args.level))
+    Image.fromarray(to_srgb8(grey)).save(out)
+    print(f"wrote {out} ({vals.shape[1]}×{vals.shape[0]})")
+    return 0
+
+
 def _presets(args) -> int:
     from .transfer import TransferFunctionSet, presets
 
@@ -236,6 +269,26 @@ def build_parser() -> argparse.ArgumentParser:
     _add_render_args(p)
     p.add_argument("--out", required=True, metavar="FILE.png")
     p.set_defaults(func=_render)
+    p = sub.add_parser("slice", help="cut a slice (or an MPR layout) to a PNG")
+    _add_volume_args(p)
+    p.add_argument("--axis", choices=("axial", "coronal", "sagittal"), default="axial")
+    pos = p.add_mutually_exclusive_group()
+    pos.add_argument("--index", type=int, help="voxel index along the axis")
+    pos.add_argument("--position", type=float, metavar="MM", help="world coordinate along the axis")
+    pos.add_argument(
+        "--plane", metavar="PX,PY,PZ,NX,NY,NZ", help="an oblique plane: a point and a normal"
+    )
+    p.add_argument("--thickness", type=float, default=0.0, metavar="MM", help="slab thickness")
+    p.add_argument("--slab-mode", default="mip", choices=("mip", "minip", "average"))
+    p.add_argument(
+        "--interp", default="trilinear", choices=("nearest", "trilinear", "catmull-rom", "bspline")
+    )
+    p.add_argument("--window", type=float)
+    p.add_argument("--level", type=float)
+    p.add_argument("--layout", choices=("single", "mpr"), default="single")
+    p.add_argument("--tile", type=int, default=256, help="pixels per MPR tile")
+    p.add_argument("--out", required=True, metavar="FILE.png")
+    p.set_defaults(func=_slice)
     p = sub.add_parser("presets", help="list the transfer function presets")
     p.set_defaults(func=_presets)
     p = sub.add_parser("demo", help="render the course exercise (built-in phantom by default)")

@@ -99,6 +99,52 @@ def _surfaces(iso, iso_colors):
     return out
 
 
+def _scene(clip_planes, crop, geometry, camera, size):
+    planes = []
+    for item in clip_planes or []:
+        try:
+            point, normal = item
+            planes.append((tuple(float(x) for x in point), tuple(float(x) for x in normal)))
+        except (TypeError, ValueError):
+            raise ValueError(
+                f"a clip plane is (point, normal), each three numbers; got {item!r}"
+            ) from None
+        if len(planes[-1][0]) != 3 or len(planes[-1][1]) != 3 or not any(planes[-1][1]):
+            raise ValueError(
+                f"a clip plane is (point, normal) with a non-zero normal; got {item!r}"
+            )
+    box = None
+    if crop is not None:
+        box = tuple(float(x) for x in crop)
+        if len(box) != 6:
+            raise ValueError(f"crop is (xmin, xmax, ymin, ymax, zmin, zmax), got {crop!r}")
+    layer = None
+    if geometry:
+        from .slicing import SlicePlane
+
+        layers = []
+        for g in geometry:
+            if not isinstance(g, SlicePlane):
+                raise TypeError(
+                    f"geometry items must be voxray.SlicePlane objects, got {type(g).__name__}"
+                )
+            layers.append(g.layer(camera, size))
+        layer = _merge_layers(layers)
+    return planes, box, layer
+
+
+def _merge_layers(layers):
+    """Front-to-back composite of several geometry layers; the depth is the nearest one."""
+    rgba = np.stack([r for r, _ in layers])  # (k, h, w, 4)
+    depth = np.stack([d for _, d in layers])  # (k, h, w)
+    order = np.argsort(depth, axis=0)
+    rgba = np.take_along_axis(rgba, order[..., None], axis=0)
+    out = np.zeros(rgba.shape[1:], np.float32)
+    for k in range(rgba.shape[0]):
+        out += (1 - out[..., 3:4]) * rgba[k]
+    return out, depth.min(axis=0).astype(np.float32)
+
+
 def gradient(volume: Volume, scheme: str = "central") -> np.ndarray:
     """The world-space gradient at every voxel: float32 ``(3, nz, ny, nx)``, components in
     (x, y, z) order, in value per mm, honest about spacing and orientation. Central
@@ -145,6 +191,9 @@ def render(
     gradient_threshold: float | None = None,
     gradient_cache: bool = False,
     return_depth: bool = False,
+    clip_planes=None,
+    crop=None,
+    geometry=None,
 ):
     """Renders `volume`; returns float32 ``(h, w, 4)`` premultiplied linear RGBA in [0, 1].
 
@@ -170,6 +219,10 @@ def render(
       shininess. In DVR the shading fades out below ``gradient_threshold`` (value per mm).
     * ``gradient_cache``: precompute the gradient once (6 bytes per voxel: an octahedral
       normal and a bfloat16 magnitude) instead of computing it at every sample.
+    * ``clip_planes``: ``[(point, normal), ...]`` in world mm; the side the normal points to is
+      kept. ``crop``: ``(xmin, xmax, ymin, ymax, zmin, zmax)`` world mm; only its inside is drawn.
+    * ``geometry``: objects drawn inside the volume at their correct depth (today
+      :class:`voxray.SlicePlane`); rays stop at them and what lies in front is composited over.
     * ``return_depth``: also return the per-pixel depth (world mm along the ray from the eye,
       or from the camera plane for orthographic views; ``inf`` where nothing was hit).
 
@@ -260,6 +313,8 @@ def render(
             bool(gradient_cache),
         ),
     )
+
+    kwargs["scene"] = _scene(clip_planes, crop, geometry, camera, (w, h))
 
     def call(p):
         return _core.render_volume(

@@ -17,6 +17,7 @@
 //! * [`accel`]: acceleration structures (the min–max macrocell grid for empty-space
 //!   skipping); they change the speed, never the image.
 //! * [`shade`]: Lambert and Blinn–Phong shading with a directional light.
+//! * [`slice`]: axis-aligned and oblique slices and thick slabs.
 //! * [`render`]: the image driver: tiles spread over rayon threads, deterministic jitter,
 //!   progress and cancellation.
 //!
@@ -39,6 +40,7 @@ pub mod render;
 pub mod rng;
 pub mod sampler;
 pub mod shade;
+pub mod slice;
 pub mod volume;
 
 pub use error::{Error, Result};

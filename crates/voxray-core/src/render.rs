@@ -6,7 +6,7 @@
 use rayon::prelude::*;
 
 use crate::accel::MacroGrid;
-use crate::camera::{Camera, CameraFrame};
+use crate::camera::{Camera, CameraFrame, Ray};
 use crate::classify::{Classification, Classifier};
 use crate::error::{invalid, Error, Result};
 use crate::gradient::{GradientCache, GradientFrame, GradientScheme, GradientSource};
@@ -14,6 +14,7 @@ use crate::integrate::{
     integrate_dvr, integrate_iso, integrate_projection, Compositing, DvrParams, IndexRay, IsoParams,
     IsoSurface, OpticalModel, ProjectionKind,
 };
+use crate::math::{self, V3};
 use crate::progress::Progress;
 use crate::rng::pixel_jitter;
 use crate::sampler::{Filter, Sampler};
@@ -65,6 +66,22 @@ pub struct RenderSettings {
     /// Precompute the gradient once into a compact cache (6 bytes per voxel) instead of
     /// computing it on the fly at every sample.
     pub gradient_cache: bool,
+    /// Clip planes `(point, normal)` in world mm: what lies where `(p − point)·normal < 0` is
+    /// cut away.
+    pub clip_planes: Vec<(V3, V3)>,
+    /// A world-space crop box `[xmin, xmax, ymin, ymax, zmin, zmax]`: only its inside is drawn.
+    pub crop: Option<[f64; 6]>,
+    /// Opaque (or translucent) geometry already drawn for this camera: per pixel premultiplied
+    /// RGBA and depth. Rays stop at its depth and what lies in front is composited over it.
+    pub geometry: Option<GeometryLayer>,
+}
+
+/// Geometry rendered elsewhere (slice planes, rasterised meshes) for the same camera and size.
+#[derive(Debug, Clone, PartialEq)]
+pub struct GeometryLayer {
+    pub rgba: Vec<[f32; 4]>,
+    /// World mm along the ray, `inf` where there is no geometry.
+    pub depth: Vec<f32>,
 }
 
 impl Default for RenderSettings {
@@ -89,6 +106,9 @@ impl Default for RenderSettings {
             gradient: GradientScheme::Central,
             gradient_threshold: None,
             gradient_cache: false,
+            clip_planes: Vec::new(),
+            crop: None,
+            geometry: None,
         }
     }
 }
@@ -115,12 +135,51 @@ impl Image {
 
 /// The ray through a pixel, clipped to the volume's box and expressed in index space.
 pub fn index_ray(geometry: &Geometry, frame: &CameraFrame, px: f64, py: f64) -> Option<IndexRay> {
-    let ray = frame.ray(px, py);
+    clipped_index_ray(geometry, frame.ray(px, py), 0.0, f64::INFINITY)
+}
+
+/// `[t0, t1]` of a world ray kept by the clip planes and the crop box (empty: t0 ≥ t1).
+fn clip_interval(ray: &Ray, planes: &[(V3, V3)], crop: Option<[f64; 6]>) -> (f64, f64) {
+    let (mut t0, mut t1) = (0.0f64, f64::INFINITY);
+    for (point, normal) in planes {
+        // keep (o + t d − point)·n ≥ 0
+        let dn = math::dot(ray.dir, *normal);
+        let s = math::dot(math::sub(ray.origin, *point), *normal);
+        if dn.abs() < 1e-300 {
+            if s < 0.0 {
+                return (1.0, 0.0);
+            }
+        } else if dn > 0.0 {
+            t0 = t0.max(-s / dn);
+        } else {
+            t1 = t1.min(-s / dn);
+        }
+    }
+    if let Some(b) = crop {
+        for k in 0..3 {
+            let (lo, hi) = (b[2 * k], b[2 * k + 1]);
+            if ray.dir[k].abs() < 1e-300 {
+                if ray.origin[k] < lo || ray.origin[k] > hi {
+                    return (1.0, 0.0);
+                }
+            } else {
+                let a = (lo - ray.origin[k]) / ray.dir[k];
+                let c = (hi - ray.origin[k]) / ray.dir[k];
+                t0 = t0.max(a.min(c));
+                t1 = t1.min(a.max(c));
+            }
+        }
+    }
+    (t0, t1)
+}
+
+/// A world ray restricted to `[tmin, tmax]` and to the volume's box, in index space.
+pub fn clipped_index_ray(geometry: &Geometry, ray: Ray, tmin: f64, tmax: f64) -> Option<IndexRay> {
     let o = geometry.world_to_local(ray.origin);
     let d = geometry.world_dir_to_local(ray.dir);
     let (lo, hi) = geometry.local_box();
-    let mut t0 = 0.0f64; // nothing behind the eye (or the orthographic camera plane)
-    let mut t1 = f64::INFINITY;
+    let mut t0 = tmin.max(0.0); // nothing behind the eye (or the orthographic camera plane)
+    let mut t1 = tmax;
     for k in 0..3 {
         if d[k].abs() < 1e-300 {
             if o[k] < lo[k] || o[k] > hi[k] {
@@ -170,6 +229,24 @@ fn validate(volume_geom: &Geometry, st: &RenderSettings, classifier: Option<&Cla
     if let Some((w, l)) = st.window_level {
         if !(w > 0.0 && w.is_finite() && l.is_finite()) {
             return invalid(format!("window must be positive and level finite, got window {w}, level {l}"));
+        }
+    }
+    if let Some(gl) = &st.geometry {
+        let n = st.width * st.height;
+        if gl.rgba.len() != n || gl.depth.len() != n {
+            return invalid(format!("the geometry layer must hold {}×{} pixels", st.width, st.height));
+        }
+    }
+    for (p, n) in &st.clip_planes {
+        if p.iter().chain(n.iter()).any(|x| !x.is_finite()) || math::norm(*n) == 0.0 {
+            return invalid(format!("clip plane ({p:?}, {n:?}) needs a finite point and a non-zero normal"));
+        }
+    }
+    if let Some(b) = st.crop {
+        if b.iter().any(|x| !x.is_finite()) || b[0] > b[1] || b[2] > b[3] || b[4] > b[5] {
+            return invalid(format!(
+                "crop must be (xmin, xmax, ymin, ymax, zmin, zmax) with min ≤ max, got {b:?}"
+            ));
         }
     }
     if st.mode == Mode::Iso {
@@ -286,29 +363,40 @@ pub fn render<T: Voxel>(
 
     let shade_pixel = |px: usize, py: usize| -> ([f32; 4], f32) {
         let (wx, wy) = (px as f64 + 0.5, py as f64 + 0.5);
-        let Some(ray) = index_ray(geom, &frame, wx, wy) else {
-            return ([bg[0], bg[1], bg[2], 0.0], f32::INFINITY);
+        let world_ray = frame.ray(wx, wy);
+        // what lies behind the volume: the geometry layer over the background
+        let (behind, geo_depth) = match &st.geometry {
+            Some(gl) => {
+                let [r, g, b, a] = gl.rgba[py * w + px];
+                let t = 1.0 - a;
+                ([r + t * bg[0], g + t * bg[1], b + t * bg[2], a], gl.depth[py * w + px])
+            }
+            None => ([bg[0], bg[1], bg[2], 0.0], f32::INFINITY),
         };
-        let d = frame.ray(wx, wy).dir;
+        let (c0, c1) = clip_interval(&world_ray, &st.clip_planes, st.crop);
+        let Some(ray) = clipped_index_ray(geom, world_ray, c0, c1.min(geo_depth as f64)) else {
+            return (behind, geo_depth);
+        };
+        let d = world_ray.dir;
         let view = [-d[0] as f32, -d[1] as f32, -d[2] as f32];
         let j = if st.jitter { pixel_jitter(st.seed, px, py) } else { 1.0 };
         let over = |[r, g, b, a]: [f32; 4]| {
             let t = 1.0 - a;
-            [r + t * bg[0], g + t * bg[1], b + t * bg[2], a]
+            [r + t * behind[0], g + t * behind[1], b + t * behind[2], a + t * behind[3]]
         };
         match st.mode {
             Mode::Dvr => {
                 let cls = classifier.expect("validated above");
                 let (c, depth) = integrate_dvr(&sampler, cls, &ray, j, &params, skip, view);
-                (over(c), depth)
+                (over(c), depth.min(geo_depth))
             }
             Mode::Iso => {
                 let (c, depth) = integrate_iso(&sampler, &ray, &iso, view);
-                (over(c), depth)
+                (over(c), depth.min(geo_depth))
             }
             Mode::Projection(kind) => {
                 match integrate_projection(&sampler, &ray, j, step, kind, grid.as_ref()) {
-                    None => ([bg[0], bg[1], bg[2], 0.0], f32::INFINITY),
+                    None => (behind, geo_depth),
                     Some(v) => {
                         let c = match classifier {
                             Some(cls) => cls.color_map(v),

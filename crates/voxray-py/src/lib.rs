@@ -20,9 +20,10 @@ use voxray_core::gradient::{grid_gradient, GradientScheme};
 use voxray_core::integrate::{Compositing, IsoSurface, OpticalModel, ProjectionKind};
 use voxray_core::math::M3;
 use voxray_core::progress::Progress as CoreProgress;
-use voxray_core::render::{render, Mode, RenderSettings};
+use voxray_core::render::{render, GeometryLayer, Mode, RenderSettings};
 use voxray_core::sampler::Filter;
 use voxray_core::shade::{Light, Shading, ShadingModel};
+use voxray_core::slice::{sample_points, slice, SliceGrid};
 use voxray_core::volume::{Geometry, Volume, Voxel};
 use voxray_core::Error;
 
@@ -37,6 +38,15 @@ type OrbitResult = ([f64; 3], [f64; 3], [f64; 3], f64);
 type ShadingArgs<'a> = (&'a str, (f64, f64, f64, f64), &'a str, [f64; 3], &'a str, Option<f64>, bool);
 /// `render_volume`'s result: the (h, w, 4) RGBA image and the (h, w) depth.
 type RenderResult<'py> = (Bound<'py, PyArray3<f32>>, Bound<'py, PyArray2<f32>>);
+/// Scene parts besides the volume: clip planes (point, normal), crop box, and a geometry layer
+/// ((h, w, 4) premultiplied RGBA, (h, w) depth).
+type SceneArgs<'py> = (
+    Vec<([f64; 3], [f64; 3])>,
+    Option<[f64; 6]>,
+    Option<(PyReadonlyArray3<'py, f32>, PyReadonlyArray2<'py, f32>)>,
+);
+/// `camera_rays`' result: ray origins and unit directions, (h, w, 3) each.
+type RaysResult<'py> = (Bound<'py, PyArray3<f64>>, Bound<'py, PyArray3<f64>>);
 /// One iso-surface: (value, (r, g, b), alpha).
 type SurfaceArgs = (f64, [f64; 3], f64);
 
@@ -230,7 +240,28 @@ fn options(
     empty_space_skipping: bool,
     surfaces: Vec<SurfaceArgs>,
     shading: ShadingArgs<'_>,
+    scene: SceneArgs<'_>,
 ) -> PyResult<Options> {
+    let (clip_planes, crop, layer) = scene;
+    let geometry = match layer {
+        None => None,
+        Some((rgba, depth)) => {
+            let (r, d) = (rgba.as_array(), depth.as_array());
+            if r.dim() != (size.1, size.0, 4) || d.dim() != (size.1, size.0) {
+                return Err(PyValueError::new_err(
+                    "the geometry layer must be (h, w, 4) RGBA and (h, w) depth",
+                ));
+            }
+            let rgba = r
+                .as_standard_layout()
+                .as_slice()
+                .expect("standard")
+                .chunks(4)
+                .map(|c| [c[0], c[1], c[2], c[3]])
+                .collect();
+            Some(GeometryLayer { rgba, depth: d.iter().cloned().collect() })
+        }
+    };
     let _ = dims;
     let ((pos, fp, up), perspective, p) = camera;
     let camera = make_camera(pos, fp, up, perspective, p)?;
@@ -347,6 +378,9 @@ fn options(
         gradient,
         gradient_threshold,
         gradient_cache: cache,
+        clip_planes,
+        crop,
+        geometry,
     };
     Ok(Options { settings, camera, classifier })
 }
@@ -374,7 +408,8 @@ fn render_typed<T: Voxel + numpy::Element>(
 #[pyo3(signature = (array, spacing, origin, direction, camera, *, mode, size, tfs, tf2d, opacity_unit_distance,
     step, interpolation, classification, optical_model, compositing, early_termination, jitter, seed,
     background, window_level, empty_space_skipping=true, surfaces=Vec::new(),
-    shading=("none", (0.0, 1.0, 0.0, 1.0), "headlight", [0.0, 0.0, 1.0], "central", None, false), progress=None))]
+    shading=("none", (0.0, 1.0, 0.0, 1.0), "headlight", [0.0, 0.0, 1.0], "central", None, false),
+    scene=(Vec::new(), None, None), progress=None))]
 fn render_volume<'py>(
     py: Python<'py>,
     array: &Bound<'py, PyAny>,
@@ -400,6 +435,7 @@ fn render_volume<'py>(
     empty_space_skipping: bool,
     surfaces: Vec<SurfaceArgs>,
     shading: ShadingArgs<'_>,
+    scene: SceneArgs<'py>,
     progress: Option<PyRef<'py, Progress>>,
 ) -> PyResult<RenderResult<'py>> {
     let shape = array.getattr("shape")?.extract::<Vec<usize>>()?;
@@ -426,6 +462,7 @@ fn render_volume<'py>(
         empty_space_skipping,
         surfaces,
         shading,
+        scene,
     )?;
     let p = progress.as_deref();
     macro_rules! try_types {
@@ -490,6 +527,132 @@ fn gradient<'py>(
     Ok(a.into_pyarray(py))
 }
 
+fn slice_typed<T: Voxel + numpy::Element>(
+    py: Python<'_>,
+    array: &Bound<'_, PyAny>,
+    g: Geometry,
+    grid: &SliceGrid,
+    filter: Filter,
+    thickness: f64,
+    kind: ProjectionKind,
+) -> PyResult<Option<Vec<f32>>> {
+    let Ok(arr) = array.cast::<PyArray3<T>>() else { return Ok(None) };
+    let ro = arr.readonly();
+    let data = ro.as_slice().map_err(|_| PyValueError::new_err("the volume array must be C-contiguous"))?;
+    let vol = Volume::new(data, g).map_err(to_py)?;
+    Ok(Some(run_detached(py, || slice(&vol, grid, filter, thickness, kind))?))
+}
+
+/// Resamples a volume on a plane: `(height, width)` float32, NaN outside.
+#[pyfunction]
+#[allow(clippy::too_many_arguments)]
+fn slice_volume<'py>(
+    py: Python<'py>,
+    array: &Bound<'py, PyAny>,
+    spacing: [f64; 3],
+    origin: [f64; 3],
+    direction: [[f64; 3]; 3],
+    centre: [f64; 3],
+    u: [f64; 3],
+    v: [f64; 3],
+    size: (usize, usize),
+    pixel: (f64, f64),
+    interpolation: &str,
+    thickness: f64,
+    mode: &str,
+) -> PyResult<Bound<'py, PyArray2<f32>>> {
+    let shape = array.getattr("shape")?.extract::<Vec<usize>>()?;
+    let g = geometry(dims_of(&shape)?, spacing, origin, direction)?;
+    let filter = Filter::from_name(interpolation).ok_or_else(|| {
+        PyValueError::new_err(format!(
+            "unknown interpolation {interpolation:?}; choose one of nearest, trilinear, catmull-rom, bspline"
+        ))
+    })?;
+    let kind = match mode {
+        "mip" => ProjectionKind::Max,
+        "minip" => ProjectionKind::Min,
+        "average" => ProjectionKind::Average,
+        m => {
+            return Err(PyValueError::new_err(format!(
+                "unknown slab mode {m:?}; choose one of mip, minip, average"
+            )))
+        }
+    };
+    let grid = SliceGrid { centre, u, v, width: size.0, height: size.1, du: pixel.0, dv: pixel.1 };
+    macro_rules! try_types {
+        ($($t:ty),*) => {{
+            let mut out = None;
+            $( if out.is_none() { out = slice_typed::<$t>(py, array, g.clone(), &grid, filter, thickness, kind)?; } )*
+            out
+        }};
+    }
+    let vals = try_types!(u8, i8, u16, i16, u32, i32, f32, f64)
+        .ok_or_else(|| PyValueError::new_err("unsupported voxel type"))?;
+    let a =
+        Array2::from_shape_vec((size.1, size.0), vals).map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
+    Ok(a.into_pyarray(py))
+}
+
+/// Samples a volume at world points `(N, 3)`: `(N,)` float32, NaN outside the box.
+#[pyfunction]
+fn sample<'py>(
+    py: Python<'py>,
+    array: &Bound<'py, PyAny>,
+    spacing: [f64; 3],
+    origin: [f64; 3],
+    direction: [[f64; 3]; 3],
+    points: PyReadonlyArray2<'py, f64>,
+    interpolation: &str,
+) -> PyResult<Bound<'py, numpy::PyArray1<f32>>> {
+    let shape = array.getattr("shape")?.extract::<Vec<usize>>()?;
+    let g = geometry(dims_of(&shape)?, spacing, origin, direction)?;
+    let filter = Filter::from_name(interpolation)
+        .ok_or_else(|| PyValueError::new_err(format!("unknown interpolation {interpolation:?}")))?;
+    let p = points.as_array();
+    if p.ncols() != 3 {
+        return Err(PyValueError::new_err("points must be an (N, 3) array of world coordinates"));
+    }
+    let pts: Vec<[f64; 3]> = p.rows().into_iter().map(|r| [r[0], r[1], r[2]]).collect();
+    macro_rules! try_types {
+        ($($t:ty),*) => {{
+            let mut out: Option<Vec<f32>> = None;
+            $( if out.is_none() {
+                if let Ok(arr) = array.cast::<PyArray3<$t>>() {
+                    let ro = arr.readonly();
+                    let data = ro.as_slice().map_err(|_| PyValueError::new_err("the volume array must be C-contiguous"))?;
+                    let vol = Volume::new(data, g.clone()).map_err(to_py)?;
+                    out = Some(run_detached(py, || Ok(sample_points(&vol, &pts, filter)))?);
+                }
+            } )*
+            out
+        }};
+    }
+    let vals = try_types!(u8, i8, u16, i16, u32, i32, f32, f64)
+        .ok_or_else(|| PyValueError::new_err("unsupported voxel type"))?;
+    Ok(numpy::PyArray1::from_vec(py, vals))
+}
+
+/// The camera's rays for an image: `(origins (h, w, 3), directions (h, w, 3))`, pixel centres.
+#[pyfunction]
+fn camera_rays<'py>(py: Python<'py>, camera: CameraArgs, size: (usize, usize)) -> PyResult<RaysResult<'py>> {
+    let ((pos, fp, up), perspective, p) = camera;
+    let cam = make_camera(pos, fp, up, perspective, p)?;
+    let frame = cam.frame(size.0, size.1).map_err(to_py)?;
+    let (w, h) = size;
+    let mut o = Vec::with_capacity(w * h * 3);
+    let mut d = Vec::with_capacity(w * h * 3);
+    for y in 0..h {
+        for x in 0..w {
+            let r = frame.ray(x as f64 + 0.5, y as f64 + 0.5);
+            o.extend(r.origin);
+            d.extend(r.dir);
+        }
+    }
+    let o = Array3::from_shape_vec((h, w, 3), o).map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
+    let d = Array3::from_shape_vec((h, w, 3), d).map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
+    Ok((o.into_pyarray(py), d.into_pyarray(py)))
+}
+
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
@@ -500,5 +663,8 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(check_camera, m)?)?;
     m.add_function(wrap_pyfunction!(render_volume, m)?)?;
     m.add_function(wrap_pyfunction!(gradient, m)?)?;
+    m.add_function(wrap_pyfunction!(slice_volume, m)?)?;
+    m.add_function(wrap_pyfunction!(sample, m)?)?;
+    m.add_function(wrap_pyfunction!(camera_rays, m)?)?;
     Ok(())
 }

@@ -404,3 +404,94 @@ fn empty_space_skipping_never_changes_the_image() {
         }
     }
 }
+
+#[test]
+fn clip_plane_through_a_sphere_gives_the_half_sphere_thickness() {
+    let (n, r) = (41usize, 15.0f64);
+    let g = Geometry::unit([n, n, n]);
+    let c = [20.0f64, 20.0, 20.0];
+    // signed distance, positive inside: the TF step at 0 puts the boundary on the sphere
+    let v = Volume::from_fn(g.clone(), |x, y, z| {
+        (r - ((x as f64 - c[0]).powi(2) + (y as f64 - c[1]).powi(2) + (z as f64 - c[2]).powi(2)).sqrt())
+            as f32
+    });
+    let alpha = 0.05f32;
+    let tf = TransferFunction::new(vec![(0.0, [1.0; 3])], vec![(-0.001, 0.0), (0.001, alpha)]).unwrap();
+    let cls = Classifier::new(vec![tf], 1.0).unwrap();
+    let cam = Camera::look_at(
+        [20.0, 20.0, 200.0],
+        c,
+        [0.0, 1.0, 0.0],
+        Projection::Orthographic { parallel_scale: r },
+    )
+    .unwrap();
+    let size = 24;
+    let st = RenderSettings {
+        width: size,
+        height: size,
+        step: Some(0.05),
+        early_termination: 1.0,
+        clip_planes: vec![(c, [0.0, 0.0, -1.0])], // keep the far half, z ≤ 20
+        ..Default::default()
+    };
+    let img = render(&v, &cam, Some(&cls), &st, None).unwrap();
+    let full =
+        render(&v, &cam, Some(&cls), &RenderSettings { clip_planes: vec![], ..st.clone() }, None).unwrap();
+    let mut checked = 0;
+    for py in 0..size {
+        for px in 0..size {
+            let x = (px as f64 + 0.5) / size as f64 * 2.0 * r - r;
+            let y = r - (py as f64 + 0.5) / size as f64 * 2.0 * r;
+            let rr = x * x + y * y;
+            if rr < (0.9 * r).powi(2) {
+                let half = (r * r - rr).sqrt() as f32;
+                let want = 1.0 - (1.0 - alpha).powf(half);
+                let want_full = 1.0 - (1.0 - alpha).powf(2.0 * half);
+                assert!((img.pixel(px, py)[3] - want).abs() < 0.01, "{} vs {want}", img.pixel(px, py)[3]);
+                assert!((full.pixel(px, py)[3] - want_full).abs() < 0.01);
+                checked += 1;
+            }
+        }
+    }
+    assert!(checked > 200);
+    // a crop box of the same half-space gives the same image
+    let crop = RenderSettings {
+        clip_planes: vec![],
+        crop: Some([-1.0, 41.0, -1.0, 41.0, -1.0, 20.0]),
+        ..st.clone()
+    };
+    let cropped = render(&v, &cam, Some(&cls), &crop, None).unwrap();
+    let d = cropped.rgba.iter().zip(&img.rgba).map(|(a, b)| (a - b).abs()).fold(0.0, f32::max);
+    assert!(d < 1e-5, "{d}");
+}
+
+#[test]
+fn geometry_hides_what_lies_behind_and_shows_through_what_lies_in_front() {
+    let v = constant([5, 5, 21], [1.0; 3], 0.0);
+    let (c, alpha) = ([0.2f32, 0.4, 1.0], 0.1f32);
+    let cls = Classifier::new(vec![flat_tf(c, alpha)], 1.0).unwrap();
+    let cam = axis_camera(v.geometry(), 2); // looks down −z from z = 1010; the box spans z 0 … 20
+    let (w, h) = (4, 4);
+    let entry = 1000.0f32 - 10.0; // camera at box centre + 1000
+    let geo_depth = entry + 6.0; // an opaque red plane 6 mm inside the volume
+    let layer = GeometryLayer { rgba: vec![[1.0, 0.0, 0.0, 1.0]; w * h], depth: vec![geo_depth; w * h] };
+    let st = RenderSettings {
+        early_termination: 1.0,
+        geometry: Some(layer),
+        background: [0.0, 1.0, 0.0],
+        ..settings(0.3)
+    };
+    let img = render(&v, &cam, Some(&cls), &st, None).unwrap();
+    let a = 1.0 - (1.0 - alpha).powf(6.0);
+    let p = img.pixel(1, 2);
+    let want = [c[0] * a + (1.0 - a), c[1] * a, c[2] * a, 1.0];
+    for k in 0..4 {
+        assert!((p[k] - want[k]).abs() < 1e-3, "{p:?} vs {want:?}");
+    }
+    assert!((img.depth[6] - entry).abs() < 0.5); // the first contributing sample
+                                                 // geometry in front of the volume hides it completely
+    let layer = GeometryLayer { rgba: vec![[0.0, 0.0, 0.5, 0.5]; w * h], depth: vec![100.0; w * h] };
+    let st = RenderSettings { geometry: Some(layer), ..st };
+    let p = render(&v, &cam, Some(&cls), &st, None).unwrap().pixel(0, 0);
+    assert_eq!(p, [0.0, 0.5, 0.5, 0.5]); // half-transparent blue over the green background
+}

@@ -137,12 +137,22 @@ impl Geometry {
     }
 }
 
+/// What the values mean: the data unit (HU, say), the modality and a description. The engine
+/// never interprets these; they travel with the data.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Metadata {
+    pub unit: String,
+    pub modality: String,
+    pub description: String,
+}
+
 /// A grid of voxels of type `T` and its geometry. The data is borrowed when it comes from
 /// numpy (no copy) and owned when the engine makes it.
 #[derive(Debug, Clone)]
 pub struct Volume<'a, T: Voxel> {
     data: Cow<'a, [T]>,
     geometry: Geometry,
+    metadata: Metadata,
 }
 
 impl<'a, T: Voxel> Volume<'a, T> {
@@ -157,7 +167,17 @@ impl<'a, T: Voxel> Volume<'a, T> {
                 geometry.voxel_count()
             ));
         }
-        Ok(Volume { data, geometry })
+        Ok(Volume { data, geometry, metadata: Metadata::default() })
+    }
+
+    /// The same volume with its unit, modality and description set.
+    pub fn with_metadata(mut self, metadata: Metadata) -> Self {
+        self.metadata = metadata;
+        self
+    }
+
+    pub fn metadata(&self) -> &Metadata {
+        &self.metadata
     }
 
     /// Builds a volume by evaluating `f(x, y, z)` at every voxel index.
@@ -171,7 +191,7 @@ impl<'a, T: Voxel> Volume<'a, T> {
                 }
             }
         }
-        Volume { data: Cow::Owned(data), geometry }
+        Volume { data: Cow::Owned(data), geometry, metadata: Metadata::default() }
     }
 
     #[inline]
@@ -255,6 +275,13 @@ mod tests {
         assert_eq!(v.data()[6], 100);
         assert_eq!(v.get(2, 1, 1), 112);
         assert_eq!(v.nbytes(), 12 * 2);
+    }
+
+    #[test]
+    fn metadata_travels_with_the_data() {
+        let m = Metadata { unit: "HU".into(), modality: "CT".into(), description: "ankle".into() };
+        let v = Volume::new(vec![0i16; 8], Geometry::unit([2, 2, 2])).unwrap().with_metadata(m.clone());
+        assert_eq!(v.metadata(), &m);
     }
 
     #[test]

@@ -18,6 +18,7 @@
 //!   skipping); they change the speed, never the image.
 //! * [`shade`]: Lambert and Blinn–Phong shading with a directional light.
 //! * [`slice`]: axis-aligned and oblique slices and thick slabs.
+//! * [`mesh`]: marching cubes and triangle meshes (area, volume, components).
 //! * [`render`]: the image driver: tiles spread over rayon threads, deterministic jitter,
 //!   progress and cancellation.
 //!
@@ -35,6 +36,7 @@ pub mod error;
 pub mod gradient;
 pub mod integrate;
 pub mod math;
+pub mod mesh;
 pub mod progress;
 pub mod render;
 pub mod rng;

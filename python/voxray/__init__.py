@@ -24,6 +24,7 @@ from .io import (
     load_tiff,
     save,
 )
+from .mesh import Mesh, dividing_cubes, marching_cubes, render_mesh
 from .render import get_num_threads, gradient, render, set_num_threads
 from .slicing import Plane, SlicePlane, orientation_letters, sample, slice
 from .transfer import (
@@ -52,6 +53,10 @@ __all__ = [
     "detect_format",
     "get_num_threads",
     "gradient",
+    "Mesh",
+    "dividing_cubes",
+    "marching_cubes",
+    "render_mesh",
     "Plane",
     "SlicePlane",
     "orientation_letters",

@@ -112,7 +112,9 @@ def _color(text: str):
 
 
 def _add_render_args(p):
-    p.add_argument("--mode", default="dvr", choices=("dvr", "mip", "minip", "average", "iso"))
+    p.add_argument(
+        "--mode", default="dvr", choices=("dvr", "mip", "minip", "average", "iso", "mesh", "points")
+    )
     p.add_argument(
         "--iso",
         type=float,
@@ -182,6 +184,24 @@ def _render(args) -> int:
         set_num_threads(args.threads)
     vol, _ = _open(args)
     cam = Camera.orbit(vol, args.azimuth, args.elevation, args.roll, args.zoom, args.projection)
+    if args.mode in ("mesh", "points"):
+        from .mesh import dividing_cubes, marching_cubes, render_mesh
+
+        if not args.iso:
+            raise VoxrayError(f"--mode {args.mode} needs --iso V")
+        mesh = (marching_cubes if args.mode == "mesh" else dividing_cubes)(vol, args.iso[0])
+        col = args.iso_color[0] if args.iso_color else (0.93, 0.78, 0.68)
+        img = render_mesh(
+            mesh,
+            cam,
+            size=args.size,
+            color=col,
+            shading=args.shading or "lambert",
+            background=args.background,
+        )
+        save_image(img, out)
+        print(f"wrote {out} ({args.size[0]}×{args.size[1]}, {args.mode}: {mesh})")
+        return 0
     tf = args.tf or args.preset
     img = render(
         vol,
@@ -239,6 +259,25 @@ def _slice(args) -> int:
     return 0
 
 
+def _mesh(args) -> int:
+    from .mesh import marching_cubes
+
+    out = Path(args.out)
+    if out.suffix.lower() not in (".stl", ".ply", ".obj"):
+        raise VoxrayError(f"{out}: --out must name a .stl, .ply or .obj file")
+    src = Path(args.input)
+    if src.exists() and out.resolve() == src.resolve():
+        raise VoxrayError(f"{out}: refusing to overwrite the input")
+    vol, _ = _open(args)
+    m = marching_cubes(vol, args.iso, largest=args.largest)
+    m.save(out)
+    print(
+        f"wrote {out}: {len(m.vertices)} vertices, {len(m.faces)} triangles, "
+        f"area {m.area():.1f} mm², volume {m.volume():.1f} mm³"
+    )
+    return 0
+
+
 def _presets(args) -> int:
     from .transfer import TransferFunctionSet, presets
 
@@ -289,6 +328,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--tile", type=int, default=256, help="pixels per MPR tile")
     p.add_argument("--out", required=True, metavar="FILE.png")
     p.set_defaults(func=_slice)
+    p = sub.add_parser("mesh", help="marching cubes to an STL, PLY or OBJ mesh")
+    _add_volume_args(p)
+    p.add_argument("--iso", type=float, required=True, metavar="V")
+    p.add_argument("--largest", action="store_true", help="keep only the largest connected piece")
+    p.add_argument("--out", required=True, metavar="FILE.stl")
+    p.set_defaults(func=_mesh)
     p = sub.add_parser("presets", help="list the transfer function presets")
     p.set_defaults(func=_presets)
     p = sub.add_parser("demo", help="render the course exercise (built-in phantom by default)")

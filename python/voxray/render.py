@@ -120,15 +120,26 @@ def _scene(clip_planes, crop, geometry, camera, size):
             raise ValueError(f"crop is (xmin, xmax, ymin, ymax, zmin, zmax), got {crop!r}")
     layer = None
     if geometry:
+        from .mesh import Mesh, mesh_layer
         from .slicing import SlicePlane
 
         layers = []
         for g in geometry:
-            if not isinstance(g, SlicePlane):
+            if isinstance(g, SlicePlane):
+                layers.append(g.layer(camera, size))
+            elif isinstance(g, Mesh):
+                layers.append(mesh_layer(g, camera, size))
+            elif (
+                isinstance(g, tuple)
+                and len(g) == 2
+                and isinstance(g[0], Mesh)
+                and isinstance(g[1], dict)
+            ):
+                layers.append(mesh_layer(g[0], camera, size, **g[1]))  # (mesh, {colour, shading…})
+            else:
                 raise TypeError(
-                    f"geometry items must be voxray.SlicePlane objects, got {type(g).__name__}"
+                    f"geometry items must be voxray.SlicePlane or voxray.Mesh objects, got {type(g).__name__}"
                 )
-            layers.append(g.layer(camera, size))
         layer = _merge_layers(layers)
     return planes, box, layer
 
@@ -221,8 +232,9 @@ def render(
       normal and a bfloat16 magnitude) instead of computing it at every sample.
     * ``clip_planes``: ``[(point, normal), ...]`` in world mm; the side the normal points to is
       kept. ``crop``: ``(xmin, xmax, ymin, ymax, zmin, zmax)`` world mm; only its inside is drawn.
-    * ``geometry``: objects drawn inside the volume at their correct depth (today
-      :class:`voxray.SlicePlane`); rays stop at them and what lies in front is composited over.
+    * ``geometry``: objects drawn inside the volume at their correct depth:
+      :class:`voxray.SlicePlane`, :class:`voxray.Mesh` or ``(mesh, {"color": …, "shading": …})``;
+      rays stop at them and what lies in front is composited over them.
     * ``return_depth``: also return the per-pixel depth (world mm along the ray from the eye,
       or from the camera plane for orthographic views; ``inf`` where nothing was hit).
 

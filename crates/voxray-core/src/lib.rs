@@ -19,6 +19,7 @@
 //! * [`shade`]: Lambert and Blinn–Phong shading with a directional light.
 //! * [`slice`]: axis-aligned and oblique slices and thick slabs.
 //! * [`mesh`]: marching cubes and triangle meshes (area, volume, components).
+//! * [`raster`]: a z-buffer rasteriser for meshes and point splats, with the same cameras.
 //! * [`render`]: the image driver: tiles spread over rayon threads, deterministic jitter,
 //!   progress and cancellation.
 //!
@@ -38,6 +39,7 @@ pub mod integrate;
 pub mod math;
 pub mod mesh;
 pub mod progress;
+pub mod raster;
 pub mod render;
 pub mod rng;
 pub mod sampler;

@@ -19,7 +19,9 @@ use voxray_core::classify::{Classification, Classifier, TransferFunction, Transf
 use voxray_core::gradient::{grid_gradient, GradientScheme};
 use voxray_core::integrate::{Compositing, IsoSurface, OpticalModel, ProjectionKind};
 use voxray_core::math::M3;
+use voxray_core::mesh::{dividing_cubes, marching_cubes, Mesh};
 use voxray_core::progress::Progress as CoreProgress;
+use voxray_core::raster::{rasterize, RasterStyle};
 use voxray_core::render::{render, GeometryLayer, Mode, RenderSettings};
 use voxray_core::sampler::Filter;
 use voxray_core::shade::{Light, Shading, ShadingModel};
@@ -653,6 +655,158 @@ fn camera_rays<'py>(py: Python<'py>, camera: CameraArgs, size: (usize, usize)) -
     Ok((o.into_pyarray(py), d.into_pyarray(py)))
 }
 
+/// A mesh as numpy arrays: vertices (N, 3) float32, faces (M, 3) uint32, normals (N, 3).
+type MeshArrays<'py> = (Bound<'py, PyArray2<f32>>, Bound<'py, PyArray2<u32>>, Bound<'py, PyArray2<f32>>);
+
+fn mesh_to_py<'py>(py: Python<'py>, m: Mesh) -> PyResult<MeshArrays<'py>> {
+    let err = |e: numpy::ndarray::ShapeError| PyRuntimeError::new_err(e.to_string());
+    let nv = m.vertices.len();
+    let v = Array2::from_shape_vec((nv, 3), m.vertices.into_iter().flatten().collect()).map_err(err)?;
+    let nf = m.faces.len();
+    let f = Array2::from_shape_vec((nf, 3), m.faces.into_iter().flatten().collect()).map_err(err)?;
+    let n = Array2::from_shape_vec((nv, 3), m.normals.into_iter().flatten().collect()).map_err(err)?;
+    Ok((v.into_pyarray(py), f.into_pyarray(py), n.into_pyarray(py)))
+}
+
+fn mesh_from_py(
+    vertices: PyReadonlyArray2<'_, f32>,
+    faces: PyReadonlyArray2<'_, u32>,
+    normals: PyReadonlyArray2<'_, f32>,
+) -> PyResult<Mesh> {
+    let (v, f, n) = (vertices.as_array(), faces.as_array(), normals.as_array());
+    if v.ncols() != 3 || f.ncols() != 3 || n.dim() != v.dim() {
+        return Err(PyValueError::new_err("a mesh is vertices (N, 3), faces (M, 3) and normals (N, 3)"));
+    }
+    Ok(Mesh {
+        vertices: v.rows().into_iter().map(|r| [r[0], r[1], r[2]]).collect(),
+        faces: f.rows().into_iter().map(|r| [r[0], r[1], r[2]]).collect(),
+        normals: n.rows().into_iter().map(|r| [r[0], r[1], r[2]]).collect(),
+    })
+}
+
+macro_rules! with_volume {
+    ($py:expr, $array:expr, $g:expr, |$vol:ident| $body:expr) => {{
+        let mut out = None;
+        with_volume!(@each $py, $array, $g, out, |$vol| $body; u8, i8, u16, i16, u32, i32, f32, f64);
+        out.ok_or_else(|| PyValueError::new_err("unsupported voxel type"))?
+    }};
+    (@each $py:expr, $array:expr, $g:expr, $out:ident, |$vol:ident| $body:expr; $($t:ty),*) => {
+        $( if $out.is_none() {
+            if let Ok(arr) = $array.cast::<PyArray3<$t>>() {
+                let ro = arr.readonly();
+                let data = ro.as_slice().map_err(|_| PyValueError::new_err("the volume array must be C-contiguous"))?;
+                let $vol = Volume::new(data, $g.clone()).map_err(to_py)?;
+                $out = Some(run_detached($py, || $body)?);
+            }
+        } )*
+    };
+}
+
+/// Marching cubes of a `[z, y, x]` array at `iso`.
+#[pyfunction]
+fn marching_cubes_volume<'py>(
+    py: Python<'py>,
+    array: &Bound<'py, PyAny>,
+    spacing: [f64; 3],
+    origin: [f64; 3],
+    direction: [[f64; 3]; 3],
+    iso: f64,
+    closed: bool,
+) -> PyResult<MeshArrays<'py>> {
+    let shape = array.getattr("shape")?.extract::<Vec<usize>>()?;
+    let g = geometry(dims_of(&shape)?, spacing, origin, direction)?;
+    let m: Mesh = with_volume!(py, array, g, |vol| marching_cubes(&vol, iso as f32, closed));
+    mesh_to_py(py, m)
+}
+
+/// Dividing cubes: surface points of `iso`, about `point_spacing` mm apart.
+#[pyfunction]
+fn dividing_cubes_volume<'py>(
+    py: Python<'py>,
+    array: &Bound<'py, PyAny>,
+    spacing: [f64; 3],
+    origin: [f64; 3],
+    direction: [[f64; 3]; 3],
+    iso: f64,
+    point_spacing: f64,
+) -> PyResult<MeshArrays<'py>> {
+    let shape = array.getattr("shape")?.extract::<Vec<usize>>()?;
+    let g = geometry(dims_of(&shape)?, spacing, origin, direction)?;
+    let m: Mesh = with_volume!(py, array, g, |vol| dividing_cubes(&vol, iso as f32, point_spacing));
+    mesh_to_py(py, m)
+}
+
+/// Connected component of every face: `(labels (M,), count)`.
+#[pyfunction]
+fn mesh_components<'py>(
+    py: Python<'py>,
+    vertices: PyReadonlyArray2<'py, f32>,
+    faces: PyReadonlyArray2<'py, u32>,
+    normals: PyReadonlyArray2<'py, f32>,
+) -> PyResult<(Bound<'py, numpy::PyArray1<u32>>, usize)> {
+    let m = mesh_from_py(vertices, faces, normals)?;
+    if m.faces.iter().flatten().any(|&i| i as usize >= m.vertices.len()) {
+        return Err(PyValueError::new_err("a face refers to a vertex that does not exist"));
+    }
+    let (labels, n) = py.detach(|| m.components());
+    Ok((numpy::PyArray1::from_vec(py, labels), n))
+}
+
+/// Rasterises a mesh (or its vertices as splats): `(rgba (h, w, 4), depth (h, w))`.
+#[pyfunction]
+#[allow(clippy::too_many_arguments)]
+fn rasterize_mesh<'py>(
+    py: Python<'py>,
+    vertices: PyReadonlyArray2<'py, f32>,
+    faces: PyReadonlyArray2<'py, u32>,
+    normals: PyReadonlyArray2<'py, f32>,
+    points: bool,
+    camera: CameraArgs,
+    size: (usize, usize),
+    color: [f64; 3],
+    shading: (&str, (f64, f64, f64, f64), &str, [f64; 3]),
+    point_size: f64,
+) -> PyResult<RenderResult<'py>> {
+    let m = mesh_from_py(vertices, faces, normals)?;
+    let ((pos, fp, up), perspective, p) = camera;
+    let cam = make_camera(pos, fp, up, perspective, p)?;
+    let (model, (ambient, diffuse, specular, shininess), light_kind, light_vec) = shading;
+    let model = match model {
+        "none" => ShadingModel::None,
+        "lambert" => ShadingModel::Lambert,
+        "phong" => ShadingModel::Phong,
+        m => {
+            return Err(PyValueError::new_err(format!(
+                "unknown shading {m:?}; choose one of none, lambert, phong"
+            )))
+        }
+    };
+    let light = match light_kind {
+        "headlight" => Light::Headlight,
+        "camera" => Light::Camera(light_vec),
+        "world" => Light::World(light_vec),
+        l => return Err(PyValueError::new_err(format!("unknown light {l:?}"))),
+    };
+    let style = RasterStyle {
+        color: [color[0] as f32, color[1] as f32, color[2] as f32],
+        shading: Shading {
+            model,
+            ambient: ambient as f32,
+            diffuse: diffuse as f32,
+            specular: specular as f32,
+            shininess: shininess as f32,
+            light,
+        },
+        point_size: point_size as f32,
+    };
+    let layer = run_detached(py, || rasterize(&m, points, &cam, size.0, size.1, &style))?;
+    let (w, h) = size;
+    let err = |e: numpy::ndarray::ShapeError| PyRuntimeError::new_err(e.to_string());
+    let rgba = Array3::from_shape_vec((h, w, 4), layer.rgba.into_iter().flatten().collect()).map_err(err)?;
+    let depth = Array2::from_shape_vec((h, w), layer.depth).map_err(err)?;
+    Ok((rgba.into_pyarray(py), depth.into_pyarray(py)))
+}
+
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
@@ -666,5 +820,9 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(slice_volume, m)?)?;
     m.add_function(wrap_pyfunction!(sample, m)?)?;
     m.add_function(wrap_pyfunction!(camera_rays, m)?)?;
+    m.add_function(wrap_pyfunction!(marching_cubes_volume, m)?)?;
+    m.add_function(wrap_pyfunction!(dividing_cubes_volume, m)?)?;
+    m.add_function(wrap_pyfunction!(mesh_components, m)?)?;
+    m.add_function(wrap_pyfunction!(rasterize_mesh, m)?)?;
     Ok(())
 }

@@ -13,7 +13,13 @@
 //! that joins two loops) is not resolved; such cells get two caps instead of a tube. The mesh
 //! is still closed and manifold.
 
+// The face loop indexes the crossing list and the corners by the same counter.
+#![allow(clippy::needless_range_loop)]
+
 use rayon::prelude::*;
+
+/// Per z-slab of cells: triangles and the centre vertices (index space) they add.
+type SlabTriangles = (Vec<[u32; 3]>, Vec<[f32; 3]>);
 
 use super::Mesh;
 use crate::error::{invalid, Result};
@@ -59,17 +65,30 @@ fn edge_axis(e: usize) -> usize {
 }
 
 /// Extracts the iso-surface `iso` of the trilinear interpolant as a mesh in world mm.
-pub fn marching_cubes<T: Voxel>(volume: &Volume<'_, T>, iso: f32) -> Result<Mesh> {
+///
+/// With `closed`, the grid is surrounded by a layer of values below the iso-value, so surfaces
+/// that leave the volume are capped on its boundary (a hair outside it) and the mesh is
+/// watertight for any input; without it they stay open there, as in classic marching cubes.
+pub fn marching_cubes<T: Voxel>(volume: &Volume<'_, T>, iso: f32, closed: bool) -> Result<Mesh> {
     if !iso.is_finite() {
         return invalid(format!("iso-value must be finite, got {iso}"));
     }
-    let n = volume.dims();
-    if n.contains(&1) {
-        return invalid(format!("marching cubes needs at least two voxels along every axis, got {n:?}"));
+    let dims = volume.dims();
+    if dims.contains(&1) && !closed {
+        return invalid(format!("marching cubes needs at least two voxels along every axis, got {dims:?}"));
     }
     let geom = volume.geometry();
+    let pad = usize::from(closed);
+    // the (possibly padded) grid the algorithm walks
+    let n = dims.map(|d| d + 2 * pad);
     let stride = [1usize, n[0], n[0] * n[1]];
-    let val = |i: usize| volume.data()[i].to_f32();
+    let val = |i: usize| {
+        let p = [i % n[0], (i / n[0]) % n[1], i / (n[0] * n[1])];
+        if closed && (0..3).any(|k| p[k] == 0 || p[k] == n[k] - 1) {
+            return f32::NEG_INFINITY;
+        }
+        volume.get(p[0] - pad, p[1] - pad, p[2] - pad).to_f32()
+    };
     let above = |x: f32| x > iso; // NaN is below: it never makes a surface of its own
 
     // Pass 1: one vertex per crossing grid edge, keyed (point index · 3 + axis): generated in
@@ -89,8 +108,16 @@ pub fn marching_cubes<T: Voxel>(volume: &Volume<'_, T>, iso: f32) -> Result<Mesh
                         }
                         let b = val(i + stride[axis]);
                         if above(a) != above(b) {
-                            let t = ((iso - a) / (b - a)).clamp(0.0, 1.0);
-                            let mut q = [x as f32, y as f32, z as f32];
+                            // a cap against the padding sits a hair outside the data
+                            let t = if a == f32::NEG_INFINITY {
+                                1.0 - 1e-3
+                            } else if b == f32::NEG_INFINITY {
+                                1e-3
+                            } else {
+                                ((iso - a) / (b - a)).clamp(0.0, 1.0)
+                            };
+                            let o = pad as f32;
+                            let mut q = [x as f32 - o, y as f32 - o, z as f32 - o];
                             q[axis] += if t.is_finite() { t } else { 0.5 };
                             out.push(((i as u64) * 3 + axis as u64, q));
                         }
@@ -115,7 +142,7 @@ pub fn marching_cubes<T: Voxel>(volume: &Volume<'_, T>, iso: f32) -> Result<Mesh
     // top bit until the vertex count of earlier slabs is known).
     const EXTRA: u32 = 1 << 31;
     let shares: [[bool; 12]; 12] = std::array::from_fn(|e| std::array::from_fn(|f| share_face(e, f)));
-    let tri_slabs: Vec<(Vec<[u32; 3]>, Vec<[f32; 3]>)> = (0..n[2] - 1)
+    let tri_slabs: Vec<SlabTriangles> = (0..n[2] - 1)
         .into_par_iter()
         .map(|z| {
             let mut tris = Vec::new();

@@ -6,7 +6,9 @@
 
 use std::collections::HashMap;
 
+mod dividing;
 mod marching;
+pub use dividing::dividing_cubes;
 pub use marching::marching_cubes;
 
 /// An indexed triangle mesh. Triangles wind counter-clockwise seen from outside: their

@@ -13,7 +13,7 @@ fn sphere_is_a_closed_genus_0_surface_with_the_right_area_and_volume() {
     let r = 24.0;
     let c = [31.5; 3];
     let v = field([64; 3], [1.0; 3], |p| r - math::norm(math::sub(p, c)));
-    let m = marching_cubes(&v, 0.0).unwrap();
+    let m = marching_cubes(&v, 0.0, false).unwrap();
     m.check_closed_manifold().unwrap();
     assert_eq!(m.euler_characteristic(), 2);
     assert_eq!(m.components().1, 1);
@@ -37,7 +37,7 @@ fn torus_has_euler_characteristic_0() {
         let ring = (d[0] * d[0] + d[1] * d[1]).sqrt() - big;
         small - (ring * ring + d[2] * d[2]).sqrt()
     });
-    let m = marching_cubes(&v, 0.0).unwrap();
+    let m = marching_cubes(&v, 0.0, false).unwrap();
     m.check_closed_manifold().unwrap();
     assert_eq!(m.euler_characteristic(), 0);
     let area = 4.0 * std::f64::consts::PI.powi(2) * big * small;
@@ -70,9 +70,14 @@ fn random_grids_always_give_closed_manifolds() {
                 v0.get(x, y, z)
             }
         });
-        let m = marching_cubes(&v, 0.5).unwrap();
+        let m = marching_cubes(&v, 0.5, false).unwrap();
         if let Err(e) = m.check_closed_manifold() {
             panic!("trial {trial} dims {dims:?}: {e}");
+        }
+        // the same grid unpadded but closed by marching cubes itself
+        let m = marching_cubes(&v0, 0.5, true).unwrap();
+        if let Err(e) = m.check_closed_manifold() {
+            panic!("closed trial {trial} dims {dims:?}: {e}");
         }
     }
 }
@@ -87,7 +92,7 @@ fn shared_vertices_and_world_coordinates() {
     let v = Volume::from_fn(g, move |x, y, z| {
         (6.0 - math::norm(math::sub(gg.index_to_world([x as f64, y as f64, z as f64]), c))) as f32
     });
-    let m = marching_cubes(&v, 0.0).unwrap();
+    let m = marching_cubes(&v, 0.0, false).unwrap();
     m.check_closed_manifold().unwrap();
     let mut uniq = std::collections::HashSet::new();
     for p in &m.vertices {
@@ -108,7 +113,7 @@ fn deterministic_for_any_thread_count() {
             .num_threads(k)
             .build()
             .unwrap()
-            .install(|| marching_cubes(&v, 0.3).unwrap())
+            .install(|| marching_cubes(&v, 0.3, false).unwrap())
     };
     assert_eq!(run(1), run(2));
 }
@@ -120,7 +125,7 @@ fn components_and_filtering() {
         let b = 7.0 - math::norm(math::sub(p, [28.0, 10.0, 10.0]));
         a.max(b)
     });
-    let m = marching_cubes(&v, 0.0).unwrap();
+    let m = marching_cubes(&v, 0.0, false).unwrap();
     assert_eq!(m.components().1, 2);
     let parts: Vec<Mesh> = (0..2).map(|k| m.keep_components(|c| c == k)).collect();
     for p in &parts {
@@ -131,4 +136,21 @@ fn components_and_filtering() {
     let (small, big) = (vols[0].min(vols[1]), vols[0].max(vols[1]));
     assert!((small / want(5.0) - 1.0).abs() < 0.03 && (big / want(7.0) - 1.0).abs() < 0.03, "{vols:?}");
     assert!((vols[0] + vols[1] - m.volume()).abs() < 1e-6 * m.volume());
+}
+
+#[test]
+fn closed_mode_caps_surfaces_at_the_volume_boundary() {
+    // a half-space: everything above the iso-value touches four faces of the box
+    let v = field([10, 12, 14], [1.0, 2.0, 0.5], |p| 5.0 - p[0]);
+    let open = marching_cubes(&v, 0.0, false).unwrap();
+    assert!(open.check_closed_manifold().is_err());
+    let closed = marching_cubes(&v, 0.0, true).unwrap();
+    closed.check_closed_manifold().unwrap();
+    assert_eq!(closed.euler_characteristic(), 2);
+    // the slab x ≤ 5 of the 9 × 22 × 6.5 mm box
+    let want = 5.0 * 22.0 * 6.5;
+    assert!((closed.volume() / want - 1.0).abs() < 0.01, "{} vs {want}", closed.volume());
+    // a single slice is fine when closed
+    let one = field([6, 6, 1], [1.0; 3], |p| 2.0 - math::norm(math::sub(p, [2.5, 2.5, 0.0])));
+    marching_cubes(&one, 0.0, true).unwrap().check_closed_manifold().unwrap();
 }

@@ -1,0 +1,240 @@
+"""Meshes: marching cubes, dividing cubes, measurements, export, and CPU rendering.
+
+``voxray.marching_cubes(volume, iso)`` gives a closed, consistently oriented, indexed mesh in
+world mm (shared vertices, normals −∇f/|∇f| from the volume gradient). Export is binary STL,
+binary PLY with normals, or OBJ. Smoothing and decimation are not done here: use a well-kept
+mesh library for those (trimesh's Taubin filter, Open3D's or PyMeshLab's quadric decimation).
+"""
+
+from __future__ import annotations
+
+import struct
+from pathlib import Path
+
+import numpy as np
+
+from . import _core
+from .camera import Camera, _rows
+from .volume import Volume
+
+
+class Mesh:
+    """An indexed triangle mesh (or a point set when it has no faces)."""
+
+    def __init__(self, vertices, faces=None, normals=None):
+        self.vertices = np.ascontiguousarray(vertices, dtype=np.float32).reshape(-1, 3)
+        f = np.zeros((0, 3), np.uint32) if faces is None else np.asarray(faces)
+        if f.size and (f.min() < 0 or f.max() >= len(self.vertices)):
+            raise ValueError("faces refer to vertices that do not exist")
+        self.faces = np.ascontiguousarray(f, dtype=np.uint32).reshape(-1, 3)
+        if normals is None:
+            normals = _vertex_normals(self.vertices, self.faces)
+        self.normals = np.ascontiguousarray(normals, dtype=np.float32).reshape(-1, 3)
+        if self.normals.shape != self.vertices.shape:
+            raise ValueError("normals must match the vertices, one (nx, ny, nz) each")
+
+    def __repr__(self):
+        return f"Mesh({len(self.vertices)} vertices, {len(self.faces)} triangles)"
+
+    def _arrays(self):
+        return self.vertices, self.faces, self.normals
+
+    def area(self) -> float:
+        """Surface area, mm²."""
+        a, b, c = (self.vertices[self.faces[:, k]].astype(np.float64) for k in range(3))
+        return float(0.5 * np.linalg.norm(np.cross(b - a, c - a), axis=1).sum())
+
+    def volume(self) -> float:
+        """Enclosed volume, mm³ (positive for the outward winding of closed meshes)."""
+        a, b, c = (self.vertices[self.faces[:, k]].astype(np.float64) for k in range(3))
+        return float(np.einsum("ij,ij->i", a, np.cross(b, c)).sum() / 6.0)
+
+    def components(self):
+        """``(labels, count)``: the connected component of every face."""
+        labels, n = _core.mesh_components(*self._arrays())
+        return labels, n
+
+    def select_components(self, keep) -> Mesh:
+        """The mesh with only the faces whose component label passes ``keep(labels)``."""
+        labels, _ = self.components()
+        mask = np.asarray(keep(labels), bool)
+        faces = self.faces[mask]
+        used = np.unique(faces)
+        remap = np.full(len(self.vertices), -1, np.int64)
+        remap[used] = np.arange(len(used))
+        return Mesh(self.vertices[used], remap[faces], self.normals[used])
+
+    def largest(self) -> Mesh:
+        """The connected component with the most faces."""
+        if not len(self.faces):
+            return self
+        labels, _ = self.components()
+        big = np.bincount(labels).argmax()
+        return self.select_components(lambda lab: lab == big)
+
+    def remove_small(self, min_faces: int) -> Mesh:
+        """Drops the components with fewer than `min_faces` faces."""
+        labels, _ = self.components()
+        counts = np.bincount(labels)
+        return self.select_components(lambda lab: counts[lab] >= min_faces)
+
+    def save(self, path, overwrite: bool = True) -> Path:
+        """Writes ``.stl`` (binary), ``.ply`` (binary, with normals) or ``.obj``."""
+        p = Path(path)
+        if p.exists() and not overwrite:
+            raise FileExistsError(f"{p}: already exists")
+        ext = p.suffix.lower()
+        if ext == ".stl":
+            _write_stl(self, p)
+        elif ext == ".ply":
+            _write_ply(self, p)
+        elif ext == ".obj":
+            _write_obj(self, p)
+        else:
+            raise ValueError(f"{p}: choose .stl, .ply or .obj")
+        return p
+
+
+def _vertex_normals(v, f):
+    n = np.zeros_like(v, dtype=np.float64)
+    if len(f):
+        fn = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])
+        for k in range(3):
+            np.add.at(n, f[:, k], fn)
+    ln = np.linalg.norm(n, axis=1, keepdims=True)
+    return (n / np.where(ln > 0, ln, 1)).astype(np.float32)
+
+
+def _write_stl(m: Mesh, p: Path):
+    a, b, c = (m.vertices[m.faces[:, k]] for k in range(3))
+    fn = np.cross(b - a, c - a)
+    fn /= np.where((ln := np.linalg.norm(fn, axis=1, keepdims=True)) > 0, ln, 1)
+    rec = np.zeros(len(m.faces), dtype=[("n", "<f4", 3), ("v", "<f4", (3, 3)), ("attr", "<u2")])
+    rec["n"], rec["v"] = fn, np.stack([a, b, c], axis=1)
+    with open(p, "wb") as f:
+        f.write(b"voxray marching cubes".ljust(80, b" "))
+        f.write(struct.pack("<I", len(m.faces)))
+        f.write(rec.tobytes())
+
+
+def _write_ply(m: Mesh, p: Path):
+    header = (
+        "ply\nformat binary_little_endian 1.0\ncomment voxray\n"
+        f"element vertex {len(m.vertices)}\nproperty float x\nproperty float y\nproperty float z\n"
+        "property float nx\nproperty float ny\nproperty float nz\n"
+        f"element face {len(m.faces)}\nproperty list uchar uint vertex_indices\nend_header\n"
+    )
+    verts = np.hstack([m.vertices, m.normals]).astype("<f4")
+    faces = np.zeros(len(m.faces), dtype=[("n", "u1"), ("i", "<u4", 3)])
+    faces["n"], faces["i"] = 3, m.faces
+    with open(p, "wb") as f:
+        f.write(header.encode())
+        f.write(verts.tobytes())
+        f.write(faces.tobytes())
+
+
+def _write_obj(m: Mesh, p: Path):
+    with open(p, "w") as f:
+        f.write("# voxray\n")
+        np.savetxt(f, m.vertices, fmt="v %.6g %.6g %.6g")
+        np.savetxt(f, m.normals, fmt="vn %.6g %.6g %.6g")
+        idx = m.faces.astype(np.int64) + 1
+        np.savetxt(f, np.repeat(idx, 2, axis=1), fmt="f %d//%d %d//%d %d//%d")
+
+
+def marching_cubes(volume: Volume, iso: float, largest: bool = False, closed: bool = True) -> Mesh:
+    """The iso-surface `iso` of the trilinear interpolant as an oriented mesh in world mm.
+
+    ``closed=True`` (the default) caps surfaces where they leave the volume, on its boundary,
+    so the mesh is watertight for any input (what 3D printing and simulation need);
+    ``closed=False`` leaves them open there, as classic marching cubes does. ``largest=True``
+    keeps only the biggest connected component."""
+    if not isinstance(volume, Volume):
+        volume = Volume(volume)
+    v, f, n = _core.marching_cubes_volume(
+        np.ascontiguousarray(volume.array),
+        volume.spacing,
+        volume.origin,
+        _rows(volume.direction),
+        float(iso),
+        bool(closed),
+    )
+    m = Mesh(v, f, n)
+    return m.largest() if largest else m
+
+
+def dividing_cubes(volume: Volume, iso: float, spacing: float | None = None) -> Mesh:
+    """Dividing cubes: shaded surface points (a :class:`Mesh` without faces) about `spacing` mm
+    apart (default: half the smallest voxel spacing)."""
+    if not isinstance(volume, Volume):
+        volume = Volume(volume)
+    spacing = 0.5 * min(volume.spacing) if spacing is None else float(spacing)
+    v, f, n = _core.dividing_cubes_volume(
+        np.ascontiguousarray(volume.array),
+        volume.spacing,
+        volume.origin,
+        _rows(volume.direction),
+        float(iso),
+        spacing,
+    )
+    return Mesh(v, f, n)
+
+
+def mesh_layer(
+    mesh: Mesh,
+    camera: Camera,
+    size,
+    color=(0.9, 0.85, 0.8),
+    shading="lambert",
+    light=None,
+    material=None,
+    points: bool | None = None,
+    point_size: float | None = None,
+):
+    """Premultiplied RGBA (h, w, 4) and depth (h, w) of `mesh` drawn by the CPU rasteriser."""
+    from .render import MATERIALS, _light
+
+    if shading not in MATERIALS:
+        raise ValueError(f"unknown shading {shading!r}; choose one of none, lambert, phong")
+    mat = list(MATERIALS[shading])
+    for k, key in enumerate(("ambient", "diffuse", "specular", "shininess")):
+        if material and key in material:
+            mat[k] = float(material[key])
+    kind, vec = _light(light)
+    points = (len(mesh.faces) == 0) if points is None else bool(points)
+    if point_size is None:
+        ext = np.ptp(mesh.vertices, axis=0).max() if len(mesh.vertices) else 1.0
+        point_size = max(ext / 400, 1e-3)
+    return _core.rasterize_mesh(
+        *mesh._arrays(),
+        points,
+        camera._engine(),
+        tuple(int(s) for s in size),
+        tuple(float(c) for c in color),
+        (shading, tuple(mat), kind, vec),
+        float(point_size),
+    )
+
+
+def render_mesh(
+    mesh: Mesh,
+    camera: Camera,
+    size=(512, 512),
+    color=(0.9, 0.85, 0.8),
+    shading="lambert",
+    light=None,
+    material=None,
+    background=(0.0, 0.0, 0.0),
+    points=None,
+    point_size=None,
+    return_depth=False,
+):
+    """Renders a mesh (or point splats) with a z-buffer: float32 (h, w, 4) like
+    :func:`voxray.render`, with the same camera conventions and depth."""
+    rgba, depth = mesh_layer(
+        mesh, camera, size, color, shading, light, material, points, point_size
+    )
+    bg = np.asarray(background, np.float32)
+    rgba = rgba.copy()
+    rgba[..., :3] += (1 - rgba[..., 3:4]) * bg
+    return (rgba, depth) if return_depth else rgba

@@ -53,7 +53,7 @@ def test_oblique_slice_of_a_linear_ramp(rotated_volume):
     assert coords.shape == (*vals.shape, 3)
     ok = np.isfinite(vals)
     assert ok.mean() > 0.3 and (~ok).any()  # outside the volume: NaN
-    assert np.abs(vals[ok] - coords[ok] @ a).max() < 1e-4 * 20
+    assert np.abs(vals[ok] - coords[ok] @ a).max() < 1e-4
     h, w = vals.shape
     assert np.allclose(coords[(h - 1) // 2, (w - 1) // 2], centre, atol=max(vol.spacing))  # centred
     three = voxray.slice(vol, points=[centre, centre + (1, 0, 0), centre + (0, 1, 0)])
@@ -100,6 +100,20 @@ def test_thick_slab_and_window_level():
         voxray.slice(vol, "transverse")
     with pytest.raises(ValueError, match="collinear"):
         voxray.slice(vol, points=[(0, 0, 0), (1, 1, 1), (2, 2, 2)])
+
+
+def test_colour_maps():
+    vol = voxray.datasets.phantom("ct", 24)
+    rgb = voxray.slice(vol, "axial", colormap="hot", window=2000, level=0)
+    assert rgb.shape[-1] == 3 and np.nanmax(rgb) <= 1 and np.nanmin(rgb) >= 0
+    grey = voxray.slice(vol, "axial", colormap="grey", window=2000, level=0)
+    assert np.allclose(
+        grey[..., 0], voxray.slice(vol, "axial", window=2000, level=0), equal_nan=True
+    )
+    tf = voxray.TransferFunction(color=[(0, 0, 0, 1), (1, 1, 0, 0)], opacity=[(0, 1)])
+    assert voxray.slice(vol, "axial", colormap=tf).shape[-1] == 3
+    with pytest.raises(ValueError, match="colour map"):
+        voxray.slice(vol, "axial", colormap="rainbow")
 
 
 def test_orientation_letters():

@@ -252,9 +252,11 @@ def _slice(args) -> int:
             + ")"
         )
         return 0
+    from .slicing import colorize
+
     vals = slice_volume_cli(vol, args)
-    grey = np.nan_to_num(apply_window(vals, vol, args.window, args.level))
-    Image.fromarray(to_srgb8(grey)).save(out)
+    rgb = np.nan_to_num(colorize(apply_window(vals, vol, args.window, args.level), args.colormap))
+    Image.fromarray(to_srgb8(rgb)).save(out)
     print(f"wrote {out} ({vals.shape[1]}×{vals.shape[0]})")
     return 0
 
@@ -324,6 +326,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--window", type=float)
     p.add_argument("--level", type=float)
+    p.add_argument("--colormap", choices=("grey", "hot", "bone", "viridis"), default="grey")
     p.add_argument("--layout", choices=("single", "mpr"), default="single")
     p.add_argument("--tile", type=int, default=256, help="pixels per MPR tile")
     p.add_argument("--out", required=True, metavar="FILE.png")

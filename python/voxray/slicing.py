@@ -164,6 +164,45 @@ def make_plane(
     return Plane(centre, u, v, size, (pu, pv))
 
 
+COLORMAPS = {
+    "grey": [(0.0, 0.0, 0.0, 0.0), (1.0, 1.0, 1.0, 1.0)],
+    "hot": [(0.0, 0.0, 0.0, 0.0), (0.4, 1.0, 0.0, 0.0), (0.8, 1.0, 1.0, 0.0), (1.0, 1.0, 1.0, 1.0)],
+    "bone": [
+        (0.0, 0.0, 0.0, 0.0),
+        (0.375, 0.32, 0.32, 0.45),
+        (0.75, 0.65, 0.78, 0.78),
+        (1.0, 1.0, 1.0, 1.0),
+    ],
+    "viridis": [
+        (0.0, 0.267, 0.005, 0.329),
+        (0.25, 0.229, 0.322, 0.546),
+        (0.5, 0.128, 0.567, 0.551),
+        (0.75, 0.369, 0.789, 0.383),
+        (1.0, 0.993, 0.906, 0.144),
+    ],
+}
+
+
+def colorize(grey, colormap):
+    """Grey values in [0, 1] (NaN allowed) → RGB (h, w, 3) through a named colour map
+    (grey, hot, bone, viridis) or a :class:`voxray.TransferFunction`'s colour curve over
+    [0, 1]. NaN stays NaN."""
+    from .transfer import TransferFunction
+
+    if isinstance(colormap, TransferFunction):
+        pts = np.array(colormap.color)
+    elif isinstance(colormap, str) and colormap in COLORMAPS:
+        pts = np.array(COLORMAPS[colormap])
+    else:
+        raise ValueError(
+            f"unknown colour map {colormap!r}; choose one of {', '.join(COLORMAPS)} or a TransferFunction"
+        )
+    g = np.asarray(grey, dtype=np.float64)
+    rgb = np.stack([np.interp(g, pts[:, 0], pts[:, k]) for k in (1, 2, 3)], axis=-1)
+    rgb[np.isnan(g)] = np.nan
+    return rgb.astype(np.float32)
+
+
 def slice(
     volume: Volume,
     axis="axial",
@@ -179,6 +218,7 @@ def slice(
     points=None,
     pixel=None,
     size=None,
+    colormap=None,
 ):
     """A planar cut through `volume`: float32 ``(h, w)`` values (NaN outside the volume).
 
@@ -189,7 +229,8 @@ def slice(
       ``points=(p1, p2, p3)``;
     * ``thickness`` > 0 (mm) makes a slab reduced by ``mode`` (mip, minip, average);
     * ``pixel`` (mm) and ``size`` ((w, h)) override the resolution (default: the volume's);
-    * ``window``/``level`` map the values to grey in [0, 1];
+    * ``window``/``level`` map the values to grey in [0, 1]; ``colormap`` (grey, hot, bone,
+      viridis, or a TransferFunction over [0, 1]) then gives RGB ``(h, w, 3)``;
     * ``return_coords=True`` also returns the world coordinates (h, w, 3) of the pixels.
     """
     if not isinstance(volume, Volume):
@@ -209,8 +250,10 @@ def slice(
         float(thickness),
         mode,
     )
-    if window is not None or level is not None:
+    if window is not None or level is not None or colormap is not None:
         vals = apply_window(vals, volume, window, level)
+    if colormap is not None:
+        vals = colorize(vals, colormap)
     return (vals, plane.coords()) if return_coords else vals
 
 

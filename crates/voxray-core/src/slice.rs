@@ -200,7 +200,7 @@ mod tests {
                     assert!(!inside(g.world_to_index(grid.point(i, j)), g.dims));
                 } else {
                     inside_n += 1;
-                    assert!((x as f64 - math::dot(a, grid.point(i, j))).abs() < 1e-4 * 30.0);
+                    assert!((x as f64 - math::dot(a, grid.point(i, j))).abs() < 1e-4);
                 }
             }
         }

@@ -82,12 +82,18 @@ pub fn marching_cubes<T: Voxel>(volume: &Volume<'_, T>, iso: f32, closed: bool) 
     // the (possibly padded) grid the algorithm walks
     let n = dims.map(|d| d + 2 * pad);
     let stride = [1usize, n[0], n[0] * n[1]];
-    let val = |i: usize| {
-        let p = [i % n[0], (i / n[0]) % n[1], i / (n[0] * n[1])];
-        if closed && (0..3).any(|k| p[k] == 0 || p[k] == n[k] - 1) {
-            return f32::NEG_INFINITY;
+    // value at a point of the walked grid; the padding layer is below everything
+    let data = volume.data();
+    let (nx0, nxy0) = (dims[0], dims[0] * dims[1]);
+    let at = |x: usize, y: usize, z: usize| -> f32 {
+        if closed {
+            if x == 0 || y == 0 || z == 0 || x == n[0] - 1 || y == n[1] - 1 || z == n[2] - 1 {
+                return f32::NEG_INFINITY;
+            }
+            data[(x - 1) + (y - 1) * nx0 + (z - 1) * nxy0].to_f32()
+        } else {
+            data[x + y * nx0 + z * nxy0].to_f32()
         }
-        volume.get(p[0] - pad, p[1] - pad, p[2] - pad).to_f32()
     };
     let above = |x: f32| x > iso; // NaN is below: it never makes a surface of its own
 
@@ -101,12 +107,14 @@ pub fn marching_cubes<T: Voxel>(volume: &Volume<'_, T>, iso: f32, closed: bool) 
                 for x in 0..n[0] {
                     let p = [x, y, z];
                     let i = x + y * stride[1] + z * stride[2];
-                    let a = val(i);
+                    let a = at(x, y, z);
                     for axis in 0..3 {
                         if p[axis] + 1 >= n[axis] {
                             continue;
                         }
-                        let b = val(i + stride[axis]);
+                        let mut q = p;
+                        q[axis] += 1;
+                        let b = at(q[0], q[1], q[2]);
                         if above(a) != above(b) {
                             // a cap against the padding sits a hair outside the data
                             let t = if a == f32::NEG_INFINITY {
@@ -154,7 +162,9 @@ pub fn marching_cubes<T: Voxel>(volume: &Volume<'_, T>, iso: f32, closed: bool) 
                     let corner_index = |c: usize| {
                         base + CORNER[c][0] * stride[0] + CORNER[c][1] * stride[1] + CORNER[c][2] * stride[2]
                     };
-                    let v: [f32; 8] = std::array::from_fn(|c| val(corner_index(c)) - iso);
+                    let v: [f32; 8] = std::array::from_fn(|c| {
+                        at(x + CORNER[c][0], y + CORNER[c][1], z + CORNER[c][2]) - iso
+                    });
                     let pos: [bool; 8] = std::array::from_fn(|c| v[c] > 0.0);
                     if pos.iter().all(|&p| p) || pos.iter().all(|&p| !p) {
                         continue;

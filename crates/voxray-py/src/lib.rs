@@ -26,7 +26,7 @@ use voxray_core::render::{render, GeometryLayer, Mode, RenderSettings};
 use voxray_core::sampler::Filter;
 use voxray_core::shade::{Light, Shading, ShadingModel};
 use voxray_core::slice::{sample_points, slice, SliceGrid};
-use voxray_core::volume::{Geometry, Volume, Voxel};
+use voxray_core::volume::{Geometry, Volume};
 use voxray_core::Error;
 
 /// A camera as Python passes it: ((position, focal point, up), perspective?, angle or scale).
@@ -51,6 +51,31 @@ type SceneArgs<'py> = (
 type RaysResult<'py> = (Bound<'py, PyArray3<f64>>, Bound<'py, PyArray3<f64>>);
 /// One iso-surface: (value, (r, g, b), alpha).
 type SurfaceArgs = (f64, [f64; 3], f64);
+
+/// Borrows a `[z, y, x]` numpy array as a `Volume` of its own voxel type (no copy) and runs
+/// `$body` on it without the GIL; one arm per supported dtype.
+macro_rules! with_volume {
+    ($py:expr, $array:expr, $g:expr, |$vol:ident| $body:expr) => {{
+        let mut out = None;
+        with_volume!(@each $py, $array, $g, out, |$vol| $body; u8, i8, u16, i16, u32, i32, f32, f64);
+        out.ok_or_else(|| {
+            let dt = $array.getattr("dtype").map(|d| d.to_string()).unwrap_or_default();
+            PyValueError::new_err(format!(
+                "unsupported voxel type {dt}: use uint8, int8, uint16, int16, uint32, int32, float32 or float64 in native byte order"
+            ))
+        })?
+    }};
+    (@each $py:expr, $array:expr, $g:expr, $out:ident, |$vol:ident| $body:expr; $($t:ty),*) => {
+        $( if $out.is_none() {
+            if let Ok(arr) = $array.cast::<PyArray3<$t>>() {
+                let ro = arr.readonly();
+                let data = ro.as_slice().map_err(|_| PyValueError::new_err("the volume array must be C-contiguous"))?;
+                let $vol = Volume::new(data, $g.clone()).map_err(to_py)?;
+                $out = Some(run_detached($py, || $body)?);
+            }
+        } )*
+    };
+}
 
 fn to_py(e: Error) -> PyErr {
     match e {
@@ -213,6 +238,45 @@ fn tf_from_arrays(
     TransferFunction::new(color, opacity).map_err(to_py)
 }
 
+/// A shading model by name, its material (ambient, diffuse, specular, shininess) and the light
+/// ("headlight", or "camera"/"world" with a vector toward the light).
+fn parse_shading(
+    model: &str,
+    material: (f64, f64, f64, f64),
+    light_kind: &str,
+    light_vec: [f64; 3],
+) -> PyResult<Shading> {
+    let model = match model {
+        "none" => ShadingModel::None,
+        "lambert" => ShadingModel::Lambert,
+        "phong" => ShadingModel::Phong,
+        m => {
+            return Err(PyValueError::new_err(format!(
+                "unknown shading {m:?}; choose one of none, lambert, phong"
+            )))
+        }
+    };
+    let light = match light_kind {
+        "headlight" => Light::Headlight,
+        "camera" => Light::Camera(light_vec),
+        "world" => Light::World(light_vec),
+        l => {
+            return Err(PyValueError::new_err(format!(
+                "unknown light {l:?}; choose one of headlight, camera, world"
+            )))
+        }
+    };
+    let (ambient, diffuse, specular, shininess) = material;
+    Ok(Shading {
+        model,
+        ambient: ambient as f32,
+        diffuse: diffuse as f32,
+        specular: specular as f32,
+        shininess: shininess as f32,
+        light,
+    })
+}
+
 /// Parsed keyword options of `render`, checked before the GIL is released.
 struct Options {
     settings: RenderSettings,
@@ -287,28 +351,9 @@ fn options(
         gradient_threshold,
         cache,
     ) = shading;
-    let model = match model {
-        "none" => ShadingModel::None,
-        "lambert" => ShadingModel::Lambert,
-        "phong" => ShadingModel::Phong,
-        m => return Err(bad("shading", m, "none, lambert, phong")),
-    };
-    let light = match light_kind {
-        "headlight" => Light::Headlight,
-        "camera" => Light::Camera(light_vec),
-        "world" => Light::World(light_vec),
-        l => return Err(bad("light", l, "headlight, camera, world")),
-    };
     let gradient = GradientScheme::from_name(scheme)
         .ok_or_else(|| bad("gradient", scheme, "central, forward, backward, sobel"))?;
-    let shading = Shading {
-        model,
-        ambient: ambient as f32,
-        diffuse: diffuse as f32,
-        specular: specular as f32,
-        shininess: shininess as f32,
-        light,
-    };
+    let shading = parse_shading(model, (ambient, diffuse, specular, shininess), light_kind, light_vec)?;
     let surfaces = surfaces
         .into_iter()
         .map(|(value, c, a)| IsoSurface {
@@ -387,23 +432,6 @@ fn options(
     Ok(Options { settings, camera, classifier })
 }
 
-fn render_typed<T: Voxel + numpy::Element>(
-    py: Python<'_>,
-    array: &Bound<'_, PyAny>,
-    g: Geometry,
-    o: &Options,
-    progress: Option<&Progress>,
-) -> PyResult<Option<(Vec<f32>, Vec<f32>)>> {
-    let Ok(arr) = array.cast::<PyArray3<T>>() else { return Ok(None) };
-    let ro = arr.readonly();
-    let data = ro.as_slice().map_err(|_| PyValueError::new_err("the volume array must be C-contiguous"))?;
-    let vol = Volume::new(data, g).map_err(to_py)?;
-    let prog = progress.map(|p| p.inner.clone());
-    let img =
-        run_detached(py, || render(&vol, &o.camera, o.classifier.as_ref(), &o.settings, prog.as_deref()))?;
-    Ok(Some((img.rgba, img.depth)))
-}
-
 /// Renders a `[z, y, x]` array; returns float32 `(h, w, 4)` premultiplied linear RGBA.
 #[pyfunction]
 #[allow(clippy::too_many_arguments)]
@@ -466,35 +494,19 @@ fn render_volume<'py>(
         shading,
         scene,
     )?;
-    let p = progress.as_deref();
-    macro_rules! try_types {
-        ($($t:ty),*) => {{
-            let mut out = None;
-            $( if out.is_none() { out = render_typed::<$t>(py, array, g.clone(), &o, p)?; } )*
-            out
-        }};
-    }
-    let (rgba, depth) = try_types!(u8, i8, u16, i16, u32, i32, f32, f64).ok_or_else(|| {
-        let dt = array.getattr("dtype").map(|d| d.to_string()).unwrap_or_default();
-        PyValueError::new_err(format!("unsupported voxel type {dt}: use uint8, int8, uint16, int16, uint32, int32, float32 or float64 in native byte order"))
-    })?;
+    let prog = progress.as_deref().map(|p| p.inner.clone());
+    let img = with_volume!(py, array, g, |vol| render(
+        &vol,
+        &o.camera,
+        o.classifier.as_ref(),
+        &o.settings,
+        prog.as_deref()
+    ));
+    let (rgba, depth) = (img.rgba, img.depth);
     let (w, h) = size;
     let img = Array3::from_shape_vec((h, w, 4), rgba).map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
     let depth = Array2::from_shape_vec((h, w), depth).map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
     Ok((img.into_pyarray(py), depth.into_pyarray(py)))
-}
-
-fn gradient_typed<T: Voxel + numpy::Element>(
-    py: Python<'_>,
-    array: &Bound<'_, PyAny>,
-    g: Geometry,
-    scheme: GradientScheme,
-) -> PyResult<Option<Vec<f32>>> {
-    let Ok(arr) = array.cast::<PyArray3<T>>() else { return Ok(None) };
-    let ro = arr.readonly();
-    let data = ro.as_slice().map_err(|_| PyValueError::new_err("the volume array must be C-contiguous"))?;
-    let vol = Volume::new(data, g).map_err(to_py)?;
-    Ok(Some(run_detached(py, || Ok(grid_gradient(&vol, scheme)))?))
 }
 
 /// World-space gradient at every voxel: float32 `(3, nz, ny, nx)`, components (x, y, z).
@@ -515,34 +527,10 @@ fn gradient<'py>(
             "unknown gradient scheme {scheme:?}; choose one of central, forward, backward, sobel"
         ))
     })?;
-    macro_rules! try_types {
-        ($($t:ty),*) => {{
-            let mut out = None;
-            $( if out.is_none() { out = gradient_typed::<$t>(py, array, g.clone(), scheme)?; } )*
-            out
-        }};
-    }
-    let v = try_types!(u8, i8, u16, i16, u32, i32, f32, f64)
-        .ok_or_else(|| PyValueError::new_err("unsupported voxel type"))?;
+    let v: Vec<f32> = with_volume!(py, array, g, |vol| Ok(grid_gradient(&vol, scheme)));
     let a = Array4::from_shape_vec((3, shape[0], shape[1], shape[2]), v)
         .map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
     Ok(a.into_pyarray(py))
-}
-
-fn slice_typed<T: Voxel + numpy::Element>(
-    py: Python<'_>,
-    array: &Bound<'_, PyAny>,
-    g: Geometry,
-    grid: &SliceGrid,
-    filter: Filter,
-    thickness: f64,
-    kind: ProjectionKind,
-) -> PyResult<Option<Vec<f32>>> {
-    let Ok(arr) = array.cast::<PyArray3<T>>() else { return Ok(None) };
-    let ro = arr.readonly();
-    let data = ro.as_slice().map_err(|_| PyValueError::new_err("the volume array must be C-contiguous"))?;
-    let vol = Volume::new(data, g).map_err(to_py)?;
-    Ok(Some(run_detached(py, || slice(&vol, grid, filter, thickness, kind))?))
 }
 
 /// Resamples a volume on a plane: `(height, width)` float32, NaN outside.
@@ -581,15 +569,7 @@ fn slice_volume<'py>(
         }
     };
     let grid = SliceGrid { centre, u, v, width: size.0, height: size.1, du: pixel.0, dv: pixel.1 };
-    macro_rules! try_types {
-        ($($t:ty),*) => {{
-            let mut out = None;
-            $( if out.is_none() { out = slice_typed::<$t>(py, array, g.clone(), &grid, filter, thickness, kind)?; } )*
-            out
-        }};
-    }
-    let vals = try_types!(u8, i8, u16, i16, u32, i32, f32, f64)
-        .ok_or_else(|| PyValueError::new_err("unsupported voxel type"))?;
+    let vals: Vec<f32> = with_volume!(py, array, g, |vol| slice(&vol, &grid, filter, thickness, kind));
     let a =
         Array2::from_shape_vec((size.1, size.0), vals).map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
     Ok(a.into_pyarray(py))
@@ -615,22 +595,7 @@ fn sample<'py>(
         return Err(PyValueError::new_err("points must be an (N, 3) array of world coordinates"));
     }
     let pts: Vec<[f64; 3]> = p.rows().into_iter().map(|r| [r[0], r[1], r[2]]).collect();
-    macro_rules! try_types {
-        ($($t:ty),*) => {{
-            let mut out: Option<Vec<f32>> = None;
-            $( if out.is_none() {
-                if let Ok(arr) = array.cast::<PyArray3<$t>>() {
-                    let ro = arr.readonly();
-                    let data = ro.as_slice().map_err(|_| PyValueError::new_err("the volume array must be C-contiguous"))?;
-                    let vol = Volume::new(data, g.clone()).map_err(to_py)?;
-                    out = Some(run_detached(py, || Ok(sample_points(&vol, &pts, filter)))?);
-                }
-            } )*
-            out
-        }};
-    }
-    let vals = try_types!(u8, i8, u16, i16, u32, i32, f32, f64)
-        .ok_or_else(|| PyValueError::new_err("unsupported voxel type"))?;
+    let vals: Vec<f32> = with_volume!(py, array, g, |vol| Ok(sample_points(&vol, &pts, filter)));
     Ok(numpy::PyArray1::from_vec(py, vals))
 }
 
@@ -682,24 +647,6 @@ fn mesh_from_py(
         faces: f.rows().into_iter().map(|r| [r[0], r[1], r[2]]).collect(),
         normals: n.rows().into_iter().map(|r| [r[0], r[1], r[2]]).collect(),
     })
-}
-
-macro_rules! with_volume {
-    ($py:expr, $array:expr, $g:expr, |$vol:ident| $body:expr) => {{
-        let mut out = None;
-        with_volume!(@each $py, $array, $g, out, |$vol| $body; u8, i8, u16, i16, u32, i32, f32, f64);
-        out.ok_or_else(|| PyValueError::new_err("unsupported voxel type"))?
-    }};
-    (@each $py:expr, $array:expr, $g:expr, $out:ident, |$vol:ident| $body:expr; $($t:ty),*) => {
-        $( if $out.is_none() {
-            if let Ok(arr) = $array.cast::<PyArray3<$t>>() {
-                let ro = arr.readonly();
-                let data = ro.as_slice().map_err(|_| PyValueError::new_err("the volume array must be C-contiguous"))?;
-                let $vol = Volume::new(data, $g.clone()).map_err(to_py)?;
-                $out = Some(run_detached($py, || $body)?);
-            }
-        } )*
-    };
 }
 
 /// Marching cubes of a `[z, y, x]` array at `iso`.
@@ -770,33 +717,10 @@ fn rasterize_mesh<'py>(
     let m = mesh_from_py(vertices, faces, normals)?;
     let ((pos, fp, up), perspective, p) = camera;
     let cam = make_camera(pos, fp, up, perspective, p)?;
-    let (model, (ambient, diffuse, specular, shininess), light_kind, light_vec) = shading;
-    let model = match model {
-        "none" => ShadingModel::None,
-        "lambert" => ShadingModel::Lambert,
-        "phong" => ShadingModel::Phong,
-        m => {
-            return Err(PyValueError::new_err(format!(
-                "unknown shading {m:?}; choose one of none, lambert, phong"
-            )))
-        }
-    };
-    let light = match light_kind {
-        "headlight" => Light::Headlight,
-        "camera" => Light::Camera(light_vec),
-        "world" => Light::World(light_vec),
-        l => return Err(PyValueError::new_err(format!("unknown light {l:?}"))),
-    };
+    let (model, material, light_kind, light_vec) = shading;
     let style = RasterStyle {
         color: [color[0] as f32, color[1] as f32, color[2] as f32],
-        shading: Shading {
-            model,
-            ambient: ambient as f32,
-            diffuse: diffuse as f32,
-            specular: specular as f32,
-            shininess: shininess as f32,
-            light,
-        },
+        shading: parse_shading(model, material, light_kind, light_vec)?,
         point_size: point_size as f32,
     };
     let layer = run_detached(py, || rasterize(&m, points, &cam, size.0, size.1, &style))?;

@@ -143,84 +143,71 @@ pub fn integrate_dvr<T: Voxel>(
     skip: Skip<'_>,
     view: [f32; 3],
 ) -> ([f32; 4], f32) {
-    let mut depth = f32::INFINITY;
     let shading = p.shading.is_on();
     let segs = Segments::new(ray.t0, ray.t1, p.step, jitter);
+    // Segment k's sample, classified and shaded, with its length and position; `None` where
+    // it contributes nothing. Both compositing orders read the same samples through this.
+    let sample = |k: usize| -> Option<(Optical, f32, f32)> {
+        let (t, len) = segs.get(k);
+        if len <= 0.0 {
+            return None;
+        }
+        let q = ray.at(t);
+        if skipped(skip, q) {
+            return None;
+        }
+        let mut o = classify_at(s, cls, p, q)?;
+        if shading {
+            o.color = shaded(s, p, q, o.color, view);
+        }
+        Some((o, len, t))
+    };
+    let mut depth = f32::INFINITY;
     let mut c = [0.0f32; 3];
     let mut a = 0.0f32;
     let n = segs.count();
     match p.compositing {
         Compositing::FrontToBack => {
-            for k in 0..n {
-                let (t, len) = segs.get(k);
-                if len <= 0.0 {
-                    continue;
-                }
-                let q = ray.at(t);
-                if skipped(skip, q) {
-                    continue;
-                }
-                let Some(mut o) = classify_at(s, cls, p, q) else { continue };
-                if shading {
-                    o.color = shaded(s, p, q, o.color, view);
-                }
+            for (o, len, t) in (0..n).filter_map(sample) {
                 depth = depth.min(t);
-                match p.optical {
-                    OpticalModel::Emission => {
-                        let e = o.kappa * len;
-                        c[0] += o.color[0] * e;
-                        c[1] += o.color[1] * e;
-                        c[2] += o.color[2] * e;
+                if p.optical == OpticalModel::Emission {
+                    let e = o.kappa * len;
+                    for (ci, oc) in c.iter_mut().zip(o.color) {
+                        *ci += oc * e;
                     }
-                    model => {
-                        // α' = 1 − e^(−κΔs), computed without cancellation for thin segments.
-                        let alpha = -(-o.kappa * len).exp_m1();
-                        let w = (1.0 - a) * alpha;
-                        if model == OpticalModel::EmissionAbsorption {
-                            c[0] += w * o.color[0];
-                            c[1] += w * o.color[1];
-                            c[2] += w * o.color[2];
-                        }
-                        a += w;
-                        if a >= p.early_termination {
-                            break;
-                        }
+                    continue;
+                }
+                // α' = 1 − e^(−κΔs), computed without cancellation for thin segments.
+                let alpha = -(-o.kappa * len).exp_m1();
+                let w = (1.0 - a) * alpha;
+                if p.optical == OpticalModel::EmissionAbsorption {
+                    for (ci, oc) in c.iter_mut().zip(o.color) {
+                        *ci += w * oc;
                     }
+                }
+                a += w;
+                if a >= p.early_termination {
+                    break;
                 }
             }
         }
         Compositing::BackToFront => {
-            for k in (0..n).rev() {
-                let (t, len) = segs.get(k);
-                if len <= 0.0 {
-                    continue;
-                }
-                let q = ray.at(t);
-                if skipped(skip, q) {
-                    continue;
-                }
-                let Some(mut o) = classify_at(s, cls, p, q) else { continue };
-                if shading {
-                    o.color = shaded(s, p, q, o.color, view);
-                }
+            for (o, len, t) in (0..n).rev().filter_map(sample) {
                 depth = depth.min(t);
-                match p.optical {
-                    OpticalModel::Emission => {
-                        let e = o.kappa * len;
-                        c[0] += o.color[0] * e;
-                        c[1] += o.color[1] * e;
-                        c[2] += o.color[2] * e;
+                if p.optical == OpticalModel::Emission {
+                    let e = o.kappa * len;
+                    for (ci, oc) in c.iter_mut().zip(o.color) {
+                        *ci += oc * e;
                     }
-                    model => {
-                        let alpha = -(-o.kappa * len).exp_m1();
-                        if model == OpticalModel::EmissionAbsorption {
-                            c[0] = alpha * o.color[0] + (1.0 - alpha) * c[0];
-                            c[1] = alpha * o.color[1] + (1.0 - alpha) * c[1];
-                            c[2] = alpha * o.color[2] + (1.0 - alpha) * c[2];
-                        }
-                        a = alpha + (1.0 - alpha) * a;
+                    continue;
+                }
+                let alpha = -(-o.kappa * len).exp_m1();
+                if p.optical == OpticalModel::EmissionAbsorption {
+                    for (ci, oc) in c.iter_mut().zip(o.color) {
+                        *ci = alpha * oc + (1.0 - alpha) * *ci;
                     }
                 }
+                a = alpha + (1.0 - alpha) * a;
             }
         }
     }

@@ -96,6 +96,30 @@ impl MacroGrid {
         (c(q[2], 2) * self.cells[1] + c(q[1], 1)) * self.cells[0] + c(q[0], 0)
     }
 
+    /// Where the ray `q0 + t·dq` (index space) leaves the region of the macrocell holding `q`,
+    /// moving forward (`forward`) or backward along the ray. The clamped border cells extend to
+    /// infinity, as `cell_of` does. Every sample strictly between `q` and that point lies in the
+    /// same macrocell, which is what lets an integrator jump over an empty one.
+    #[inline]
+    pub fn leave_t(&self, q: [f32; 3], q0: [f32; 3], dq: [f32; 3], forward: bool) -> f32 {
+        let mut t = if forward { f32::INFINITY } else { f32::NEG_INFINITY };
+        for k in 0..3 {
+            let c = ((q[k].max(0.0) as usize) / MACROCELL).min(self.cells[k] - 1);
+            let lo = if c == 0 { f32::NEG_INFINITY } else { (c * MACROCELL) as f32 };
+            let hi = if c + 1 == self.cells[k] { f32::INFINITY } else { ((c + 1) * MACROCELL) as f32 };
+            if dq[k] == 0.0 {
+                continue;
+            }
+            let towards = if (dq[k] > 0.0) == forward { hi } else { lo };
+            if towards.is_infinite() {
+                continue;
+            }
+            let tk = (towards - q0[k]) / dq[k];
+            t = if forward { t.min(tk) } else { t.max(tk) };
+        }
+        t
+    }
+
     /// The bound on the samples of cell `i`: `(lo, hi)`, with the filter's overshoot.
     #[inline(always)]
     pub fn range(&self, i: usize) -> (f32, f32) {

@@ -123,14 +123,6 @@ fn shaded<T: Voxel>(
 /// Empty-space skipping: a macrocell grid and its transparency flags for the current TF.
 pub type Skip<'a> = Option<(&'a MacroGrid, &'a [bool])>;
 
-#[inline(always)]
-fn skipped(skip: Skip<'_>, q: [f32; 3]) -> bool {
-    match skip {
-        Some((g, empty)) => empty[g.cell_of(q)],
-        None => false,
-    }
-}
-
 /// Integrates one ray; returns premultiplied RGB and the accumulated opacity A (no
 /// background), and the depth (world mm) of the first sample that contributes (`inf` if none).
 /// `view` is the unit vector toward the viewer.
@@ -147,20 +139,30 @@ pub fn integrate_dvr<T: Voxel>(
     let segs = Segments::new(ray.t0, ray.t1, p.step, jitter);
     // Segment k's sample, classified and shaded, with its length and position; `None` where
     // it contributes nothing. Both compositing orders read the same samples through this.
-    let sample = |k: usize| -> Option<(Optical, f32, f32)> {
+    // `Err(next)` tells the caller that segment k lies in an empty macrocell and names the
+    // next segment outside it (in the walking direction), so whole empty cells are jumped.
+    const MARGIN: f32 = 1e-3; // mm: jump targets stay a hair inside the empty cell
+    let sample = |k: usize, forward: bool| -> Result<Option<(Optical, f32, f32)>, Option<usize>> {
         let (t, len) = segs.get(k);
         if len <= 0.0 {
-            return None;
+            return Ok(None);
         }
         let q = ray.at(t);
-        if skipped(skip, q) {
-            return None;
+        if let Some((g, empty)) = skip {
+            if empty[g.cell_of(q)] {
+                let te = g.leave_t(q, ray.q0, ray.dq, forward);
+                return Err(if forward {
+                    Some(segs.first_after(k, te - MARGIN))
+                } else {
+                    segs.last_before(k, te + MARGIN)
+                });
+            }
         }
-        let mut o = classify_at(s, cls, p, q)?;
+        let Some(mut o) = classify_at(s, cls, p, q) else { return Ok(None) };
         if shading {
             o.color = shaded(s, p, q, o.color, view);
         }
-        Some((o, len, t))
+        Ok(Some((o, len, t)))
     };
     let mut depth = f32::INFINITY;
     let mut c = [0.0f32; 3];
@@ -168,7 +170,20 @@ pub fn integrate_dvr<T: Voxel>(
     let n = segs.count();
     match p.compositing {
         Compositing::FrontToBack => {
-            for (o, len, t) in (0..n).filter_map(sample) {
+            let mut k = 0;
+            while k < n {
+                let (o, len, t) = match sample(k, true) {
+                    Ok(Some(x)) => x,
+                    Ok(None) => {
+                        k += 1;
+                        continue;
+                    }
+                    Err(next) => {
+                        k = next.unwrap_or(n);
+                        continue;
+                    }
+                };
+                k += 1;
                 depth = depth.min(t);
                 if p.optical == OpticalModel::Emission {
                     let e = o.kappa * len;
@@ -192,7 +207,17 @@ pub fn integrate_dvr<T: Voxel>(
             }
         }
         Compositing::BackToFront => {
-            for (o, len, t) in (0..n).rev().filter_map(sample) {
+            let mut next = n.checked_sub(1);
+            while let Some(k) = next {
+                next = k.checked_sub(1);
+                let (o, len, t) = match sample(k, false) {
+                    Ok(Some(x)) => x,
+                    Ok(None) => continue,
+                    Err(prev) => {
+                        next = prev;
+                        continue;
+                    }
+                };
                 depth = depth.min(t);
                 if p.optical == OpticalModel::Emission {
                     let e = o.kappa * len;

@@ -38,6 +38,36 @@ impl Segments {
     }
 }
 
+impl Segments {
+    /// The first segment after `k` whose midpoint lies beyond `t` (`count()` if none).
+    pub fn first_after(&self, k: usize, t: f32) -> usize {
+        let guess = ((t - self.t0) / self.step - self.jitter + 0.5).floor();
+        let mut i =
+            if guess.is_finite() && guess > k as f32 { (guess as usize).min(self.count) } else { k + 1 };
+        while i > k + 1 && self.get(i - 1).0 > t {
+            i -= 1;
+        }
+        while i < self.count && self.get(i).0 <= t {
+            i += 1;
+        }
+        i.max(k + 1)
+    }
+
+    /// The last segment before `k` whose midpoint lies before `t`, or `None`.
+    pub fn last_before(&self, k: usize, t: f32) -> Option<usize> {
+        let guess = ((t - self.t0) / self.step - self.jitter + 0.5).floor();
+        let mut i =
+            if guess.is_finite() && guess >= 0.0 { (guess as usize).min(k.saturating_sub(1)) } else { 0 };
+        while i + 1 < k && self.get(i + 1).0 < t {
+            i += 1;
+        }
+        while i > 0 && self.get(i).0 >= t {
+            i -= 1;
+        }
+        (i < k && self.get(i).0 < t).then_some(i)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -61,6 +91,26 @@ mod tests {
                 assert!(l <= step * 1.0001);
             }
             assert!(s.get(s.count() - 1).1 > 0.0, "last segment is not empty");
+        }
+    }
+
+    #[test]
+    fn jumps_find_the_neighbouring_segments() {
+        let s = Segments::new(1.0, 50.0, 0.7, 0.3);
+        for (k, t) in [(0usize, 5.0f32), (3, 20.3), (10, 1.0), (0, 100.0), (60, 49.0)] {
+            let f = s.first_after(k, t);
+            assert!(f > k);
+            assert!(f == s.count() || s.get(f).0 > t);
+            assert!((k + 1..f).all(|i| s.get(i).0 <= t), "{k} {t} → {f}");
+        }
+        for (k, t) in [(50usize, 10.0f32), (20, 1.0), (30, 100.0), (5, 2.0)] {
+            match s.last_before(k, t) {
+                Some(b) => {
+                    assert!(b < k && s.get(b).0 < t);
+                    assert!((b + 1..k).all(|i| s.get(i).0 >= t));
+                }
+                None => assert!((0..k).all(|i| s.get(i).0 >= t)),
+            }
         }
     }
 

@@ -40,17 +40,22 @@ pub fn integrate_projection<T: Voxel>(
             }
         }
     }
-    for k in 0..segs.count() {
+    let n = segs.count();
+    let mut k = 0;
+    while k < n {
         let (t, len) = segs.get(k);
+        k += 1;
         if len <= 0.0 {
             continue;
         }
         let q = ray.at(t);
         if let (Some(g), true) = (grid, weight > 0.0) {
-            // a block whose bound cannot beat the running extreme changes nothing
+            // A block whose bound cannot beat the running extreme changes nothing, and the
+            // extreme stays put while we cross it: jump to the first sample past the block
+            // (a hair short of its exit, so no sample outside it is ever skipped).
             let (lo, hi) = g.range(g.cell_of(q));
             if (kind == ProjectionKind::Max && hi <= best) || (kind == ProjectionKind::Min && lo >= best) {
-                weight += len;
+                k = segs.first_after(k - 1, g.leave_t(q, ray.q0, ray.dq, true) - 1e-3);
                 continue;
             }
         }

@@ -293,24 +293,13 @@ def _load_enhanced(s: _Slice, source) -> Volume:
         sl, ic = _rescale(ds, pvt and _wrap(pvt))
         slopes.append(sl)
         intercepts.append(ic)
-    unit = _unit(ds)
     if ori is None or len(positions) != frames:
         warnings.warn(
             f"{s.path}: enhanced DICOM without per-frame geometry; frames stacked at 1 mm",
             stacklevel=3,
         )
-        data = _output(a, slopes, intercepts)
-        return Volume(
-            data,
-            (*spacing_xy, 1.0),
-            unit=unit,
-            modality=str(getattr(ds, "Modality", "")),
-            description=str(getattr(ds, "SeriesDescription", "")),
-            metadata={
-                "format": "dicom",
-                "path": str(source),
-                "series": getattr(ds, "SeriesInstanceUID", ""),
-            },
+        return _volume(
+            ds, source, _output(a, slopes, intercepts), (*spacing_xy, 1.0), enhanced=True
         )
     r, c = ori[:3], ori[3:]
     n = np.cross(r, c)
@@ -320,20 +309,27 @@ def _load_enhanced(s: _Slice, source) -> Volume:
     slopes = np.asarray(slopes)[order]
     intercepts = np.asarray(intercepts)[order]
     dz = _spacing_from_positions(positions, n, s.path) if frames > 1 else 1.0
-    data = _output(a, slopes, intercepts)
+    data = np.ascontiguousarray(_output(a, slopes, intercepts))
+    return _volume(
+        ds, source, data, (*spacing_xy, dz), positions[0], np.column_stack([r, c, n]), enhanced=True
+    )
+
+
+def _volume(ds, source, data, spacing, origin=(0.0, 0.0, 0.0), direction=None, **extra) -> Volume:
+    """A Volume with the unit, modality, description and provenance a DICOM header gives."""
     return Volume(
-        np.ascontiguousarray(data),
-        (*spacing_xy, dz),
-        positions[0],
-        np.column_stack([r, c, n]),
-        unit=unit,
+        data,
+        spacing,
+        origin,
+        direction,
+        unit=_unit(ds),
         modality=str(getattr(ds, "Modality", "")),
         description=str(getattr(ds, "SeriesDescription", "")),
         metadata={
             "format": "dicom",
             "path": str(source),
             "series": str(getattr(ds, "SeriesInstanceUID", "")),
-            "enhanced": True,
+            **extra,
         },
     )
 

@@ -9,7 +9,7 @@
 
 use rayon::prelude::*;
 
-use crate::camera::Camera;
+use crate::camera::{Camera, CameraFrame};
 use crate::error::{invalid, Result};
 use crate::math::{self, V3};
 use crate::mesh::Mesh;
@@ -26,6 +26,7 @@ pub struct RasterStyle {
 }
 
 struct View {
+    frame: CameraFrame,
     eye: V3,
     right: V3,
     up: V3,
@@ -51,6 +52,7 @@ impl View {
             crate::camera::Projection::Orthographic { parallel_scale } => (parallel_scale, false),
         };
         Ok(View {
+            frame,
             eye: camera.position,
             right,
             up,
@@ -75,14 +77,9 @@ impl View {
         [(sx + 1.0) * 0.5 * self.w as f64, (1.0 - sy) * 0.5 * self.h as f64, z]
     }
 
-    /// The unit ray direction through pixel point (px, py).
+    /// The unit ray direction through pixel point (px, py): the ray caster's own ray.
     fn ray_dir(&self, px: f64, py: f64) -> V3 {
-        if !self.perspective {
-            return self.fwd;
-        }
-        let sx = (2.0 * px / self.w as f64 - 1.0) * self.half_h * self.aspect;
-        let sy = (1.0 - 2.0 * py / self.h as f64) * self.half_h;
-        math::normalize(math::add(self.fwd, math::add(math::scale(self.right, sx), math::scale(self.up, sy))))
+        self.frame.ray(px, py).dir
     }
 }
 

@@ -162,6 +162,18 @@ fn geometry(
     Geometry::new(dims, spacing, origin, direction as M3).map_err(to_py)
 }
 
+/// The array's `[z, y, x]` shape and the checked geometry of the volume it holds.
+fn array_geometry(
+    array: &Bound<'_, PyAny>,
+    spacing: [f64; 3],
+    origin: [f64; 3],
+    direction: [[f64; 3]; 3],
+) -> PyResult<(Vec<usize>, Geometry)> {
+    let shape = array.getattr("shape")?.extract::<Vec<usize>>()?;
+    let g = geometry(dims_of(&shape)?, spacing, origin, direction)?;
+    Ok((shape, g))
+}
+
 /// `(x, y, z)` dims of a `[z, y, x]` array.
 fn dims_of(shape: &[usize]) -> PyResult<[usize; 3]> {
     if shape.len() != 3 {
@@ -468,11 +480,9 @@ fn render_volume<'py>(
     scene: SceneArgs<'py>,
     progress: Option<PyRef<'py, Progress>>,
 ) -> PyResult<RenderResult<'py>> {
-    let shape = array.getattr("shape")?.extract::<Vec<usize>>()?;
-    let dims = dims_of(&shape)?;
-    let g = geometry(dims, spacing, origin, direction)?;
+    let (_, g) = array_geometry(array, spacing, origin, direction)?;
     let o = options(
-        dims,
+        g.dims,
         camera,
         mode,
         size,
@@ -519,9 +529,7 @@ fn gradient<'py>(
     direction: [[f64; 3]; 3],
     scheme: &str,
 ) -> PyResult<Bound<'py, PyArray4<f32>>> {
-    let shape = array.getattr("shape")?.extract::<Vec<usize>>()?;
-    let dims = dims_of(&shape)?;
-    let g = geometry(dims, spacing, origin, direction)?;
+    let (shape, g) = array_geometry(array, spacing, origin, direction)?;
     let scheme = GradientScheme::from_name(scheme).ok_or_else(|| {
         PyValueError::new_err(format!(
             "unknown gradient scheme {scheme:?}; choose one of central, forward, backward, sobel"
@@ -551,8 +559,7 @@ fn slice_volume<'py>(
     thickness: f64,
     mode: &str,
 ) -> PyResult<Bound<'py, PyArray2<f32>>> {
-    let shape = array.getattr("shape")?.extract::<Vec<usize>>()?;
-    let g = geometry(dims_of(&shape)?, spacing, origin, direction)?;
+    let (_, g) = array_geometry(array, spacing, origin, direction)?;
     let filter = Filter::from_name(interpolation).ok_or_else(|| {
         PyValueError::new_err(format!(
             "unknown interpolation {interpolation:?}; choose one of nearest, trilinear, catmull-rom, bspline"
@@ -586,8 +593,7 @@ fn sample<'py>(
     points: PyReadonlyArray2<'py, f64>,
     interpolation: &str,
 ) -> PyResult<Bound<'py, numpy::PyArray1<f32>>> {
-    let shape = array.getattr("shape")?.extract::<Vec<usize>>()?;
-    let g = geometry(dims_of(&shape)?, spacing, origin, direction)?;
+    let (_, g) = array_geometry(array, spacing, origin, direction)?;
     let filter = Filter::from_name(interpolation)
         .ok_or_else(|| PyValueError::new_err(format!("unknown interpolation {interpolation:?}")))?;
     let p = points.as_array();
@@ -660,8 +666,7 @@ fn marching_cubes_volume<'py>(
     iso: f64,
     closed: bool,
 ) -> PyResult<MeshArrays<'py>> {
-    let shape = array.getattr("shape")?.extract::<Vec<usize>>()?;
-    let g = geometry(dims_of(&shape)?, spacing, origin, direction)?;
+    let (_, g) = array_geometry(array, spacing, origin, direction)?;
     let m: Mesh = with_volume!(py, array, g, |vol| marching_cubes(&vol, iso as f32, closed));
     mesh_to_py(py, m)
 }
@@ -677,8 +682,7 @@ fn dividing_cubes_volume<'py>(
     iso: f64,
     point_spacing: f64,
 ) -> PyResult<MeshArrays<'py>> {
-    let shape = array.getattr("shape")?.extract::<Vec<usize>>()?;
-    let g = geometry(dims_of(&shape)?, spacing, origin, direction)?;
+    let (_, g) = array_geometry(array, spacing, origin, direction)?;
     let m: Mesh = with_volume!(py, array, g, |vol| dividing_cubes(&vol, iso as f32, point_spacing));
     mesh_to_py(py, m)
 }

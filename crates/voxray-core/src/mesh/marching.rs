@@ -9,9 +9,8 @@
 //! makes them close into loops around each cell and gives every triangle the same outward
 //! winding. The loops are fanned into triangles.
 //!
-//! Known limitation: the interior ambiguity of Marching Cubes 33 (a tunnel through the cell
-//! that joins two loops) is not resolved; such cells get two caps instead of a tube. The mesh
-//! is still closed and manifold.
+//! The interior ambiguity of Marching Cubes 33 (a tunnel through the cell that joins two loops)
+//! is resolved exactly by [`interior_join`]: such loops get one tube instead of two caps.
 
 // The face loop indexes the crossing list and the corners by the same counter.
 #![allow(clippy::needless_range_loop)]
@@ -21,6 +20,7 @@ use rayon::prelude::*;
 /// Per z-slab of cells: triangles and the centre vertices (index space) they add.
 type SlabTriangles = (Vec<[u32; 3]>, Vec<[f32; 3]>);
 
+use super::interior::{diagonal_joined, interior_join};
 use super::Mesh;
 use crate::error::{invalid, Result};
 use crate::gradient::{GradientFrame, GradientScheme, GradientSource};
@@ -52,6 +52,147 @@ fn share_face(e: usize, f: usize) -> bool {
         };
         on(e) && on(f)
     })
+}
+
+/// Tags a centre vertex by its index among the slab's extra vertices until the vertex count of
+/// earlier slabs is known.
+const EXTRA: u32 = 1 << 31;
+
+/// One closed contour in a cell: its vertices in order (the region above on their left), the
+/// cell edges they sit on, and the boundary regions (a representative corner each) on its two
+/// sides.
+#[derive(Clone, Copy, Default)]
+struct Loop {
+    ids: [u32; 12],
+    edges: [usize; 12],
+    len: usize,
+    above: usize,
+    below: usize,
+}
+
+/// The two loops a tunnel joins: one beside each of the joined regions `ra` and `rb` (of the
+/// region above when `above`). A tube's two rims face the same region of the other sign where
+/// there is a choice.
+fn pick_tube(loops: &[Loop], above: bool, ra: usize, rb: usize) -> Option<(usize, usize)> {
+    let side = |l: &Loop| if above { l.above } else { l.below };
+    let other = |l: &Loop| if above { l.below } else { l.above };
+    let mut best = None;
+    for (i, a) in loops.iter().enumerate().filter(|(_, l)| side(l) == ra) {
+        for (j, b) in loops.iter().enumerate().filter(|(_, l)| side(l) == rb) {
+            if other(a) == other(b) {
+                return Some((i, j));
+            }
+            best = best.or(Some((i, j)));
+        }
+    }
+    best
+}
+
+fn dist2(a: [f32; 3], b: [f32; 3]) -> f32 {
+    (a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)
+}
+
+/// Closes a loop with a fan, from a vertex whose chords all cross the cell's interior, or
+/// from a new centre vertex where there is none (a chord along a face could coincide with the
+/// neighbouring cell's and make that edge non-manifold).
+fn cap(
+    lp: &Loop,
+    shares: &[[bool; 12]; 12],
+    qs: &[[f32; 3]],
+    tris: &mut Vec<[u32; 3]>,
+    extra: &mut Vec<[f32; 3]>,
+) {
+    let (ids, le, len) = (&lp.ids, &lp.edges, lp.len);
+    match (0..len).find(|&a| (2..len - 1).all(|d| !shares[le[a]][le[(a + d) % len]])) {
+        Some(a) => {
+            for k in 1..len - 1 {
+                tris.push([ids[a], ids[(a + k + 1) % len], ids[(a + k) % len]]);
+            }
+        }
+        None => {
+            let mut c = [0.0f32; 3];
+            for &id in &ids[..len] {
+                let q = qs[id as usize];
+                for k in 0..3 {
+                    c[k] += q[k] / len as f32;
+                }
+            }
+            let cid = EXTRA | extra.len() as u32;
+            extra.push(c);
+            for k in 0..len {
+                tris.push([cid, ids[(k + 1) % len], ids[k]]);
+            }
+        }
+    }
+}
+
+/// Joins two loops by a tube through the cell. Its waist is a ring of private vertices (a
+/// copy of loop `a` shrunk toward the middle of the two loops): every rung then ends at a
+/// private vertex, so no tube edge can coincide with an edge of a neighbouring cell, even one
+/// that has a tunnel of its own beside this one.
+fn tube(a: &Loop, b: &Loop, qs: &[[f32; 3]], tris: &mut Vec<[u32; 3]>, extra: &mut Vec<[f32; 3]>) {
+    let centroid = |l: &Loop| {
+        let mut c = [0.0f32; 3];
+        for &id in &l.ids[..l.len] {
+            for k in 0..3 {
+                c[k] += qs[id as usize][k] / l.len as f32;
+            }
+        }
+        c
+    };
+    let (ca, cb) = (centroid(a), centroid(b));
+    let mid: [f32; 3] = std::array::from_fn(|k| 0.5 * (ca[k] + cb[k]));
+    let mut ring = Loop { len: a.len, ..*a };
+    for i in 0..a.len {
+        let q = qs[a.ids[i] as usize];
+        ring.ids[i] = EXTRA | extra.len() as u32;
+        extra.push(std::array::from_fn(|k| 0.5 * (q[k] + mid[k])));
+    }
+    let mut ring_rev = ring;
+    for i in 0..a.len {
+        ring_rev.ids[i] = ring.ids[a.len - 1 - i];
+    }
+    let pos = |id: u32| if id & EXTRA != 0 { extra[(id & !EXTRA) as usize] } else { qs[id as usize] };
+    // the band from `a` to the ring is an annulus: its inner rim runs the other way
+    stitch(a, &ring_rev, &pos, tris);
+    stitch(&ring, b, &pos, tris);
+}
+
+/// A band of `len_a + len_b` triangles between two rims. Each rim's edges keep the direction
+/// a cap would give them (`ids[i + 1] → ids[i]`), so the neighbours still match; that makes the
+/// band walk one rim forward and the other backward, and the shorter rung goes next.
+fn stitch(a: &Loop, b: &Loop, p: &impl Fn(u32) -> [f32; 3], tris: &mut Vec<[u32; 3]>) {
+    let (na, nb) = (a.len, b.len);
+    // the reversed loops carry their edges as av(i) → av(i + 1)
+    let av = |i: usize| a.ids[(na - i % na) % na];
+    let bv = |k: usize| b.ids[(nb - k % nb) % nb];
+    // start at the closest pair
+    let d0 = |k: usize| dist2(p(av(0)), p(bv(k)));
+    let k0 = (0..nb).min_by(|&x, &y| d0(x).total_cmp(&d0(y))).expect("a loop has vertices");
+    // rung (av(i), bk(k)): A walks forward, B backward from k0
+    let bk = |k: usize| bv(k0 + 2 * nb - k);
+    let (mut i, mut k) = (0usize, 0usize);
+    // where each rim first moved: a rim must not go full circle around one vertex of the
+    // other, which would visit a rung twice (the band would pinch into a fan)
+    let (mut k_first, mut i_first) = (None, None);
+    while i < na || k < nb {
+        let a_ok = i < na && !(i + 1 == na && k_first == Some(k));
+        let b_ok = k < nb && !(k + 1 == nb && i_first == Some(i));
+        let advance_a =
+            if a_ok && b_ok { dist2(p(av(i + 1)), p(bk(k))) <= dist2(p(av(i)), p(bk(k + 1))) } else { a_ok };
+        if advance_a {
+            k_first.get_or_insert(k);
+        } else {
+            i_first.get_or_insert(i);
+        }
+        if advance_a {
+            tris.push([av(i), av(i + 1), bk(k)]);
+            i += 1;
+        } else {
+            tris.push([bk(k + 1), bk(k), av(i)]);
+            k += 1;
+        }
+    }
 }
 
 fn edge_index(a: usize, b: usize) -> usize {
@@ -148,7 +289,6 @@ pub fn marching_cubes<T: Voxel>(volume: &Volume<'_, T>, iso: f32, closed: bool) 
     // Pass 2: loops on each cell's faces → triangles. A loop whose fan would need a chord
     // between two vertices of one face gets a private centre vertex instead (tagged with the
     // top bit until the vertex count of earlier slabs is known).
-    const EXTRA: u32 = 1 << 31;
     let shares: [[bool; 12]; 12] = std::array::from_fn(|e| std::array::from_fn(|f| share_face(e, f)));
     let tri_slabs: Vec<SlabTriangles> = (0..n[2] - 1)
         .into_par_iter()
@@ -170,6 +310,24 @@ pub fn marching_cubes<T: Voxel>(volume: &Volume<'_, T>, iso: f32, closed: bool) 
                         continue;
                     }
                     next.fill(usize::MAX);
+                    // corners joined on the cell's boundary: along edges, and across an
+                    // ambiguous face as its decider says
+                    let mut region: [usize; 8] = std::array::from_fn(|c| c);
+                    fn root(r: &mut [usize; 8], mut i: usize) -> usize {
+                        while r[i] != i {
+                            i = r[i];
+                        }
+                        i
+                    }
+                    let join = |r: &mut [usize; 8], a: usize, b: usize| {
+                        let (a, b) = (root(r, a), root(r, b));
+                        r[a.max(b)] = a.min(b);
+                    };
+                    for (a, b) in EDGES {
+                        if pos[a] == pos[b] {
+                            join(&mut region, a, b);
+                        }
+                    }
                     for face in FACES {
                         // crossings in counter-clockwise order: (cell edge, is exit)
                         let mut cross = [(0usize, false); 4];
@@ -195,9 +353,7 @@ pub fn marching_cubes<T: Voxel>(volume: &Volume<'_, T>, iso: f32, closed: bool) 
                                 // index order), identical in both cells that share the face
                                 let mut c = face;
                                 c.sort_by_key(|&k| corner_index(k));
-                                let (a, b, p, q) = (v[c[0]], v[c[3]], v[c[1]], v[c[2]]);
-                                let den = a + b - p - q;
-                                let connected = den != 0.0 && (a * b - p * q) / den > 0.0;
+                                let connected = diagonal_joined([v[c[0]], v[c[1]], v[c[2]], v[c[3]]]);
                                 for k in 0..4 {
                                     if cross[k].1 {
                                         // exit → the following entry if the region above is
@@ -206,52 +362,65 @@ pub fn marching_cubes<T: Voxel>(volume: &Volume<'_, T>, iso: f32, closed: bool) 
                                         link(&mut next, k, to);
                                     }
                                 }
+                                // the diagonal whose sign the decider joins
+                                let (a, b) = if pos[face[0]] == connected {
+                                    (face[0], face[2])
+                                } else {
+                                    (face[1], face[3])
+                                };
+                                join(&mut region, a, b);
                             }
                             _ => unreachable!("a face has 0, 2 or 4 crossings"),
                         }
                     }
-                    // follow the loops
+                    let region: [usize; 8] = std::array::from_fn(|c| root(&mut region, c));
+                    // follow the loops (at most four: each has three edges or more)
+                    let mut loops = [Loop::default(); 4];
+                    let mut nl = 0;
                     let mut seen = [false; 12];
                     for start in 0..12 {
                         if next[start] == usize::MAX || seen[start] {
                             continue;
                         }
-                        let mut lp = [0u32; 12];
-                        let mut le = [0usize; 12];
-                        let mut len = 0;
+                        let lp = &mut loops[nl];
+                        nl += 1;
                         let mut e = start;
                         while !seen[e] {
                             seen[e] = true;
                             let (ca, _) = EDGES[e];
                             let key = (corner_index(ca) as u64) * 3 + edge_axis(e) as u64;
-                            lp[len] = id_of(key);
-                            le[len] = e;
-                            len += 1;
+                            lp.ids[lp.len] = id_of(key);
+                            lp.edges[lp.len] = e;
+                            lp.len += 1;
                             e = next[e];
                         }
-                        // a fan apex whose chords all cross the cell's interior
-                        let apex =
-                            (0..len).find(|&a| (2..len - 1).all(|d| !shares[le[a]][le[(a + d) % len]]));
-                        match apex {
-                            Some(a) => {
-                                for k in 1..len - 1 {
-                                    tris.push([lp[a], lp[(a + k + 1) % len], lp[(a + k) % len]]);
-                                }
-                            }
-                            None => {
-                                let mut c = [0.0f32; 3];
-                                for &id in &lp[..len] {
-                                    let q = qs[id as usize];
-                                    for k in 0..3 {
-                                        c[k] += q[k] / len as f32;
-                                    }
-                                }
-                                let cid = EXTRA | extra.len() as u32;
-                                extra.push(c);
-                                for k in 0..len {
-                                    tris.push([cid, lp[(k + 1) % len], lp[k]]);
-                                }
-                            }
+                        let (a, b) = EDGES[start];
+                        let (p, q) = if pos[a] { (a, b) } else { (b, a) };
+                        lp.above = region[p];
+                        lp.below = region[q];
+                    }
+                    // Marching Cubes 33's interior test: a tunnel of either region turns the
+                    // caps of the two loops it joins into one tube.
+                    let mut tunnel = None;
+                    // (not in the caps against the padding or at NaN voxels: their corner
+                    // values are no trilinear function)
+                    let finite = v.iter().all(|x| x.is_finite());
+                    for above in [true, false].into_iter().filter(|_| finite) {
+                        let mut reps = region.iter().zip(pos).filter(|&(_, p)| p == above).map(|(r, _)| *r);
+                        let first = reps.next();
+                        if !reps.any(|r| Some(r) != first) {
+                            continue; // one region of this sign: nothing to join
+                        }
+                        if let Some((ra, rb)) = interior_join(&v, above, &region) {
+                            tunnel = pick_tube(&loops[..nl], above, ra, rb);
+                            break;
+                        }
+                    }
+                    for (i, lp) in loops[..nl].iter().enumerate() {
+                        match tunnel {
+                            Some((a, b)) if i == a => tube(lp, &loops[b], &qs, &mut tris, &mut extra),
+                            Some((_, b)) if i == b => {}
+                            _ => cap(lp, &shares, &qs, &mut tris, &mut extra),
                         }
                     }
                 }

@@ -7,6 +7,7 @@
 use std::collections::HashMap;
 
 mod dividing;
+mod interior;
 mod marching;
 pub use dividing::dividing_cubes;
 pub use marching::marching_cubes;
@@ -136,6 +137,63 @@ impl Mesh {
             }
         }
         Ok(())
+    }
+
+    /// Per connected component: `(boundary loops, genus)`, sorted. A closed sphere is (0, 0), a
+    /// disk (1, 0), an open tube (2, 0), a torus (0, 1). For an orientable surface,
+    /// V − E + F = 2 − 2·genus − loops.
+    pub fn component_topology(&self) -> Vec<(usize, i64)> {
+        let (ids, n) = self.components();
+        let mut edges: HashMap<(u32, u32), (u32, u32)> = HashMap::new(); // → (faces, component)
+        let mut faces = vec![0i64; n];
+        for (f, &c) in self.faces.iter().zip(&ids) {
+            faces[c as usize] += 1;
+            for k in 0..3 {
+                let (a, b) = (f[k], f[(k + 1) % 3]);
+                edges.entry((a.min(b), a.max(b))).or_insert((0, c)).0 += 1;
+            }
+        }
+        let mut verts = vec![std::collections::HashSet::new(); n];
+        for (f, &c) in self.faces.iter().zip(&ids) {
+            verts[c as usize].extend(f.iter().copied());
+        }
+        let mut nedges = vec![0i64; n];
+        // boundary loops: components of the graph of edges with one face
+        let mut parent: HashMap<u32, u32> = HashMap::new();
+        fn find(p: &mut HashMap<u32, u32>, x: u32) -> u32 {
+            let mut r = x;
+            while let Some(&q) = p.get(&r).filter(|&&q| q != r) {
+                r = q;
+            }
+            p.insert(x, r);
+            r
+        }
+        for (&(a, b), &(nf, c)) in &edges {
+            nedges[c as usize] += 1;
+            if nf == 1 {
+                parent.entry(a).or_insert(a);
+                parent.entry(b).or_insert(b);
+                let (ra, rb) = (find(&mut parent, a), find(&mut parent, b));
+                parent.insert(ra.max(rb), ra.min(rb));
+            }
+        }
+        let mut loops = vec![std::collections::HashSet::new(); n];
+        let bverts: Vec<u32> = parent.keys().copied().collect();
+        let vcomp: HashMap<u32, u32> =
+            self.faces.iter().zip(&ids).flat_map(|(f, &c)| f.iter().map(move |&v| (v, c))).collect();
+        for v in bverts {
+            let r = find(&mut parent, v);
+            loops[vcomp[&v] as usize].insert(r);
+        }
+        let mut out: Vec<(usize, i64)> = (0..n)
+            .map(|c| {
+                let b = loops[c].len();
+                let chi = verts[c].len() as i64 - nedges[c] + faces[c];
+                (b, (2 - chi - b as i64) / 2)
+            })
+            .collect();
+        out.sort();
+        out
     }
 
     /// V − E + F.

@@ -336,6 +336,7 @@ def render(
             _rows(volume.direction),
             camera._engine(),
             progress=p,
+            prepared=volume._accel(),
             **kwargs,
         )
 

@@ -89,6 +89,31 @@ class Volume:
         self.metadata = dict(metadata or {})
         self._range = None
         self._nan_count = None
+        self._prepared = None
+
+    def modified(self):
+        """Call after changing the voxels in place (``vol.array[...] = ...``): forgets the cached
+        value range and the acceleration structures renders keep (as VTK's ``Modified()``).
+        Without it a change of shape or type is still noticed, and most edits are (renders
+        compare a hash of 4096 voxels), but not every one."""
+        self._range = None
+        self._nan_count = None
+        if self._prepared is not None:
+            self._prepared.clear()
+
+    def _accel(self):
+        """The engine's per-volume structures (macrocell grids, gradient caches), shared by
+        every render of this volume."""
+        if self._prepared is None:
+            from . import _core
+
+            self._prepared = _core.Prepared()
+        return self._prepared
+
+    @property
+    def accel_nbytes(self) -> tuple[int, int]:
+        """Bytes the renders' structures hold now: ``(acceleration, gradient caches)``."""
+        return (0, 0) if self._prepared is None else self._prepared.nbytes()
 
     # --- the data -------------------------------------------------------------------------
     @property

@@ -5,11 +5,11 @@
 
 use rayon::prelude::*;
 
-use crate::accel::MacroGrid;
+use crate::accel::Prepared;
 use crate::camera::{Camera, CameraFrame, Ray};
-use crate::classify::{Classification, Classifier};
+use crate::classify::{Classification, Classifier, OpticalTable};
 use crate::error::{invalid, Error, Result};
-use crate::gradient::{GradientCache, GradientFrame, GradientScheme, GradientSource};
+use crate::gradient::{GradientFrame, GradientScheme, GradientSource};
 use crate::integrate::{
     integrate_dvr, integrate_iso, integrate_projection, Compositing, DvrParams, IndexRay, IsoParams,
     IsoSurface, OpticalModel, ProjectionKind,
@@ -286,14 +286,36 @@ fn validate(volume_geom: &Geometry, st: &RenderSettings, classifier: Option<&Cla
     Ok(step as f32)
 }
 
+/// Every value a sample of `filter` can take, without the skipping grid: the value range,
+/// widened by Catmull–Rom's overshoot.
+fn prepared_sample_range<T: Voxel>(p: &Prepared, v: &Volume<'_, T>, filter: Filter) -> Option<(f32, f32)> {
+    let (lo, hi) = p.value_range(v).0?;
+    let o = if filter == Filter::CatmullRom { (1.25f64.powi(3) - 1.0) / 2.0 * (hi - lo) } else { 0.0 };
+    Some(((lo - o) as f32, (hi + o) as f32))
+}
+
 /// Renders `volume` through `camera`. `classifier` is needed for DVR and optional for the
 /// projections (where it supplies a colour map instead of the grey window/level ramp).
+/// Builds the acceleration structures for this one image; see [`render_prepared`] to keep them.
 pub fn render<T: Voxel>(
     volume: &Volume<'_, T>,
     camera: &Camera,
     classifier: Option<&Classifier>,
     st: &RenderSettings,
     progress: Option<&Progress>,
+) -> Result<Image> {
+    render_prepared(volume, camera, classifier, st, progress, &Prepared::new())
+}
+
+/// [`render`] with the volume's acceleration structures (grids, value range, gradient cache)
+/// taken from `prepared`, built there on first use and kept for the next frame.
+pub fn render_prepared<T: Voxel>(
+    volume: &Volume<'_, T>,
+    camera: &Camera,
+    classifier: Option<&Classifier>,
+    st: &RenderSettings,
+    progress: Option<&Progress>,
+    prepared: &Prepared,
 ) -> Result<Image> {
     let geom = volume.geometry();
     let step = validate(geom, st, classifier)?;
@@ -307,7 +329,7 @@ pub fn render<T: Voxel>(
     }
     let needs_range = (st.window_level.is_none() && matches!(st.mode, Mode::Projection(_)))
         || (st.gradient_threshold.is_none() && st.shading.is_on());
-    let range = if needs_range { volume.value_range().0.unwrap_or((0.0, 1.0)) } else { (0.0, 1.0) };
+    let range = if needs_range { prepared.value_range(volume).0.unwrap_or((0.0, 1.0)) } else { (0.0, 1.0) };
     let (window, level) = match st.window_level {
         Some(wl) => wl,
         None => ((range.1 - range.0).max(f64::MIN_POSITIVE), 0.5 * (range.0 + range.1)),
@@ -319,9 +341,9 @@ pub fn render<T: Voxel>(
     let gframe = GradientFrame::new(geom.spacing, &geom.direction);
     let needs_gradient =
         st.shading.is_on() || classifier.is_some_and(|c| c.needs_gradient() && st.mode == Mode::Dvr);
-    let cache = (st.gradient_cache && needs_gradient).then(|| GradientCache::build(volume, st.gradient));
+    let cache = (st.gradient_cache && needs_gradient).then(|| prepared.gradient(volume, st.gradient));
     let gradient = match &cache {
-        Some(c) => GradientSource::Cached(c),
+        Some(c) => GradientSource::Cached(c.as_ref()),
         None => GradientSource::OnTheFly(st.gradient, gframe),
     };
     let light = {
@@ -342,23 +364,38 @@ pub fn render<T: Voxel>(
         gradient,
         light,
         grad_threshold,
+        table: None,
     };
     let bg = st.background;
     let use_grid = st.empty_space_skipping && st.mode != Mode::Projection(ProjectionKind::Average);
     let filter = if st.mode == Mode::Iso { Filter::Trilinear } else { st.filter };
-    let grid = use_grid.then(|| MacroGrid::build(volume, filter));
-    let empty = match (&grid, classifier, st.mode) {
-        (Some(g), Some(c), Mode::Dvr) => Some(g.classify(c)),
+    let grid = use_grid.then(|| prepared.grid(volume, filter));
+    let grid = grid.as_deref();
+    // 1D transfer functions, tabulated over every value a sample can take
+    let table = match (classifier, st.mode, st.classification) {
+        (Some(c), Mode::Dvr, Classification::Post) if !c.needs_gradient() => {
+            // (from the volume, not the grid: with skipping on or off, the same table)
+            prepared_sample_range(prepared, volume, filter)
+                .and_then(|(lo, hi)| OpticalTable::new(c, lo, hi, step))
+        }
         _ => None,
     };
-    let skip = grid.as_ref().zip(empty.as_deref());
+    let params = DvrParams { table: table.as_ref(), ..params };
+    let empty = match (grid, classifier, st.mode) {
+        (Some(g), Some(c), Mode::Dvr) => Some(match &table {
+            Some(t) => g.classify_with(|a, b| t.is_transparent(a, b)),
+            None => g.classify(c),
+        }),
+        _ => None,
+    };
+    let skip = grid.zip(empty.as_deref());
     let iso = IsoParams {
         surfaces: &st.surfaces,
         shading: st.shading,
         gradient,
         light,
         early_termination: st.early_termination,
-        grid: grid.as_ref(),
+        grid,
     };
 
     let shade_pixel = |px: usize, py: usize| -> ([f32; 4], f32) {
@@ -395,7 +432,7 @@ pub fn render<T: Voxel>(
                 (over(c), depth.min(geo_depth))
             }
             Mode::Projection(kind) => {
-                match integrate_projection(&sampler, &ray, j, step, kind, grid.as_ref()) {
+                match integrate_projection(&sampler, &ray, j, step, kind, grid) {
                     None => (behind, geo_depth),
                     Some(v) => {
                         let c = match classifier {

@@ -89,23 +89,28 @@ fn dot(a: [f32; 3], b: [f32; 3]) -> f32 {
 /// `l` toward the light.
 #[inline]
 pub fn shade(s: &Shading, color: [f32; 3], n: [f32; 3], v: [f32; 3], l: [f32; 3]) -> [f32; 3] {
+    let (diff, spec) = shade_terms(s, n, v, l);
+    [color[0] * diff + spec, color[1] * diff + spec, color[2] * diff + spec]
+}
+
+/// The shaded colour is `color · diff + spec` (a white highlight): returns `(diff, spec)`.
+/// Being affine in the colour, shading can be applied to premultiplied colours too.
+#[inline]
+pub fn shade_terms(s: &Shading, n: [f32; 3], v: [f32; 3], l: [f32; 3]) -> (f32, f32) {
     if s.model == ShadingModel::None {
-        return color;
+        return (1.0, 0.0);
     }
     let n = if dot(n, v) < 0.0 { [-n[0], -n[1], -n[2]] } else { n };
     let diff = s.ambient + s.diffuse * dot(n, l).max(0.0);
-    let mut out = [color[0] * diff, color[1] * diff, color[2] * diff];
+    let mut spec = 0.0;
     if s.model == ShadingModel::Phong && s.specular > 0.0 {
         let h = [l[0] + v[0], l[1] + v[1], l[2] + v[2]];
         let hn = dot(h, h).sqrt();
         if hn > 0.0 {
-            let spec = s.specular * (dot(n, h) / hn).max(0.0).powf(s.shininess);
-            for c in out.iter_mut() {
-                *c += spec;
-            }
+            spec = s.specular * (dot(n, h) / hn).max(0.0).powf(s.shininess);
         }
     }
-    out
+    (diff, spec)
 }
 
 #[cfg(test)]

@@ -14,6 +14,7 @@ use numpy::{IntoPyArray, PyArray2, PyArray3, PyArray4, PyArrayMethods, PyReadonl
 use pyo3::exceptions::{PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
 
+use voxray_core::accel::Prepared as CorePrepared;
 use voxray_core::camera::{Camera, Projection};
 use voxray_core::classify::{Classification, Classifier, TransferFunction, TransferFunction2D};
 use voxray_core::gradient::{grid_gradient, GradientScheme};
@@ -22,7 +23,7 @@ use voxray_core::math::M3;
 use voxray_core::mesh::{dividing_cubes, marching_cubes, Mesh};
 use voxray_core::progress::Progress as CoreProgress;
 use voxray_core::raster::{rasterize, RasterStyle};
-use voxray_core::render::{render, GeometryLayer, Mode, RenderSettings};
+use voxray_core::render::{render_prepared, GeometryLayer, Mode, RenderSettings};
 use voxray_core::sampler::Filter;
 use voxray_core::shade::{Light, Shading, ShadingModel};
 use voxray_core::slice::{sample_points, slice, SliceGrid};
@@ -130,6 +131,29 @@ fn set_num_threads(n: usize) -> PyResult<()> {
 fn get_num_threads() -> PyResult<usize> {
     let pool = POOL.lock().map_err(|_| PyRuntimeError::new_err("thread pool lock poisoned"))?;
     Ok(pool.as_ref().map_or_else(rayon::current_num_threads, |p| p.current_num_threads()))
+}
+
+/// A volume's acceleration structures (macrocell grids, value range, gradient caches), built
+/// on the first render that needs them and kept for the next. `voxray.Volume` holds one.
+#[pyclass(frozen)]
+struct Prepared {
+    inner: CorePrepared,
+}
+
+#[pymethods]
+impl Prepared {
+    #[new]
+    fn new() -> Self {
+        Prepared { inner: CorePrepared::new() }
+    }
+    /// Forget everything built (the voxels changed in place).
+    fn clear(&self) {
+        self.inner.clear()
+    }
+    /// Bytes held: `(acceleration structures, gradient caches)`.
+    fn nbytes(&self) -> (usize, usize) {
+        self.inner.nbytes()
+    }
 }
 
 /// Progress of a render, polled from Python while the render runs without the GIL.
@@ -451,7 +475,7 @@ fn options(
     step, interpolation, classification, optical_model, compositing, early_termination, jitter, seed,
     background, window_level, empty_space_skipping=true, surfaces=Vec::new(),
     shading=("none", (0.0, 1.0, 0.0, 1.0), "headlight", [0.0, 0.0, 1.0], "central", None, false),
-    scene=(Vec::new(), None, None), progress=None))]
+    scene=(Vec::new(), None, None), progress=None, prepared=None))]
 fn render_volume<'py>(
     py: Python<'py>,
     array: &Bound<'py, PyAny>,
@@ -479,6 +503,7 @@ fn render_volume<'py>(
     shading: ShadingArgs<'_>,
     scene: SceneArgs<'py>,
     progress: Option<PyRef<'py, Progress>>,
+    prepared: Option<PyRef<'py, Prepared>>,
 ) -> PyResult<RenderResult<'py>> {
     let (_, g) = array_geometry(array, spacing, origin, direction)?;
     let o = options(
@@ -505,12 +530,15 @@ fn render_volume<'py>(
         scene,
     )?;
     let prog = progress.as_deref().map(|p| p.inner.clone());
-    let img = with_volume!(py, array, g, |vol| render(
+    let once = CorePrepared::new();
+    let prep = prepared.as_deref().map_or(&once, |p| &p.inner);
+    let img = with_volume!(py, array, g, |vol| render_prepared(
         &vol,
         &o.camera,
         o.classifier.as_ref(),
         &o.settings,
-        prog.as_deref()
+        prog.as_deref(),
+        prep
     ));
     let (rgba, depth) = (img.rgba, img.depth);
     let (w, h) = size;
@@ -739,6 +767,7 @@ fn rasterize_mesh<'py>(
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     m.add_class::<Progress>()?;
+    m.add_class::<Prepared>()?;
     m.add_function(wrap_pyfunction!(set_num_threads, m)?)?;
     m.add_function(wrap_pyfunction!(get_num_threads, m)?)?;
     m.add_function(wrap_pyfunction!(orbit_camera, m)?)?;

@@ -96,28 +96,60 @@ impl MacroGrid {
         (c(q[2], 2) * self.cells[1] + c(q[1], 1)) * self.cells[0] + c(q[0], 0)
     }
 
-    /// Where the ray `q0 + t·dq` (index space) leaves the region of the macrocell holding `q`,
-    /// moving forward (`forward`) or backward along the ray. The clamped border cells extend to
-    /// infinity, as `cell_of` does. Every sample strictly between `q` and that point lies in the
-    /// same macrocell, which is what lets an integrator jump over an empty one.
+    /// Walks the macrocells that the ray `q0 + t·dq` (index space) crosses for `t` in
+    /// `[t0, t1]`, front to back, by a 3D DDA (Amanatides & Woo 1987): calls
+    /// `visit(t_enter, t_exit, cell)` for each, and stops early when `visit` returns false.
+    /// Cell borders match [`cell_of`](Self::cell_of) (border cells reach to infinity). Each
+    /// crossing is computed from its plane directly, never accumulated, so the times are
+    /// exact to an ulp or so; callers widen them by a small margin.
     #[inline]
-    pub fn leave_t(&self, q: [f32; 3], q0: [f32; 3], dq: [f32; 3], forward: bool) -> f32 {
-        let mut t = if forward { f32::INFINITY } else { f32::NEG_INFINITY };
+    pub fn walk(
+        &self,
+        q0: [f32; 3],
+        dq: [f32; 3],
+        t0: f32,
+        t1: f32,
+        mut visit: impl FnMut(f32, f32, usize) -> bool,
+    ) {
+        let m = MACROCELL as f32;
+        let mut c = [0usize; 3];
         for k in 0..3 {
-            let c = ((q[k].max(0.0) as usize) / MACROCELL).min(self.cells[k] - 1);
-            let lo = if c == 0 { f32::NEG_INFINITY } else { (c * MACROCELL) as f32 };
-            let hi = if c + 1 == self.cells[k] { f32::INFINITY } else { ((c + 1) * MACROCELL) as f32 };
-            if dq[k] == 0.0 {
-                continue;
-            }
-            let towards = if (dq[k] > 0.0) == forward { hi } else { lo };
-            if towards.is_infinite() {
-                continue;
-            }
-            let tk = (towards - q0[k]) / dq[k];
-            t = if forward { t.min(tk) } else { t.max(tk) };
+            let q = q0[k] + t0 * dq[k];
+            c[k] = ((q.max(0.0) / m) as usize).min(self.cells[k] - 1);
         }
-        t
+        let cells = self.cells;
+        let next = |k: usize, ck: usize| -> f32 {
+            if dq[k] > 0.0 && ck + 1 < cells[k] {
+                (((ck + 1) * MACROCELL) as f32 - q0[k]) / dq[k]
+            } else if dq[k] < 0.0 && ck > 0 {
+                ((ck * MACROCELL) as f32 - q0[k]) / dq[k]
+            } else {
+                f32::INFINITY
+            }
+        };
+        let mut tn = [next(0, c[0]), next(1, c[1]), next(2, c[2])];
+        let mut t = t0;
+        loop {
+            let axis = if tn[0] <= tn[1] && tn[0] <= tn[2] {
+                0
+            } else if tn[1] <= tn[2] {
+                1
+            } else {
+                2
+            };
+            let texit = tn[axis].max(t);
+            let cell = (c[2] * cells[1] + c[1]) * cells[0] + c[0];
+            if !visit(t, texit.min(t1), cell) || texit >= t1 {
+                return;
+            }
+            t = texit;
+            if dq[axis] > 0.0 {
+                c[axis] += 1;
+            } else {
+                c[axis] -= 1;
+            }
+            tn[axis] = next(axis, c[axis]);
+        }
     }
 
     /// The bound on the samples of cell `i`: `(lo, hi)`, with the filter's overshoot.
@@ -131,11 +163,17 @@ impl MacroGrid {
     /// One flag per macrocell: true where the classifier makes every sample transparent.
     /// Cheap enough (one range test per cell) to redo on every transfer-function change.
     pub fn classify(&self, classifier: &Classifier) -> Vec<bool> {
+        self.classify_with(|a, b| classifier.is_transparent(a, b))
+    }
+
+    /// One flag per macrocell: `transparent(lo, hi)` of its sample bound.
+    pub fn classify_with(&self, transparent: impl Fn(f32, f32) -> bool + Sync) -> Vec<bool> {
         (0..self.min.len())
+            .into_par_iter()
             .map(|i| {
                 let (a, b) = self.range(i);
                 // a cell of NaN only (a > b) holds nothing to see
-                a > b || classifier.is_transparent(a, b)
+                a > b || transparent(a, b)
             })
             .collect()
     }
@@ -165,6 +203,46 @@ mod tests {
                 let (lo, hi) = m.range(m.cell_of(q));
                 let x = s.sample(q);
                 assert!(x >= lo - 1e-4 && x <= hi + 1e-4, "{f:?} {q:?}: {x} outside {lo}..{hi}");
+            }
+        }
+    }
+
+    #[test]
+    fn the_walk_visits_the_cells_of_every_sample_in_order() {
+        let g = Geometry::unit([37, 21, 30]);
+        let v = Volume::from_fn(g, |x, _, _| x as f32);
+        let m = MacroGrid::build(&v, Filter::Trilinear);
+        let mut seed = 7u32;
+        let mut r = || {
+            seed = seed.wrapping_mul(1664525).wrapping_add(1013904223);
+            (seed >> 8) as f32 / (1u32 << 24) as f32
+        };
+        for _ in 0..2000 {
+            let q0 = [r() * 36.0, r() * 20.0, r() * 29.0];
+            let mut dq = [r() - 0.5, r() - 0.5, r() - 0.5];
+            if r() < 0.2 {
+                dq[(r() * 3.0) as usize % 3] = 0.0; // axis-parallel rays too
+            }
+            let (t0, t1) = (0.0f32, 60.0f32);
+            let mut cells = Vec::new();
+            m.walk(q0, dq, t0, t1, |a, b, c| {
+                assert!(a <= b);
+                cells.push((a, b, c));
+                true
+            });
+            assert_eq!(cells[0].0, t0);
+            assert!(cells.last().unwrap().1 >= t1 || cells.len() > 1);
+            for w in cells.windows(2) {
+                assert_eq!(w[0].1, w[1].0, "cells touch");
+            }
+            // every point along the ray (away from a crossing) lies in the cell visited then
+            for i in 0..600 {
+                let t = t1 * (i as f32 + 0.5) / 600.0;
+                let q = [q0[0] + t * dq[0], q0[1] + t * dq[1], q0[2] + t * dq[2]];
+                let &(a, b, c) = cells.iter().find(|&&(a, b, _)| a <= t && t <= b).unwrap();
+                if t - a > 1e-3 && b - t > 1e-3 {
+                    assert_eq!(c, m.cell_of(q), "t {t} in [{a}, {b}]");
+                }
             }
         }
     }

@@ -6,7 +6,11 @@
 //! maximum cannot raise the running maximum) and, later, iso-surfaces (blocks whose range
 //! misses the iso-value). Skipped samples are exactly those that would have contributed
 //! nothing, so an image with skipping is bit-identical to one without.
+//!
+//! [`Prepared`] keeps a volume's structures across renders (built on first use).
 
 mod macrocell;
+mod prepared;
 
 pub use macrocell::{MacroGrid, MACROCELL};
+pub use prepared::Prepared;

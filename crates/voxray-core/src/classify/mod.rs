@@ -10,9 +10,11 @@
 //! Several transfer functions combine physically: their extinctions add and their sources add,
 //! so the mixture's colour is the κ-weighted mean of the colours.
 
+mod table;
 mod tf1d;
 mod tf2d;
 
+pub use table::{OpticalTable, TABLE_SIZE};
 pub use tf1d::TransferFunction;
 pub use tf2d::TransferFunction2D;
 

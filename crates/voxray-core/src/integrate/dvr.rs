@@ -2,10 +2,11 @@
 
 use super::{IndexRay, Segments};
 use crate::accel::MacroGrid;
+use crate::classify::OpticalTable;
 use crate::classify::{Classification, Classifier, Optical};
 use crate::gradient::GradientSource;
 use crate::sampler::Sampler;
-use crate::shade::{shade, Shading};
+use crate::shade::{shade_terms, Shading};
 use crate::volume::Voxel;
 
 /// Which optical model the volume rendering integral uses (Max 1995).
@@ -44,6 +45,9 @@ pub struct DvrParams<'a> {
     /// Unit vector toward the light, world space.
     pub light: [f32; 3],
     pub grad_threshold: f32,
+    /// The transfer functions tabulated for this step (1D transfer functions only): the
+    /// post-classification path reads this instead of evaluating them.
+    pub table: Option<&'a OpticalTable>,
 }
 
 /// Optical properties of the sample at `q`, or `None` where it is empty (NaN or no opacity).
@@ -100,24 +104,19 @@ fn classify_at<T: Voxel>(
     }
 }
 
-/// The sample's colour under the shading model, blended toward the unshaded colour where the
-/// gradient is too weak to give a normal.
+/// The shading of the sample at `q` as `(mul, add)`: the shaded colour is `c · mul + add`,
+/// blended toward the unshaded colour where the gradient is too weak to give a normal.
+/// Affine in the colour, so it applies to premultiplied colours as `αc · mul + α · add`.
 #[inline(always)]
-fn shaded<T: Voxel>(
-    s: &Sampler<'_, T>,
-    p: &DvrParams<'_>,
-    q: [f32; 3],
-    color: [f32; 3],
-    view: [f32; 3],
-) -> [f32; 3] {
+fn shading_terms<T: Voxel>(s: &Sampler<'_, T>, p: &DvrParams<'_>, q: [f32; 3], view: [f32; 3]) -> (f32, f32) {
     let g = p.gradient.world(s, q);
     let m = (g[0] * g[0] + g[1] * g[1] + g[2] * g[2]).sqrt();
     if !(m > 0.0) {
-        return color;
+        return (1.0, 0.0);
     }
     let w = (m / p.grad_threshold).min(1.0);
-    let c = shade(&p.shading, color, [-g[0] / m, -g[1] / m, -g[2] / m], view, p.light);
-    [color[0] + w * (c[0] - color[0]), color[1] + w * (c[1] - color[1]), color[2] + w * (c[2] - color[2])]
+    let (diff, spec) = shade_terms(&p.shading, [-g[0] / m, -g[1] / m, -g[2] / m], view, p.light);
+    (1.0 + w * (diff - 1.0), w * spec)
 }
 
 /// Empty-space skipping: a macrocell grid and its transparency flags for the current TF.
@@ -126,6 +125,10 @@ pub type Skip<'a> = Option<(&'a MacroGrid, &'a [bool])>;
 /// Integrates one ray; returns premultiplied RGB and the accumulated opacity A (no
 /// background), and the depth (world mm) of the first sample that contributes (`inf` if none).
 /// `view` is the unit vector toward the viewer.
+///
+/// With skipping, a 3D DDA over the macrocells yields the runs of cells that are not empty,
+/// and only the samples inside those runs (widened by a hair, so rounding never drops one)
+/// are taken; everything else is known to be transparent, so the image is the same.
 pub fn integrate_dvr<T: Voxel>(
     s: &Sampler<'_, T>,
     cls: &Classifier,
@@ -137,104 +140,180 @@ pub fn integrate_dvr<T: Voxel>(
 ) -> ([f32; 4], f32) {
     let shading = p.shading.is_on();
     let segs = Segments::new(ray.t0, ray.t1, p.step, jitter);
-    // Segment k's sample, classified and shaded, with its length and position; `None` where
-    // it contributes nothing. Both compositing orders read the same samples through this.
-    // `Err(next)` tells the caller that segment k lies in an empty macrocell and names the
-    // next segment outside it (in the walking direction), so whole empty cells are jumped.
-    const MARGIN: f32 = 1e-3; // mm: jump targets stay a hair inside the empty cell
-    let sample = |k: usize, forward: bool| -> Result<Option<(Optical, f32, f32)>, Option<usize>> {
+    let emission = p.optical == OpticalModel::Emission;
+    let full = p.step;
+    // Segment k's contribution: opacity α and colour (premultiplied by α for the absorbing
+    // models; κ·len·c for emission only), and its midpoint; `None` where it adds nothing.
+    // `value` is the reconstructed value at the midpoint when the caller sampled it already
+    // (a batch), which the tabulated path uses.
+    let tabulated = p.table.filter(|_| p.classification == Classification::Post);
+    let sample = |k: usize, value: Option<f32>| -> Option<(f32, [f32; 3], f32)> {
         let (t, len) = segs.get(k);
-        if len <= 0.0 {
-            return Ok(None);
+        if !(len > 0.0) {
+            return None;
         }
         let q = ray.at(t);
-        if let Some((g, empty)) = skip {
-            if empty[g.cell_of(q)] {
-                let te = g.leave_t(q, ray.q0, ray.dq, forward);
-                return Err(if forward {
-                    Some(segs.first_after(k, te - MARGIN))
+        let (alpha, mut rgb, weight) = match tabulated {
+            Some(tab) => {
+                let v = value.unwrap_or_else(|| s.sample(q));
+                if v.is_nan() {
+                    return None;
+                }
+                if emission || len != full {
+                    let o = tab.optical(v);
+                    if !(o.kappa > 0.0) {
+                        return None;
+                    }
+                    optical_terms(o, len, emission)
                 } else {
-                    segs.last_before(k, te + MARGIN)
-                });
+                    let [a, r, g, b] = tab.step(v);
+                    if !(a > 0.0) {
+                        return None;
+                    }
+                    (a, [r, g, b], a)
+                }
             }
+            None => optical_terms(classify_at(s, cls, p, q)?, len, emission),
+        };
+        if p.optical == OpticalModel::Absorption {
+            rgb = [0.0; 3];
+        } else if shading {
+            let (mul, add) = shading_terms(s, p, q, view);
+            let add = add * weight;
+            rgb = [rgb[0] * mul + add, rgb[1] * mul + add, rgb[2] * mul + add];
         }
-        let Some(mut o) = classify_at(s, cls, p, q) else { return Ok(None) };
-        if shading {
-            o.color = shaded(s, p, q, o.color, view);
-        }
-        Ok(Some((o, len, t)))
+        Some((alpha, rgb, t))
     };
     let mut depth = f32::INFINITY;
     let mut c = [0.0f32; 3];
     let mut a = 0.0f32;
-    let n = segs.count();
+    // the runs of samples to take, as half-open index ranges, front to back
+    let margin = |t: f32| 1e-3f32.max(4e-6 * t.abs());
+    let mut next_k = 0usize;
+    let mut range_of = |ta: f32, tb: f32| -> (usize, usize) {
+        let ka = segs.lower(ta - margin(ta)).max(next_k);
+        let kb = segs.upper(tb + margin(tb)).max(ka);
+        next_k = kb;
+        (ka, kb)
+    };
     match p.compositing {
         Compositing::FrontToBack => {
-            let mut k = 0;
-            while k < n {
-                let (o, len, t) = match sample(k, true) {
-                    Ok(Some(x)) => x,
-                    Ok(None) => {
-                        k += 1;
-                        continue;
+            // Samples are reconstructed a batch at a time (vectorised), then composited in
+            // order; a batch may run a few samples past early termination, unused.
+            const BATCH: usize = 16;
+            let mut qs = [[0.0f32; 3]; BATCH];
+            let mut vs = [0.0f32; BATCH];
+            let mut run = |ka: usize, kb: usize| -> bool {
+                let mut k0 = ka;
+                while k0 < kb {
+                    let m = (kb - k0).min(BATCH);
+                    let batched = tabulated.is_some();
+                    if batched {
+                        for (i, q) in qs[..m].iter_mut().enumerate() {
+                            *q = ray.at(segs.get(k0 + i).0);
+                        }
+                        s.sample_batch(&qs[..m], &mut vs[..m]);
                     }
-                    Err(next) => {
-                        k = next.unwrap_or(n);
-                        continue;
+                    for (i, &v) in vs[..m].iter().enumerate() {
+                        let Some((alpha, rgb, t)) = sample(k0 + i, batched.then_some(v)) else { continue };
+                        depth = depth.min(t);
+                        if emission {
+                            for (ci, x) in c.iter_mut().zip(rgb) {
+                                *ci += x;
+                            }
+                            continue;
+                        }
+                        let w = 1.0 - a;
+                        for (ci, x) in c.iter_mut().zip(rgb) {
+                            *ci += w * x;
+                        }
+                        a += w * alpha;
+                        if a >= p.early_termination {
+                            return false;
+                        }
                     }
-                };
-                k += 1;
-                depth = depth.min(t);
-                if p.optical == OpticalModel::Emission {
-                    let e = o.kappa * len;
-                    for (ci, oc) in c.iter_mut().zip(o.color) {
-                        *ci += oc * e;
-                    }
-                    continue;
+                    k0 += m;
                 }
-                // α' = 1 − e^(−κΔs), computed without cancellation for thin segments.
-                let alpha = -(-o.kappa * len).exp_m1();
-                let w = (1.0 - a) * alpha;
-                if p.optical == OpticalModel::EmissionAbsorption {
-                    for (ci, oc) in c.iter_mut().zip(o.color) {
-                        *ci += w * oc;
-                    }
+                true
+            };
+            match skip {
+                None => {
+                    run(0, segs.count());
                 }
-                a += w;
-                if a >= p.early_termination {
-                    break;
+                Some((g, empty)) => {
+                    let mut start: Option<f32> = None;
+                    let mut going = true;
+                    g.walk(ray.q0, ray.dq, ray.t0, ray.t1, |ta, tb, cell| {
+                        if empty[cell] {
+                            if let Some(t) = start.take() {
+                                let (ka, kb) = range_of(t, ta);
+                                going = run(ka, kb);
+                            }
+                        } else if start.is_none() {
+                            start = Some(ta);
+                        }
+                        let _ = tb;
+                        going
+                    });
+                    if let (true, Some(t)) = (going, start) {
+                        let (ka, kb) = range_of(t, ray.t1);
+                        run(ka, kb);
+                    }
                 }
             }
         }
         Compositing::BackToFront => {
-            let mut next = n.checked_sub(1);
-            while let Some(k) = next {
-                next = k.checked_sub(1);
-                let (o, len, t) = match sample(k, false) {
-                    Ok(Some(x)) => x,
-                    Ok(None) => continue,
-                    Err(prev) => {
-                        next = prev;
+            let mut ranges: Vec<(usize, usize)> = Vec::new();
+            match skip {
+                None => ranges.push((0, segs.count())),
+                Some((g, empty)) => {
+                    let mut start: Option<f32> = None;
+                    g.walk(ray.q0, ray.dq, ray.t0, ray.t1, |ta, _, cell| {
+                        if empty[cell] {
+                            if let Some(t) = start.take() {
+                                ranges.push(range_of(t, ta));
+                            }
+                        } else if start.is_none() {
+                            start = Some(ta);
+                        }
+                        true
+                    });
+                    if let Some(t) = start {
+                        ranges.push(range_of(t, ray.t1));
+                    }
+                }
+            }
+            for &(ka, kb) in ranges.iter().rev() {
+                for k in (ka..kb).rev() {
+                    let Some((alpha, rgb, t)) = sample(k, None) else { continue };
+                    depth = depth.min(t);
+                    if emission {
+                        for (ci, x) in c.iter_mut().zip(rgb) {
+                            *ci += x;
+                        }
                         continue;
                     }
-                };
-                depth = depth.min(t);
-                if p.optical == OpticalModel::Emission {
-                    let e = o.kappa * len;
-                    for (ci, oc) in c.iter_mut().zip(o.color) {
-                        *ci += oc * e;
+                    for (ci, x) in c.iter_mut().zip(rgb) {
+                        *ci = x + (1.0 - alpha) * *ci;
                     }
-                    continue;
+                    a = alpha + (1.0 - alpha) * a;
                 }
-                let alpha = -(-o.kappa * len).exp_m1();
-                if p.optical == OpticalModel::EmissionAbsorption {
-                    for (ci, oc) in c.iter_mut().zip(o.color) {
-                        *ci = alpha * oc + (1.0 - alpha) * *ci;
-                    }
-                }
-                a = alpha + (1.0 - alpha) * a;
             }
         }
     }
     ([c[0], c[1], c[2], a], depth)
+}
+
+/// Opacity and colour of a segment of length `len` through a medium `o`: α = 1 − e^(−κ·len)
+/// (without cancellation for thin segments) and α·c, or for emission only α = 0 and κ·len·c;
+/// and the factor that premultiplies the colour (α, or κ·len).
+#[inline(always)]
+fn optical_terms(o: Optical, len: f32, emission: bool) -> (f32, [f32; 3], f32) {
+    let (alpha, w) = if emission {
+        (0.0, o.kappa * len)
+    } else {
+        let a = -(-o.kappa * len).exp_m1();
+        (a, a)
+    };
+    (alpha, [o.color[0] * w, o.color[1] * w, o.color[2] * w], w)
 }

@@ -40,35 +40,58 @@ pub fn integrate_projection<T: Voxel>(
             }
         }
     }
-    let n = segs.count();
-    let mut k = 0;
-    while k < n {
-        let (t, len) = segs.get(k);
-        k += 1;
-        if len <= 0.0 {
-            continue;
-        }
-        let q = ray.at(t);
-        if let (Some(g), true) = (grid, weight > 0.0) {
-            // A block whose bound cannot beat the running extreme changes nothing, and the
-            // extreme stays put while we cross it: jump to the first sample past the block
-            // (a hair short of its exit, so no sample outside it is ever skipped).
-            let (lo, hi) = g.range(g.cell_of(q));
-            if (kind == ProjectionKind::Max && hi <= best) || (kind == ProjectionKind::Min && lo >= best) {
-                k = segs.first_after(k - 1, g.leave_t(q, ray.q0, ray.dq, true) - 1e-3);
-                continue;
+    let take = |ka: usize, kb: usize, best: &mut f32, weight: &mut f32| {
+        // reconstruct a batch of samples at a time (vectorised), then reduce in order
+        const BATCH: usize = 16;
+        let mut qs = [[0.0f32; 3]; BATCH];
+        let mut lens = [0.0f32; BATCH];
+        let mut vs = [0.0f32; BATCH];
+        let mut k0 = ka;
+        while k0 < kb {
+            let m = (kb - k0).min(BATCH);
+            for i in 0..m {
+                let (t, len) = segs.get(k0 + i);
+                qs[i] = ray.at(t);
+                lens[i] = len;
             }
+            s.sample_batch(&qs[..m], &mut vs[..m]);
+            for i in 0..m {
+                let (v, len) = (vs[i], lens[i]);
+                if len <= 0.0 || v.is_nan() {
+                    continue;
+                }
+                *weight += len;
+                match kind {
+                    ProjectionKind::Max => *best = best.max(v),
+                    ProjectionKind::Min => *best = best.min(v),
+                    ProjectionKind::Average => *best += v * len,
+                }
+            }
+            k0 += m;
         }
-        let v = s.sample(q);
-        if v.is_nan() {
-            continue;
+    };
+    match grid {
+        Some(g) if kind != ProjectionKind::Average => {
+            // A macrocell whose bound cannot beat the running extreme changes nothing: the
+            // DDA walks the cells and only the others' samples are taken (widened by a hair
+            // so that rounding never drops one).
+            let margin = |t: f32| 1e-3f32.max(4e-6 * t.abs());
+            let mut next_k = 0usize;
+            g.walk(ray.q0, ray.dq, ray.t0, ray.t1, |ta, tb, cell| {
+                let (lo, hi) = g.range(cell);
+                let useless = weight > 0.0
+                    && ((kind == ProjectionKind::Max && hi <= best)
+                        || (kind == ProjectionKind::Min && lo >= best));
+                if !useless {
+                    let ka = segs.lower(ta - margin(ta)).max(next_k);
+                    let kb = segs.upper(tb + margin(tb)).max(ka);
+                    next_k = kb;
+                    take(ka, kb, &mut best, &mut weight);
+                }
+                true
+            });
         }
-        weight += len;
-        match kind {
-            ProjectionKind::Max => best = best.max(v),
-            ProjectionKind::Min => best = best.min(v),
-            ProjectionKind::Average => best += v * len,
-        }
+        _ => take(0, segs.count(), &mut best, &mut weight),
     }
     if weight <= 0.0 {
         return None;

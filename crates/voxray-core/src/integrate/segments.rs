@@ -39,32 +39,34 @@ impl Segments {
 }
 
 impl Segments {
-    /// The first segment after `k` whose midpoint lies beyond `t` (`count()` if none).
-    pub fn first_after(&self, k: usize, t: f32) -> usize {
-        let guess = ((t - self.t0) / self.step - self.jitter + 0.5).floor();
-        let mut i =
-            if guess.is_finite() && guess > k as f32 { (guess as usize).min(self.count) } else { k + 1 };
-        while i > k + 1 && self.get(i - 1).0 > t {
-            i -= 1;
-        }
-        while i < self.count && self.get(i).0 <= t {
-            i += 1;
-        }
-        i.max(k + 1)
+    /// The first segment whose midpoint is ≥ `t` (`count()` if none).
+    pub fn lower(&self, t: f32) -> usize {
+        self.search(t, |m, t| m >= t)
     }
 
-    /// The last segment before `k` whose midpoint lies before `t`, or `None`.
-    pub fn last_before(&self, k: usize, t: f32) -> Option<usize> {
-        let guess = ((t - self.t0) / self.step - self.jitter + 0.5).floor();
-        let mut i =
-            if guess.is_finite() && guess >= 0.0 { (guess as usize).min(k.saturating_sub(1)) } else { 0 };
-        while i + 1 < k && self.get(i + 1).0 < t {
-            i += 1;
+    /// The first segment whose midpoint is > `t` (`count()` if none).
+    pub fn upper(&self, t: f32) -> usize {
+        self.search(t, |m, t| m > t)
+    }
+
+    /// The first segment whose midpoint passes `at(mid, t)` (midpoints never decrease), from
+    /// a guess fixed up by a step or two.
+    fn search(&self, t: f32, at: impl Fn(f32, f32) -> bool) -> usize {
+        if self.count == 0 || at(self.get(0).0, t) {
+            return 0;
         }
-        while i > 0 && self.get(i).0 >= t {
+        if !(t < self.t1) && !at(self.get(self.count - 1).0, t) {
+            return self.count;
+        }
+        let guess = ((t - self.t0) / self.step - self.jitter + 0.5).floor();
+        let mut i = if guess.is_finite() { guess.clamp(1.0, self.count as f32) as usize } else { 1 };
+        while i > 1 && at(self.get(i - 1).0, t) {
             i -= 1;
         }
-        (i < k && self.get(i).0 < t).then_some(i)
+        while i < self.count && !at(self.get(i).0, t) {
+            i += 1;
+        }
+        i
     }
 }
 
@@ -95,23 +97,16 @@ mod tests {
     }
 
     #[test]
-    fn jumps_find_the_neighbouring_segments() {
+    fn lower_and_upper_bound_the_midpoints() {
         let s = Segments::new(1.0, 50.0, 0.7, 0.3);
-        for (k, t) in [(0usize, 5.0f32), (3, 20.3), (10, 1.0), (0, 100.0), (60, 49.0)] {
-            let f = s.first_after(k, t);
-            assert!(f > k);
-            assert!(f == s.count() || s.get(f).0 > t);
-            assert!((k + 1..f).all(|i| s.get(i).0 <= t), "{k} {t} → {f}");
+        for i in 0..2000 {
+            let t = -1.0 + i as f32 * 0.0271;
+            let (lo, up) = (s.lower(t), s.upper(t));
+            assert!((0..lo).all(|k| s.get(k).0 < t) && (lo..s.count()).all(|k| s.get(k).0 >= t));
+            assert!((0..up).all(|k| s.get(k).0 <= t) && (up..s.count()).all(|k| s.get(k).0 > t));
         }
-        for (k, t) in [(50usize, 10.0f32), (20, 1.0), (30, 100.0), (5, 2.0)] {
-            match s.last_before(k, t) {
-                Some(b) => {
-                    assert!(b < k && s.get(b).0 < t);
-                    assert!((b + 1..k).all(|i| s.get(i).0 >= t));
-                }
-                None => assert!((0..k).all(|i| s.get(i).0 >= t)),
-            }
-        }
+        assert_eq!(s.lower(f32::INFINITY), s.count());
+        assert_eq!(s.upper(f32::NEG_INFINITY), 0);
     }
 
     #[test]

@@ -1,0 +1,145 @@
+//! A transfer function tabulated for one render: the ray caster's inner loop reads two table
+//! entries instead of searching control points and taking a logarithm and an exponential.
+
+use super::{Classifier, Optical};
+
+/// Entries across the volume's value range. 4096 entries put adjacent entries 0.7 HU apart on
+/// a CT (range ≈ 2800 HU); linear interpolation between them differs from the exact curve by
+/// at most a quarter of an entry's worth of slope at a control point, about 3·10⁻⁴ in opacity
+/// for the CT presets.
+pub const TABLE_SIZE: usize = 4096;
+
+/// κ and colour, and the opacity and premultiplied colour of one full step, sampled at
+/// `TABLE_SIZE` values evenly over `[lo, hi]` (constant beyond: a transfer function is
+/// constant beyond its end points, and the volume has no values there anyway).
+#[derive(Debug, Clone)]
+pub struct OpticalTable {
+    lo: f32,
+    scale: f32,
+    /// κ (per mm), r, g, b.
+    optical: Vec<[f32; 4]>,
+    /// α = 1 − e^(−κΔs) for the render's step Δs, and α·r, α·g, α·b.
+    step: Vec<[f32; 4]>,
+    /// `opaque[i]`: how many of the entries before `i` have κ > 0.
+    opaque: Vec<u32>,
+}
+
+impl OpticalTable {
+    /// Tabulates a classifier of 1D transfer functions over `[lo, hi]` for steps of `step` mm;
+    /// `None` for a 2D transfer function, which needs the gradient magnitude too.
+    pub fn new(cls: &Classifier, lo: f32, hi: f32, step: f32) -> Option<Self> {
+        if cls.needs_gradient() || !(lo.is_finite() && hi.is_finite()) {
+            return None;
+        }
+        let n = if hi > lo { TABLE_SIZE } else { 1 };
+        let h = if n > 1 { (hi as f64 - lo as f64) / (n - 1) as f64 } else { 1.0 };
+        let optical: Vec<[f32; 4]> = (0..n)
+            .map(|i| {
+                let o = cls.optical((lo as f64 + i as f64 * h) as f32, 0.0);
+                [o.kappa, o.color[0], o.color[1], o.color[2]]
+            })
+            .collect();
+        let step = optical
+            .iter()
+            .map(|&[k, r, g, b]| {
+                let a = -(-k * step).exp_m1();
+                [a, a * r, a * g, a * b]
+            })
+            .collect();
+        let mut opaque = Vec::with_capacity(n + 1);
+        let mut count = 0u32;
+        opaque.push(0);
+        for o in &optical {
+            count += u32::from(o[0] > 0.0);
+            opaque.push(count);
+        }
+        Some(OpticalTable { lo, scale: (1.0 / h) as f32, optical, step, opaque })
+    }
+
+    /// Whether every value in `[lo, hi]` looks up κ = 0: then so does every sample there.
+    /// Empty-space skipping asks the table itself, so that skipping never changes a pixel.
+    pub fn is_transparent(&self, lo: f32, hi: f32) -> bool {
+        let last = self.optical.len() - 1;
+        let idx = |v: f32| ((v - self.lo) * self.scale).clamp(0.0, last as f32);
+        let i0 = (idx(lo) as usize).min(last);
+        let i1 = (idx(hi).ceil() as usize).min(last);
+        self.opaque[i1 + 1] == self.opaque[i0]
+    }
+
+    /// Bytes the table holds.
+    pub fn nbytes(&self) -> usize {
+        (self.optical.len() + self.step.len()) * 16 + self.opaque.len() * 4
+    }
+
+    #[inline(always)]
+    fn lerp(t: &[[f32; 4]], x: f32) -> [f32; 4] {
+        let last = t.len() - 1;
+        let x = x.clamp(0.0, last as f32);
+        let i = (x as usize).min(last.saturating_sub(1));
+        let u = x - i as f32;
+        let a = t[i];
+        let b = t[(i + 1).min(last)];
+        [
+            a[0] + u * (b[0] - a[0]),
+            a[1] + u * (b[1] - a[1]),
+            a[2] + u * (b[2] - a[2]),
+            a[3] + u * (b[3] - a[3]),
+        ]
+    }
+
+    /// κ and colour at value `v` (not NaN).
+    #[inline(always)]
+    pub fn optical(&self, v: f32) -> Optical {
+        let [kappa, r, g, b] = Self::lerp(&self.optical, (v - self.lo) * self.scale);
+        Optical { kappa, color: [r, g, b] }
+    }
+
+    /// Opacity and premultiplied colour of one full step at value `v` (not NaN).
+    #[inline(always)]
+    pub fn step(&self, v: f32) -> [f32; 4] {
+        Self::lerp(&self.step, (v - self.lo) * self.scale)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::classify::TransferFunction;
+
+    #[test]
+    fn the_table_follows_the_exact_classification() {
+        let skin = TransferFunction::new(
+            vec![(-1024.0, [0.0; 3]), (-500.0, [0.93, 0.72, 0.6]), (0.0, [0.96, 0.8, 0.7])],
+            vec![(-1024.0, 0.0), (-650.0, 0.0), (-400.0, 0.06), (-200.0, 0.0)],
+        )
+        .unwrap();
+        let bone = TransferFunction::new(
+            vec![(-1024.0, [0.0; 3]), (300.0, [0.88, 0.78, 0.6])],
+            vec![(150.0, 0.0), (350.0, 0.35), (800.0, 0.75), (3071.0, 0.9)],
+        )
+        .unwrap();
+        let cls = Classifier::new(vec![skin, bone], 1.0).unwrap();
+        let t = OpticalTable::new(&cls, -1024.0, 1744.0, 0.5).unwrap();
+        for i in 0..20000 {
+            let v = -1100.0 + i as f32 * 0.15;
+            let (a, b) = (cls.optical(v.clamp(-1024.0, 1744.0), 0.0), t.optical(v));
+            // at a kink the chord between entries is off by up to a quarter entry of slope
+            assert!((a.kappa - b.kappa).abs() < 2e-3 * a.kappa + 3e-4, "{v}: {a:?} {b:?}");
+            let alpha = -(-a.kappa * 0.5).exp_m1();
+            assert!((t.step(v)[0] - alpha).abs() < 5e-4, "{v}");
+        }
+        // transparency as the lookups see it
+        assert!(t.is_transparent(-1024.0, -660.0) && t.is_transparent(-150.0, 140.0));
+        assert!(!t.is_transparent(-1024.0, -600.0) && !t.is_transparent(140.0, 151.0));
+        for i in 0..2000 {
+            let (lo, hi) = (-1100.0 + i as f32 * 1.3, -1100.0 + i as f32 * 1.3 + 7.0);
+            if t.is_transparent(lo, hi) {
+                assert!((0..=70).all(|j| t.optical(lo + j as f32 * 0.1).kappa == 0.0), "{lo}..{hi}");
+            }
+        }
+        // a constant classification is exact
+        let c = Classifier::new(vec![TransferFunction::ramp(0.0, 0.0, 0.3).unwrap()], 1.0).unwrap();
+        let t = OpticalTable::new(&c, 5.0, 9.0, 0.25).unwrap();
+        assert_eq!(t.step(7.3)[0], -(-c.optical(7.3, 0.0).kappa * 0.25).exp_m1());
+    }
+}

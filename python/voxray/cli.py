@@ -296,6 +296,20 @@ def _demo(args) -> int:
     return 0
 
 
+def _bench(args) -> int:
+    from .bench import run
+
+    if args.against and set(args.against.split(",")) - {"vtk"}:
+        raise ValueError(f"--against takes 'vtk', got {args.against!r}")
+    try:
+        run(args)
+    except ImportError as e:
+        raise VoxrayError(
+            f"{e}: the comparison needs the benchmark dependencies (`make bench` installs them)"
+        ) from None
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(
         prog="voxray", description="Volume visualization that is correct first and fast on a CPU."
@@ -337,6 +351,16 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--largest", action="store_true", help="keep only the largest connected piece")
     p.add_argument("--out", required=True, metavar="FILE.stl")
     p.set_defaults(func=_mesh)
+    p = sub.add_parser("bench", help="time the standard scenes (optionally against VTK)")
+    p.add_argument("--scene", choices=("all", "phantom", "ankle"), default="all")
+    p.add_argument("--data", metavar="PATH", help="the ankle CT (default ../shared/data/...)")
+    p.add_argument("--cases", default="dvr,dvr-shaded,mip,iso", help="comma-separated")
+    p.add_argument("--against", metavar="vtk", help="also render each scene with VTK")
+    p.add_argument("--mesh", action="store_true", help="also marching cubes vs scikit-image/VTK")
+    p.add_argument("--size", type=int, default=512, help="image side in pixels")
+    p.add_argument("--repeat", type=int, default=5, help="timed frames (median) after a warm-up")
+    p.add_argument("--json", metavar="FILE", help="write the results as JSON")
+    p.set_defaults(func=_bench)
     p = sub.add_parser("presets", help="list the transfer function presets")
     p.set_defaults(func=_presets)
     p = sub.add_parser("demo", help="render the course exercise (built-in phantom by default)")

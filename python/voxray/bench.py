@@ -1,0 +1,199 @@
+"""``voxray bench``: standard scenes, timed as medians after a warm-up, optionally side by side
+with VTK (``--against vtk``) and with marching cubes from scikit-image and VTK (``--mesh``).
+
+Everything compared is measured in the same run, on the same machine, at the same image size,
+camera, transfer function and sample distance; results are printed as ratios. Image quality is
+reported as PSNR (dB, 8-bit linear RGB) between the renderers and against a reference that
+voxray renders with a 4× finer step. VTK and scikit-image are benchmark-only dependencies
+(``make bench`` installs them); nothing here is imported by the rest of voxray.
+"""
+
+from __future__ import annotations
+
+import json
+import platform
+import statistics
+import time
+from pathlib import Path
+
+import numpy as np
+
+from . import datasets
+from .camera import Camera
+from .render import render
+from .transfer import TransferFunction, TransferFunctionSet, presets
+from .volume import Volume
+
+ANKLE = Path(__file__).resolve().parents[2].parent / "shared" / "data" / "vhp-female-ankle-ct"
+PHONG = dict(ambient=0.15, diffuse=0.75, specular=0.3, shininess=32.0)
+
+
+def _shift(tf: TransferFunction, a: float, b: float) -> TransferFunction:
+    """The transfer function for values v' = a·v + b."""
+    return TransferFunction(
+        [(a * x + b, *rgb) for x, *rgb in tf.color],
+        [(a * x + b, o) for x, o in tf.opacity],
+        name=tf.name,
+    )
+
+
+def phantom_u8(size: int = 256) -> Volume:
+    """The built-in CT phantom as a uint8 volume (HU / 8 + 128, clipped): CT-like, one byte per
+    voxel, as the VTK comparison in the speed issue uses."""
+    ct = datasets.phantom("ct", size)
+    a = np.clip(ct.array.astype(np.float32) / 8 + 128, 0, 255).astype(np.uint8)
+    return Volume(a, ct.spacing, ct.origin, ct.direction, description=f"CT phantom {size}³ uint8")
+
+
+def scenes(which: str = "all", data: str | None = None) -> list[dict]:
+    """The standard scenes: ``phantom`` (256³ uint8, one sample per voxel) and ``ankle`` (the
+    Visible Human ankle CT, 512×512×150 int16, 0.5 mm step) when it is present."""
+    out = []
+    bone_skin = presets["ct-bone-skin"]
+    if which in ("all", "phantom"):
+        vol = phantom_u8(256)
+        tf = TransferFunctionSet([_shift(t, 1 / 8, 128) for t in bone_skin], name="bone+skin")
+        iso = -400 / 8 + 128
+        out.append(dict(name="phantom-256-u8", volume=vol, tf=tf, step=1.0, iso=iso, zoom=1.3))
+    if which in ("all", "ankle"):
+        path = Path(data) if data else ANKLE
+        if path.exists():
+            from .io import load
+
+            vol = load(path)
+            out.append(dict(name="ankle-ct", volume=vol, tf=bone_skin, step=0.5, iso=-400.0, zoom=1.5))
+        elif which == "ankle":
+            raise FileNotFoundError(f"ankle CT not found at {path}")
+    return out
+
+
+CASES = {
+    "dvr": dict(mode="dvr"),
+    "dvr-shaded": dict(mode="dvr", shading="phong"),
+    "mip": dict(mode="mip"),
+    "iso": dict(mode="iso", shading="lambert"),
+}
+
+
+def _median_ms(fn, repeat: int) -> tuple[float, object]:
+    out = fn()  # warm-up: builds what later frames reuse
+    ts = []
+    for _ in range(repeat):
+        t = time.perf_counter()
+        out = fn()
+        ts.append(time.perf_counter() - t)
+    return 1000 * statistics.median(ts), out
+
+
+def _voxray(scene, case, size, step, camera):
+    kw = dict(CASES[case])
+    if kw["mode"] == "iso":
+        kw["iso"] = scene["iso"]
+    if kw["mode"] == "dvr":
+        kw["tf"] = scene["tf"]
+    return lambda: render(
+        scene["volume"], camera=camera, size=(size, size), step=step, progress=False, **kw
+    )
+
+
+def to_u8(rgba) -> np.ndarray:
+    """Linear RGB over black as 8-bit, the way an OpenGL framebuffer holds it."""
+    return np.clip(np.round(np.asarray(rgba)[..., :3] * 255), 0, 255).astype(np.uint8)
+
+
+def psnr(a, b) -> float:
+    d = np.mean((np.asarray(a, np.float64) - np.asarray(b, np.float64)) ** 2)
+    return float("inf") if d == 0 else float(10 * np.log10(255.0**2 / d))
+
+
+def ray_samples(volume: Volume, camera: Camera, size: int, step: float) -> float:
+    """Samples per frame without any skipping: the rays' path length in the box / step."""
+    from . import _core
+
+    o, d = _core.camera_rays(camera._engine(), (size, size))
+    o = o.reshape(-1, 3) - np.asarray(volume.origin)
+    d = d.reshape(-1, 3)
+    rot = np.asarray(volume.direction)
+    o, d = o @ rot, d @ rot  # into the volume's local frame
+    hi = (np.asarray(volume.dims) - 1) * np.asarray(volume.spacing)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        a, b = (0 - o) / d, (hi - o) / d
+    t0 = np.nanmax(np.minimum(a, b), axis=1).clip(0)
+    t1 = np.nanmin(np.maximum(a, b), axis=1)
+    return float(np.clip(t1 - t0, 0, None).sum() / step)
+
+
+def run(args) -> dict:
+    against = set(filter(None, (args.against or "").split(",")))
+    size, repeat = args.size, args.repeat
+    results = {"machine": machine(), "size": size, "repeat": repeat, "rows": [], "memory": []}
+    vtk = None
+    if "vtk" in against:
+        from . import bench_vtk as vtk
+    for scene in scenes(args.scene, args.data):
+        vol = scene["volume"]
+        cam = Camera.orbit(vol, azimuth=20, elevation=-60, zoom=scene["zoom"])
+        step = scene["step"]
+        nsamp = ray_samples(vol, cam, size, step)
+        print(f"\n{scene['name']}: {vol.dims} {vol.dtype}, {size}², step {step} mm")
+        for case in args.cases.split(","):
+            ms, img = _median_ms(_voxray(scene, case, size, step, cam), repeat)
+            row = dict(scene=scene["name"], case=case, voxray_ms=ms, samples_per_s=nsamp / (ms / 1e3))
+            line = f"  {case:11s} voxray {ms:8.1f} ms  ({row['samples_per_s'] / 1e9:.2f} G ray samples/s)"
+            if vtk is not None:
+                ref = _voxray(scene, case, size, step / 4, cam)()
+                mine = to_u8(img)
+                row["psnr_voxray_vs_ref"] = psnr(mine, to_u8(ref))
+                for mapper in ("fixed", "gpu"):
+                    if not vtk.supports(mapper, case):
+                        continue
+                    vms, vimg = vtk.time_render(scene, case, cam, size, step, mapper, repeat)
+                    row[f"vtk_{mapper}_ms"] = vms
+                    row[f"speedup_vs_vtk_{mapper}"] = vms / ms
+                    row[f"psnr_vtk_{mapper}_vs_ref"] = psnr(vimg, to_u8(ref))
+                    row[f"psnr_voxray_vs_vtk_{mapper}"] = psnr(mine, vimg)
+                    line += f" | VTK {mapper} {vms:7.1f} ms ×{vms / ms:5.1f}"
+                line += f" | PSNR vs 4×-finer ref: voxray {row['psnr_voxray_vs_ref']:.1f}"
+                for mapper in ("fixed", "gpu"):
+                    if f"psnr_vtk_{mapper}_vs_ref" in row:
+                        line += f", VTK {mapper} {row[f'psnr_vtk_{mapper}_vs_ref']:.1f}"
+                line += " dB"
+            print(line, flush=True)
+            results["rows"].append(row)
+        acc, grad = vol.accel_nbytes
+        nvox = int(np.prod(vol.dims))
+        mem = dict(
+            scene=scene["name"],
+            volume_bytes_per_voxel=vol.array.itemsize,
+            accel_bytes_per_voxel=acc / nvox,
+            gradient_cache_bytes_per_voxel=6.0,
+            total_over_raw=(vol.nbytes + acc) / vol.nbytes,
+        )
+        results["memory"].append(mem)
+        print(
+            f"  memory: volume {mem['volume_bytes_per_voxel']} B/voxel (native), macrocell grids "
+            f"{mem['accel_bytes_per_voxel']:.4f} B/voxel → {mem['total_over_raw']:.4f}× raw; "
+            "optional gradient cache 6 B/voxel (not built by these scenes)"
+        )
+    if args.mesh:
+        from .bench_mesh import run_mesh
+
+        results["mesh"] = run_mesh(args, against)
+    if args.json:
+        Path(args.json).write_text(json.dumps(results, indent=1))
+        print(f"wrote {args.json}")
+    return results
+
+
+def machine() -> str:
+    cpu = platform.processor() or platform.machine()
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    from . import _core
+
+    return f"{cpu}, {_core.get_num_threads()} threads, {platform.system()} {platform.release()}"

@@ -11,6 +11,7 @@
 use crate::volume::{Volume, Voxel};
 
 mod kernels;
+mod simd;
 pub use kernels::{fast_floor, Filter};
 
 /// Reads one volume through one filter.
@@ -131,19 +132,47 @@ impl<'a, T: Voxel> Sampler<'a, T> {
         }
         #[cfg(target_arch = "x86_64")]
         {
-            if std::arch::is_x86_feature_detected!("avx2") {
-                // SAFETY: the CPU has AVX2, which is all the function's target feature asks.
-                unsafe { self.trilinear_batch_avx2(&qs[..n], &mut out[..n]) };
+            // the gathers use i32 element indices
+            let fits = self.data.len() < (i32::MAX as usize) / 4;
+            if fits && simd::supported::<T>() && std::arch::is_x86_feature_detected!("avx2") {
+                let mut i = 0;
+                while i + 8 <= n {
+                    let mut c = [[0.0f32; 8]; 3];
+                    for l in 0..8 {
+                        for k in 0..3 {
+                            c[k][l] = qs[i + l][k];
+                        }
+                    }
+                    let mut o = [0.0f32; 8];
+                    if std::mem::size_of::<T>() == 1 && self.near_end(&c) {
+                        // a byte type's 4-byte read at the last row could pass the data's end
+                        for l in 0..8 {
+                            o[l] = self.trilinear(qs[i + l]);
+                        }
+                    } else {
+                        let (sy, sz) = (self.stride[1], self.stride[2]);
+                        // SAFETY: AVX2 is present, T is supported and the indices fit in i32;
+                        // every read lies inside the data (clamped cells; byte types checked)
+                        unsafe { simd::trilinear8(self.data, self.n, sy, sz, &c, &mut o) };
+                    }
+                    out[i..i + 8].copy_from_slice(&o);
+                    i += 8;
+                }
+                for j in i..n {
+                    out[j] = self.trilinear(qs[j]);
+                }
                 return;
             }
         }
         self.trilinear_batch(&qs[..n], &mut out[..n]);
     }
 
+    /// Whether a byte-type gather for these positions could read past the data's end: a
+    /// 4-byte read at a corner of the grid's last row reaches two bytes beyond it.
     #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2")]
-    unsafe fn trilinear_batch_avx2(&self, qs: &[[f32; 3]], out: &mut [f32]) {
-        self.trilinear_batch(qs, out)
+    fn near_end(&self, c: &[[f32; 8]; 3]) -> bool {
+        let (last_y, last_z) = ((self.n[1] - 2) as f32, (self.n[2] - 2) as f32);
+        (0..8).any(|l| c[2][l] >= last_z && c[1][l] >= last_y)
     }
 
     /// The trilinear filter over a batch, the same arithmetic as [`Self::trilinear`]: each

@@ -156,3 +156,38 @@ fn catmull_rom_beats_trilinear_on_marschner_lobb() {
     // the B-spline smooths the near-Nyquist ripples away: its error is the largest
     assert!(bs > lin, "bspline {bs} vs trilinear {lin}");
 }
+
+#[test]
+fn batches_equal_single_samples_bit_for_bit() {
+    fn check<T: Voxel>(v: &Volume<'_, T>) {
+        let s = Sampler::new(v, Filter::Trilinear);
+        let n = v.dims();
+        let mut seed = 99u32;
+        let mut r = || {
+            seed = seed.wrapping_mul(1664525).wrapping_add(1013904223);
+            (seed >> 8) as f32 / (1u32 << 24) as f32
+        };
+        // inside, on the border, outside (clamped), and the very last cells
+        let mut qs: Vec<[f32; 3]> = (0..997)
+            .map(|_| {
+                [r() * (n[0] + 2) as f32 - 1.0, r() * (n[1] + 2) as f32 - 1.0, r() * (n[2] + 2) as f32 - 1.0]
+            })
+            .collect();
+        qs.extend(
+            (0..40).map(|i| [(n[0] - 1) as f32 - i as f32 * 0.01, (n[1] - 1) as f32, (n[2] - 1) as f32]),
+        );
+        let mut out = vec![0.0f32; qs.len()];
+        s.sample_batch(&qs, &mut out);
+        for (q, o) in qs.iter().zip(&out) {
+            assert_eq!(o.to_bits(), s.sample(*q).to_bits(), "{} at {q:?}", T::NAME);
+        }
+    }
+    let g = Geometry::unit([13, 7, 5]);
+    let f = |x: usize, y: usize, z: usize| ((x * 37 + y * 101 + z * 13) % 251) as f32;
+    check(&Volume::from_fn(g.clone(), |x, y, z| f(x, y, z) as u8));
+    check(&Volume::from_fn(g.clone(), |x, y, z| (f(x, y, z) - 125.0) as i8));
+    check(&Volume::from_fn(g.clone(), |x, y, z| (f(x, y, z) * 250.0) as u16));
+    check(&Volume::from_fn(g.clone(), |x, y, z| (f(x, y, z) * 120.0 - 15000.0) as i16));
+    check(&Volume::from_fn(g.clone(), |x, y, z| f(x, y, z) * 0.37 - 20.0));
+    check(&Volume::from_fn(g, |x, y, z| f(x, y, z) as f64));
+}

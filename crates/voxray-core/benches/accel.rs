@@ -1,0 +1,47 @@
+//! The macrocell grid × its queries: building it, classifying it for a transfer function (what
+//! a transfer-function edit costs), and walking it along rays (the DDA).
+use criterion::{criterion_group, criterion_main, Criterion, Throughput};
+use std::hint::black_box;
+use voxray_core::accel::MacroGrid;
+use voxray_core::sampler::Filter;
+
+mod common;
+
+fn macrocells(c: &mut Criterion) {
+    let v = common::phantom_hu(256);
+    let cls = common::bone_skin();
+    let mut g = c.benchmark_group("macrocell/256³ int16");
+    g.bench_function("build", |b| b.iter(|| MacroGrid::build(black_box(&v), Filter::Trilinear)));
+    let grid = MacroGrid::build(&v, Filter::Trilinear);
+    g.bench_function("classify (a TF change)", |b| b.iter(|| grid.classify(black_box(&cls))));
+    let rays: Vec<([f32; 3], [f32; 3])> = common::ray_positions(256, 4096 * 256)
+        .chunks(256)
+        .map(|c| {
+            (
+                c[0],
+                [(c[255][0] - c[0][0]) / 255.0, (c[255][1] - c[0][1]) / 255.0, (c[255][2] - c[0][2]) / 255.0],
+            )
+        })
+        .collect();
+    g.throughput(Throughput::Elements(rays.len() as u64));
+    g.bench_function("walk (DDA, per ray)", |b| {
+        b.iter(|| {
+            let mut cells = 0usize;
+            for (q0, dq) in &rays {
+                grid.walk(*q0, *dq, 0.0, 255.0, |_, _, _| {
+                    cells += 1;
+                    true
+                });
+            }
+            cells
+        })
+    });
+    g.finish();
+}
+
+criterion_group! {
+    name = benches;
+    config = Criterion::default().sample_size(10).measurement_time(std::time::Duration::from_secs(2));
+    targets = macrocells
+}
+criterion_main!(benches);

@@ -8,7 +8,7 @@ export VIRTUAL_ENV := $(abspath $(VENV))
 export PYO3_PYTHON := $(abspath $(PY))
 export PATH := $(abspath $(VENV))/bin:$(PATH)
 
-.PHONY: demo test build lint rust-test py-test bench fmt clean
+.PHONY: demo test build lint rust-test py-test bench bench-deps fmt clean
 
 $(STAMP): requirements/runtime.txt requirements/dev.txt
 	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -35,6 +35,17 @@ py-test: build
 	$(PY) -m pytest -q
 
 test: lint rust-test py-test
+
+# Benchmarks (not tests): VTK and scikit-image are benchmark-only dependencies; VTK renders
+# offscreen through Mesa's OSMesa (Debian's libosmesa6).
+bench-deps: $(STAMP)
+	$(PY) -m pip install --quiet --disable-pip-version-check -r requirements/bench.txt
+	@ldconfig -p | grep -q libOSMesa || (apt-get install -y -q libosmesa6 >/dev/null 2>&1 || \
+		echo "bench: install Debian's libosmesa6 for the VTK comparison")
+
+bench: build bench-deps
+	cargo bench -p voxray-core
+	$(VENV)/bin/voxray bench --against vtk --mesh --json bench-results.json
 
 fmt: $(STAMP)
 	cargo fmt --all

@@ -329,3 +329,20 @@ def test_progress_bar_after_one_second(capsys):
     assert "test [" in err and "100.0%" in err
     assert run_with_progress(lambda h: 7, True, label="quick") == 7
     assert "quick" not in capsys.readouterr().err  # fast work draws no bar
+
+
+def test_progressive_rendering_ends_with_the_full_render():
+    vol = voxray.datasets.phantom("ct", 48)
+    cam = voxray.Camera.orbit(vol, azimuth=30, elevation=20)
+    kw = dict(tf="ct-bone-skin", camera=cam, size=(64, 48), seed=3, shading="phong")
+    steps = list(voxray.render_progressive(vol, levels=(4, 2, 1), **kw))
+    assert [lvl for lvl, _ in steps] == [4, 2, 1]
+    assert all(img.shape == (48, 64, 4) for _, img in steps)
+    full = voxray.render(vol, **kw)
+    assert np.array_equal(steps[-1][1], full)  # same seed, same final image
+    # the coarse previews already show the picture
+    for _, img in steps[:-1]:
+        mse = np.mean((img[..., :3] - full[..., :3]) ** 2)
+        assert 10 * np.log10(1 / max(mse, 1e-12)) > 20
+    with pytest.raises(ValueError, match="end with 1"):
+        list(voxray.render_progressive(vol, levels=(4, 2), **kw))

@@ -25,7 +25,7 @@ from .io import (
     save,
 )
 from .mesh import Mesh, dividing_cubes, marching_cubes, render_mesh
-from .render import get_num_threads, gradient, render, set_num_threads
+from .render import get_num_threads, gradient, render, render_progressive, set_num_threads
 from .slicing import Plane, SlicePlane, orientation_letters, sample, slice
 from .transfer import (
     TransferFunction,
@@ -40,6 +40,7 @@ __version__ = "0.1.0"
 assert _core_version == __version__, "the compiled extension is out of date: run `make build`"
 
 __all__ = [
+    "render_progressive",
     "Camera",
     "FormatError",
     "LoadError",

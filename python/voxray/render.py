@@ -386,3 +386,29 @@ def _bar(label, done, total, elapsed):
     n = int(frac * 30)
     sys.stderr.write(f"\r{label} [{'#' * n}{'.' * (30 - n)}] {100 * frac:5.1f}% {elapsed:5.1f}s")
     sys.stderr.flush()
+
+
+def render_progressive(volume: Volume, levels=(4, 2, 1), **kwargs):
+    """Renders coarse-to-fine for an interactive viewer: yields ``(level, image)`` for each
+    level, where level ``L`` renders ``size / L`` pixels with an ``L``× longer step (about
+    ``L³`` times less work) and is upsampled to the full size; the last level (1) is exactly
+    ``render(volume, **kwargs)`` — same seed, same final image. A viewer shows each image as
+    it comes and drops the rest when the user moves on.
+    """
+    levels = [int(x) for x in levels]
+    if not levels or levels[-1] != 1 or any(x < 1 for x in levels):
+        raise ValueError(f"levels must be positive and end with 1, got {levels}")
+    w, h = _parse_size(kwargs.get("size", (512, 512)))
+    step = kwargs.get("step")
+    if step is None:
+        step = 0.5 * min(volume.spacing)
+    for level in levels:
+        if level == 1:
+            yield 1, render(volume, **kwargs)
+            continue
+        sw, sh = max(1, -(-w // level)), max(1, -(-h // level))
+        kw = dict(kwargs, size=(sw, sh), step=step * level, return_depth=False, progress=False)
+        small = render(volume, **kw)
+        # nearest upsampling: each coarse pixel covers level × level pixels of the full image
+        big = np.repeat(np.repeat(small, level, axis=0), level, axis=1)[:h, :w]
+        yield level, (big, np.full((h, w), np.inf, np.float32)) if kwargs.get("return_depth") else big

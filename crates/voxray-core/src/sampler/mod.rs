@@ -234,13 +234,14 @@ impl<'a, T: Voxel> Sampler<'a, T> {
     /// caller divides by the spacing to get a local-frame gradient in value per mm.
     #[inline]
     pub fn central_difference(&self, q: [f32; 3]) -> [f32; 3] {
-        // the six samples as one batch (vectorised for trilinear), each exactly `sample`
-        let mut qs = [q; 6];
+        // the six samples as one batch of eight (one AVX2 kernel call for trilinear; the
+        // last two are spare), each exactly `sample`
+        let mut qs = [q; 8];
         for k in 0..3 {
             qs[2 * k][k] += 1.0;
             qs[2 * k + 1][k] -= 1.0;
         }
-        let mut v = [0.0f32; 6];
+        let mut v = [0.0f32; 8];
         self.sample_batch(&qs, &mut v);
         [0.5 * (v[0] - v[1]), 0.5 * (v[2] - v[3]), 0.5 * (v[4] - v[5])]
     }

@@ -284,7 +284,23 @@ pub fn marching_cubes<T: Voxel>(volume: &Volume<'_, T>, iso: f32, closed: bool) 
             qs.push(q);
         }
     }
-    let id_of = |k: u64| keys.binary_search(&k).expect("every crossing edge has a vertex") as u32;
+    // where each grid row's vertices start, so a lookup searches one row, not the whole list
+    let rows = n[1] * n[2];
+    let mut row_start = vec![0u32; rows + 1];
+    {
+        let mut i = 0usize;
+        for (r, start) in row_start.iter_mut().enumerate() {
+            while i < keys.len() && keys[i] / 3 < (r * n[0]) as u64 {
+                i += 1;
+            }
+            *start = i as u32;
+        }
+    }
+    let id_of = |k: u64| {
+        let r = (k / 3) as usize / n[0];
+        let (a, b) = (row_start[r] as usize, row_start[r + 1] as usize);
+        (a + keys[a..b].binary_search(&k).expect("every crossing edge has a vertex")) as u32
+    };
 
     // Pass 2: loops on each cell's faces → triangles. A loop whose fan would need a chord
     // between two vertices of one face gets a private centre vertex instead (tagged with the

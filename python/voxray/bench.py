@@ -61,7 +61,9 @@ def scenes(which: str = "all", data: str | None = None) -> list[dict]:
             from .io import load
 
             vol = load(path)
-            out.append(dict(name="ankle-ct", volume=vol, tf=bone_skin, step=0.5, iso=-400.0, zoom=1.5))
+            out.append(
+                dict(name="ankle-ct", volume=vol, tf=bone_skin, step=0.5, iso=-400.0, zoom=1.5)
+            )
         elif which == "ankle":
             raise FileNotFoundError(f"ankle CT not found at {path}")
     return out
@@ -138,7 +140,9 @@ def run(args) -> dict:
         print(f"\n{scene['name']}: {vol.dims} {vol.dtype}, {size}², step {step} mm")
         for case in args.cases.split(","):
             ms, img = _median_ms(_voxray(scene, case, size, step, cam), repeat)
-            row = dict(scene=scene["name"], case=case, voxray_ms=ms, samples_per_s=nsamp / (ms / 1e3))
+            row = dict(
+                scene=scene["name"], case=case, voxray_ms=ms, samples_per_s=nsamp / (ms / 1e3)
+            )
             line = f"  {case:11s} voxray {ms:8.1f} ms  ({row['samples_per_s'] / 1e9:.2f} G ray samples/s)"
             if vtk is not None:
                 ref = _voxray(scene, case, size, step / 4, cam)()

@@ -411,4 +411,7 @@ def render_progressive(volume: Volume, levels=(4, 2, 1), **kwargs):
         small = render(volume, **kw)
         # nearest upsampling: each coarse pixel covers level × level pixels of the full image
         big = np.repeat(np.repeat(small, level, axis=0), level, axis=1)[:h, :w]
-        yield level, (big, np.full((h, w), np.inf, np.float32)) if kwargs.get("return_depth") else big
+        yield (
+            level,
+            (big, np.full((h, w), np.inf, np.float32)) if kwargs.get("return_depth") else big,
+        )

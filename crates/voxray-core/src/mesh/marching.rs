@@ -238,6 +238,35 @@ pub fn marching_cubes<T: Voxel>(volume: &Volume<'_, T>, iso: f32, closed: bool) 
     };
     let above = |x: f32| x > iso; // NaN is below: it never makes a surface of its own
 
+    // Pass 0: one bit per grid point, set above the iso-value. The later passes find crossing
+    // edges and non-empty cells 64 points at a time from these words (as Flying Edges
+    // classifies whole rows first) and read values only where the surface is.
+    let wpr = n[0].div_ceil(64); // words per row
+    let mut bits = vec![0u64; wpr * n[1] * n[2]];
+    bits.par_chunks_mut(wpr).enumerate().for_each(|(r, words)| {
+        let (y, z) = (r % n[1], r / n[1]);
+        for x in 0..n[0] {
+            if above(at(x, y, z)) {
+                words[x / 64] |= 1 << (x % 64);
+            }
+        }
+    });
+    let row = |y: usize, z: usize| &bits[(z * n[1] + y) * wpr..][..wpr];
+    // bit x of the result is bit x + 1 of the row (0 past its end)
+    let shr1 = |w: &[u64], i: usize| (w[i] >> 1) | w.get(i + 1).map_or(0, |&v| v << 63);
+    // the points of a row that have a right-hand neighbour
+    let inner = |i: usize| -> u64 {
+        let last = n[0] - 1; // x < last
+        let lo = i * 64;
+        if last <= lo {
+            0
+        } else if last - lo >= 64 {
+            u64::MAX
+        } else {
+            (1u64 << (last - lo)) - 1
+        }
+    };
+
     // Pass 1: one vertex per crossing grid edge, keyed (point index · 3 + axis): generated in
     // increasing key order, so a binary search finds them.
     let slabs: Vec<Vec<(u64, [f32; 3])>> = (0..n[2])
@@ -245,30 +274,42 @@ pub fn marching_cubes<T: Voxel>(volume: &Volume<'_, T>, iso: f32, closed: bool) 
         .map(|z| {
             let mut out = Vec::new();
             for y in 0..n[1] {
-                for x in 0..n[0] {
-                    let p = [x, y, z];
-                    let i = x + y * stride[1] + z * stride[2];
-                    let a = at(x, y, z);
-                    for axis in 0..3 {
-                        if p[axis] + 1 >= n[axis] {
-                            continue;
-                        }
-                        let mut q = p;
-                        q[axis] += 1;
-                        let b = at(q[0], q[1], q[2]);
-                        if above(a) != above(b) {
+                let r = row(y, z);
+                let ry = (y + 1 < n[1]).then(|| row(y + 1, z));
+                let rz = (z + 1 < n[2]).then(|| row(y, z + 1));
+                for i in 0..wpr {
+                    let masks = [
+                        (r[i] ^ shr1(r, i)) & inner(i),
+                        ry.map_or(0, |ry| r[i] ^ ry[i]),
+                        rz.map_or(0, |rz| r[i] ^ rz[i]),
+                    ];
+                    let mut any = masks[0] | masks[1] | masks[2];
+                    while any != 0 {
+                        let b = any.trailing_zeros() as usize;
+                        any &= any - 1;
+                        let x = i * 64 + b;
+                        let p = [x, y, z];
+                        let idx = x + y * stride[1] + z * stride[2];
+                        let a = at(x, y, z);
+                        for axis in 0..3 {
+                            if masks[axis] >> b & 1 == 0 {
+                                continue;
+                            }
+                            let mut q = p;
+                            q[axis] += 1;
+                            let bv = at(q[0], q[1], q[2]);
                             // a cap against the padding sits a hair outside the data
                             let t = if a == f32::NEG_INFINITY {
                                 1.0 - 1e-3
-                            } else if b == f32::NEG_INFINITY {
+                            } else if bv == f32::NEG_INFINITY {
                                 1e-3
                             } else {
-                                ((iso - a) / (b - a)).clamp(0.0, 1.0)
+                                ((iso - a) / (bv - a)).clamp(0.0, 1.0)
                             };
                             let o = pad as f32;
                             let mut q = [x as f32 - o, y as f32 - o, z as f32 - o];
                             q[axis] += if t.is_finite() { t } else { 0.5 };
-                            out.push(((i as u64) * 3 + axis as u64, q));
+                            out.push(((idx as u64) * 3 + axis as u64, q));
                         }
                     }
                 }
@@ -312,8 +353,23 @@ pub fn marching_cubes<T: Voxel>(volume: &Volume<'_, T>, iso: f32, closed: bool) 
             let mut tris = Vec::new();
             let mut extra: Vec<[f32; 3]> = Vec::new();
             let mut next = [usize::MAX; 12];
+            let mut active = Vec::new();
             for y in 0..n[1] - 1 {
-                for x in 0..n[0] - 1 {
+                // the cells of this row whose corners are not all on one side
+                let (r00, r10, r01, r11) = (row(y, z), row(y + 1, z), row(y, z + 1), row(y + 1, z + 1));
+                active.clear();
+                for i in 0..wpr {
+                    let or = r00[i] | r10[i] | r01[i] | r11[i];
+                    let and = r00[i] & r10[i] & r01[i] & r11[i];
+                    let or1 = shr1(r00, i) | shr1(r10, i) | shr1(r01, i) | shr1(r11, i);
+                    let and1 = shr1(r00, i) & shr1(r10, i) & shr1(r01, i) & shr1(r11, i);
+                    let mut m = (or | or1) & !(and & and1) & inner(i);
+                    while m != 0 {
+                        active.push(i * 64 + m.trailing_zeros() as usize);
+                        m &= m - 1;
+                    }
+                }
+                for &x in &active {
                     let base = x + y * stride[1] + z * stride[2];
                     let corner_index = |c: usize| {
                         base + CORNER[c][0] * stride[0] + CORNER[c][1] * stride[1] + CORNER[c][2] * stride[2]

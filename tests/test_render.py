@@ -346,3 +346,19 @@ def test_progressive_rendering_ends_with_the_full_render():
         assert 10 * np.log10(1 / max(mse, 1e-12)) > 20
     with pytest.raises(ValueError, match="end with 1"):
         list(voxray.render_progressive(vol, levels=(4, 2), **kw))
+
+
+def test_bench_cli_reports_times_samples_and_memory(tmp_path, capsys):
+    from voxray.cli import main
+
+    out = tmp_path / "bench.json"
+    args = ["bench", "--scene", "phantom", "--phantom-size", "40", "--size", "32", "--repeat", "1"]
+    assert main(args + ["--json", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "phantom-40-u8" in text and "G ray samples/s" in text and "B/voxel" in text
+    r = json.loads(out.read_text())
+    assert {row["case"] for row in r["rows"]} == {"dvr", "dvr-shaded", "mip", "iso"}
+    assert all(row["voxray_ms"] > 0 and row["samples_per_s"] > 0 for row in r["rows"])
+    mem = r["memory"][0]
+    assert mem["volume_bytes_per_voxel"] == 1 and 1.0 < mem["total_over_raw"] < 1.25
+    assert main(["bench", "--against", "paraview"]) == 2

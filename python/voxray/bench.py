@@ -45,16 +45,18 @@ def phantom_u8(size: int = 256) -> Volume:
     return Volume(a, ct.spacing, ct.origin, ct.direction, description=f"CT phantom {size}³ uint8")
 
 
-def scenes(which: str = "all", data: str | None = None) -> list[dict]:
+def scenes(which: str = "all", data: str | None = None, phantom_size: int = 256) -> list[dict]:
     """The standard scenes: ``phantom`` (256³ uint8, one sample per voxel) and ``ankle`` (the
     Visible Human ankle CT, 512×512×150 int16, 0.5 mm step) when it is present."""
     out = []
     bone_skin = presets["ct-bone-skin"]
     if which in ("all", "phantom"):
-        vol = phantom_u8(256)
+        vol = phantom_u8(phantom_size)
         tf = TransferFunctionSet([_shift(t, 1 / 8, 128) for t in bone_skin], name="bone+skin")
         iso = -400 / 8 + 128
-        out.append(dict(name="phantom-256-u8", volume=vol, tf=tf, step=1.0, iso=iso, zoom=1.3))
+        out.append(
+            dict(name=f"phantom-{phantom_size}-u8", volume=vol, tf=tf, step=1.0, iso=iso, zoom=1.3)
+        )
     if which in ("all", "ankle"):
         path = Path(data) if data else ANKLE
         if path.exists():
@@ -132,7 +134,7 @@ def run(args) -> dict:
     vtk = None
     if "vtk" in against:
         from . import bench_vtk as vtk
-    for scene in scenes(args.scene, args.data):
+    for scene in scenes(args.scene, args.data, getattr(args, "phantom_size", 256)):
         vol = scene["volume"]
         cam = Camera.orbit(vol, azimuth=20, elevation=-60, zoom=scene["zoom"])
         step = scene["step"]

@@ -38,13 +38,13 @@ def run_mesh(args, against) -> list[dict]:
     print("\nmarching cubes (open surfaces, as the others make them)")
     for name, vol, iso in _inputs(args):
         arr = np.ascontiguousarray(vol.array)
-        t, m = _median(lambda: marching_cubes(vol, iso, closed=False), repeat)
+        t, m = _median(lambda v=vol, i=iso: marching_cubes(v, i, closed=False), repeat)
         row = dict(input=name, iso=iso, voxray_s=t, voxray_triangles=len(m.faces))
         line = f"  {name:15s} voxray {t * 1e3:7.0f} ms {len(m.faces) / t / 1e6:6.2f} M tri/s"
         try:
             from skimage import measure
 
-            ts, (_, f, _, _) = _median(lambda: measure.marching_cubes(arr, iso), repeat)
+            ts, (_, f, _, _) = _median(lambda a=arr, i=iso: measure.marching_cubes(a, i), repeat)
             row.update(skimage_s=ts, skimage_triangles=len(f), speedup_vs_skimage=ts / t)
             line += f" | scikit-image {ts * 1e3:7.0f} ms {len(f) / ts / 1e6:6.2f} M tri/s ×{ts / t:4.1f}"
         except ImportError:
@@ -63,7 +63,7 @@ def run_mesh(args, against) -> list[dict]:
             fe.SetValue(0, iso)
             fe.ComputeNormalsOn()
 
-            def flying():
+            def flying(fe=fe):
                 fe.Modified()
                 fe.Update()
                 return fe.GetOutput().GetNumberOfPolys()

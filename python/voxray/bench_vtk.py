@@ -122,7 +122,7 @@ def time_render(scene, case, camera, size, step, mapper_kind, repeat):
         m.SetBlendModeToComposite()
         tfs = [t.for_volume(vol) for t in scene["tf"]]
         v, rgb, a = _combined_curves(tfs, lo, hi, min(vol.spacing))
-        for x, c, al in zip(v, rgb, a):
+        for x, c, al in zip(v, rgb, a, strict=True):
             color.AddRGBPoint(x, *c)
             opacity.AddPoint(x, al)
     elif kw["mode"] == "mip":

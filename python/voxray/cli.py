@@ -358,6 +358,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--against", metavar="vtk", help="also render each scene with VTK")
     p.add_argument("--mesh", action="store_true", help="also marching cubes vs scikit-image/VTK")
     p.add_argument("--size", type=int, default=512, help="image side in pixels")
+    p.add_argument("--phantom-size", type=int, default=256, help="the phantom's voxels per side")
     p.add_argument("--repeat", type=int, default=5, help="timed frames (median) after a warm-up")
     p.add_argument("--json", metavar="FILE", help="write the results as JSON")
     p.set_defaults(func=_bench)

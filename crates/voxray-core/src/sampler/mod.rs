@@ -118,9 +118,8 @@ impl<'a, T: Voxel> Sampler<'a, T> {
     }
 
     /// `out[i] = self.sample(qs[i])`, bit for bit, for a batch of positions. Trilinear
-    /// batches run a loop without bounds checks that the compiler vectorises (with AVX2
-    /// gathers where the CPU has them, chosen at run time; SSE2 otherwise), several
-    /// samples of a ray at a time.
+    /// batches take eight samples at a time with AVX2 gathers where the CPU has them (chosen
+    /// at run time, see `simd.rs`); elsewhere, and for the other filters, one at a time.
     #[inline]
     pub fn sample_batch(&self, qs: &[[f32; 3]], out: &mut [f32]) {
         let n = qs.len().min(out.len());
@@ -164,7 +163,9 @@ impl<'a, T: Voxel> Sampler<'a, T> {
                 return;
             }
         }
-        self.trilinear_batch(&qs[..n], &mut out[..n]);
+        for i in 0..n {
+            out[i] = self.trilinear(qs[i]);
+        }
     }
 
     /// Whether a byte-type gather for these positions could read past the data's end: a
@@ -173,44 +174,6 @@ impl<'a, T: Voxel> Sampler<'a, T> {
     fn near_end(&self, c: &[[f32; 8]; 3]) -> bool {
         let (last_y, last_z) = ((self.n[1] - 2) as f32, (self.n[2] - 2) as f32);
         (0..8).any(|l| c[2][l] >= last_z && c[1][l] >= last_y)
-    }
-
-    /// The trilinear filter over a batch, the same arithmetic as [`Self::trilinear`]: each
-    /// cell is clamped into the grid first, which is what makes the unchecked reads safe.
-    #[inline(always)]
-    fn trilinear_batch(&self, qs: &[[f32; 3]], out: &mut [f32]) {
-        let d = self.data;
-        let (nx, ny, nz) = (self.n[0], self.n[1], self.n[2]);
-        let (sy, sz) = (self.stride[1], self.stride[2]);
-        let (mx, my, mz) = ((nx - 1) as f32, (ny - 1) as f32, (nz - 1) as f32);
-        for (q, o) in qs.iter().zip(out.iter_mut()) {
-            let cx = q[0].clamp(0.0, mx);
-            let cy = q[1].clamp(0.0, my);
-            let cz = q[2].clamp(0.0, mz);
-            let ix = (cx as usize).min(nx - 2);
-            let iy = (cy as usize).min(ny - 2);
-            let iz = (cz as usize).min(nz - 2);
-            let (tx, ty, tz) = (cx - ix as f32, cy - iy as f32, cz - iz as f32);
-            let b = ix + iy * sy + iz * sz;
-            // SAFETY: ix ≤ nx − 2, iy ≤ ny − 2 and iz ≤ nz − 2, so b + 1 + sy + sz is the
-            // voxel (ix + 1, iy + 1, iz + 1), inside the grid.
-            let r = |i: usize| unsafe { d.get_unchecked(i) }.to_f32();
-            let c000 = r(b);
-            let c100 = r(b + 1);
-            let c010 = r(b + sy);
-            let c110 = r(b + 1 + sy);
-            let c001 = r(b + sz);
-            let c101 = r(b + 1 + sz);
-            let c011 = r(b + sy + sz);
-            let c111 = r(b + 1 + sy + sz);
-            let c00 = c000 + tx * (c100 - c000);
-            let c10 = c010 + tx * (c110 - c010);
-            let c01 = c001 + tx * (c101 - c001);
-            let c11 = c011 + tx * (c111 - c011);
-            let c0 = c00 + ty * (c10 - c00);
-            let c1 = c01 + ty * (c11 - c01);
-            *o = c0 + tz * (c1 - c0);
-        }
     }
 
     /// Calls `f(value, weight)` for every voxel in the filter's stencil at `q`. The weights sum

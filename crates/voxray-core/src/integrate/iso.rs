@@ -9,7 +9,7 @@
 //! stepped over, however thin the feature.
 
 use super::IndexRay;
-use crate::accel::MacroGrid;
+use crate::accel::{MacroGrid, MACROCELL};
 use crate::gradient::GradientSource;
 use crate::sampler::Sampler;
 use crate::shade::{shade, Shading};
@@ -143,27 +143,51 @@ pub fn integrate_iso<T: Voxel>(
         lo_iso = lo_iso.min(sf.value);
         hi_iso = hi_iso.max(sf.value);
     }
-    // Start a hair inside the box so the first cell is well defined.
+    // Start a hair inside the box (or a skipped macrocell) so the first cell is well defined.
     let eps = 1e-5 * (ray.t1 - ray.t0).max(1.0);
     let mut t = ray.t0;
-    let start = ray.at(t + eps);
     let mut cell = [0usize; 3];
     let mut step = [0isize; 3];
     let mut t_max = [f32::INFINITY; 3];
     let mut t_delta = [f32::INFINITY; 3];
-    for k in 0..3 {
-        let last = n[k].saturating_sub(2);
-        cell[k] = (start[k].max(0.0) as usize).min(last);
-        if ray.dq[k] > 0.0 {
-            step[k] = 1;
-            t_max[k] = (cell[k] as f32 + 1.0 - ray.q0[k]) / ray.dq[k];
-            t_delta[k] = 1.0 / ray.dq[k];
-        } else if ray.dq[k] < 0.0 {
-            step[k] = -1;
-            t_max[k] = (cell[k] as f32 - ray.q0[k]) / ray.dq[k];
-            t_delta[k] = -1.0 / ray.dq[k];
+    let init = |t: f32,
+                cell: &mut [usize; 3],
+                step: &mut [isize; 3],
+                t_max: &mut [f32; 3],
+                t_delta: &mut [f32; 3]| {
+        let start = ray.at(t + eps);
+        for k in 0..3 {
+            let last = n[k].saturating_sub(2);
+            cell[k] = (start[k].max(0.0) as usize).min(last);
+            if ray.dq[k] > 0.0 {
+                step[k] = 1;
+                t_max[k] = (cell[k] as f32 + 1.0 - ray.q0[k]) / ray.dq[k];
+                t_delta[k] = 1.0 / ray.dq[k];
+            } else if ray.dq[k] < 0.0 {
+                step[k] = -1;
+                t_max[k] = (cell[k] as f32 - ray.q0[k]) / ray.dq[k];
+                t_delta[k] = -1.0 / ray.dq[k];
+            }
         }
-    }
+    };
+    init(t, &mut cell, &mut step, &mut t_max, &mut t_delta);
+    // where the ray leaves the macrocell holding voxel cell `c` (border cells reach the box)
+    let macro_exit = |c: &[usize; 3], g: &MacroGrid| -> f32 {
+        let cells = g.cells();
+        let mut te = f32::INFINITY;
+        for k in 0..3 {
+            let mc = c[k] / MACROCELL;
+            let b = if ray.dq[k] > 0.0 && mc + 1 < cells[k] {
+                ((mc + 1) * MACROCELL) as f32
+            } else if ray.dq[k] < 0.0 && mc > 0 {
+                (mc * MACROCELL) as f32
+            } else {
+                continue;
+            };
+            te = te.min((b - ray.q0[k]) / ray.dq[k]);
+        }
+        te
+    };
     let stride = [1usize, n[0], n[0] * n[1]];
     let data_at = |x: usize, y: usize, z: usize| s.voxel(x + y * stride[1] + z * stride[2]);
     let du_len = (ray.dq[0] * ray.dq[0] + ray.dq[1] * ray.dq[1] + ray.dq[2] * ray.dq[2]).sqrt();
@@ -177,6 +201,20 @@ pub fn integrate_iso<T: Voxel>(
             let (a, b) = g.range(g.cell_of([cell[0] as f32, cell[1] as f32, cell[2] as f32]));
             b < lo_iso || a > hi_iso
         });
+        if skip {
+            // no cell of this macrocell holds the iso-value: jump past all of them and start
+            // the voxel walk afresh in the next macrocell (its borders are cell borders)
+            let te = macro_exit(&cell, p.grid.expect("skip needs the grid"));
+            if !(te < ray.t1) {
+                break;
+            }
+            if te > t_exit {
+                first_cell = false;
+                t = te;
+                init(t, &mut cell, &mut step, &mut t_max, &mut t_delta);
+                continue;
+            }
+        }
         if !skip && t_exit > t {
             let (x, y, z) = (cell[0], cell[1], cell[2]);
             let (x1, y1, z1) = ((x + 1).min(n[0] - 1), (y + 1).min(n[1] - 1), (z + 1).min(n[2] - 1));

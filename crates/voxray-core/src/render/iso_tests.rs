@@ -228,3 +228,34 @@ fn gradient_cache_renders_like_on_the_fly_gradients() {
         assert_ne!(a.rgba, b.rgba, "the cache was not used");
     }
 }
+
+#[test]
+fn macrocell_jumps_find_the_same_surfaces() {
+    // two small blobs far apart in a large empty volume: most macrocells are jumped
+    let g = Geometry::new([70, 50, 60], [1.0, 1.2, 0.8], [0.0; 3], math::IDENTITY).unwrap();
+    let gg = g.clone();
+    let v = Volume::from_fn(g, move |x, y, z| {
+        let p = gg.index_to_world([x as f64, y as f64, z as f64]);
+        let a = math::norm(math::sub(p, [15.0, 20.0, 20.0]));
+        let b = math::norm(math::sub(p, [50.0, 35.0, 30.0]));
+        (10.0 - a.min(b)) as f32
+    });
+    for (az, el) in [(0.0, 0.0), (35.0, 20.0), (90.0, -40.0), (200.0, 70.0)] {
+        let cam = Camera::orbit(v.geometry(), az, el, 0.0, 1.0, true).unwrap();
+        let st = RenderSettings {
+            surfaces: vec![IsoSurface { value: 0.0, color: [1.0; 3], alpha: 1.0 }],
+            ..iso_settings(48, Shading::lambert())
+        };
+        let with = render(&v, &cam, None, &st, None).unwrap();
+        let without =
+            render(&v, &cam, None, &RenderSettings { empty_space_skipping: false, ..st }, None).unwrap();
+        let hits = with.depth.iter().filter(|d| d.is_finite()).count();
+        assert!(hits > 50, "the blobs are seen");
+        for (a, b) in with.depth.iter().zip(&without.depth) {
+            assert!(a == b || (a - b).abs() < 1e-3, "{a} vs {b}");
+        }
+        for (a, b) in with.rgba.iter().zip(&without.rgba) {
+            assert!((a - b).abs() < 1e-3);
+        }
+    }
+}

@@ -72,31 +72,24 @@ pub fn integrate_projection<T: Voxel>(
     };
     match grid {
         Some(g) if kind != ProjectionKind::Average => {
-            // The extreme does not depend on the order of the samples, so visit the ray's
-            // macrocells best bound first: once a cell's bound cannot beat the running
-            // extreme, neither can any later one, and the ray is done. Usually one or two
-            // cells are sampled. Each cell's samples are widened by a hair so that rounding
-            // never drops one (a sample taken twice changes no extreme).
+            // A macrocell whose bound cannot beat the running extreme changes nothing: the
+            // DDA walks the cells and only the others' samples are taken (widened by a hair
+            // so that rounding never drops one).
             let margin = |t: f32| 1e-3f32.max(4e-6 * t.abs());
-            let max = kind == ProjectionKind::Max;
-            let mut cells: Vec<(f32, f32, f32)> = Vec::new(); // (t_enter, t_exit, bound)
+            let mut next_k = 0usize;
             g.walk(ray.q0, ray.dq, ray.t0, ray.t1, |ta, tb, cell| {
                 let (lo, hi) = g.range(cell);
-                if lo <= hi {
-                    cells.push((ta, tb, if max { hi } else { -lo }));
+                let useless = weight > 0.0
+                    && ((kind == ProjectionKind::Max && hi <= best)
+                        || (kind == ProjectionKind::Min && lo >= best));
+                if !useless {
+                    let ka = segs.lower(ta - margin(ta)).max(next_k);
+                    let kb = segs.upper(tb + margin(tb)).max(ka);
+                    next_k = kb;
+                    take(ka, kb, &mut best, &mut weight);
                 }
                 true
             });
-            cells.sort_by(|a, b| b.2.total_cmp(&a.2));
-            for (ta, tb, bound) in cells {
-                let useless = weight > 0.0 && if max { bound <= best } else { -bound >= best };
-                if useless {
-                    break;
-                }
-                let ka = segs.lower(ta - margin(ta));
-                let kb = segs.upper(tb + margin(tb)).max(ka);
-                take(ka, kb, &mut best, &mut weight);
-            }
         }
         _ => take(0, segs.count(), &mut best, &mut weight),
     }

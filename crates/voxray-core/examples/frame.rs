@@ -1,7 +1,7 @@
 //! Renders one scene repeatedly and prints ms per frame: a harness for profilers (perf,
-//! callgrind). `cargo run --release --example frame -- RAW NX NY NZ MODE [FRAMES]` with an
-//! int16 little-endian raw file (1 mm voxels) holding CT in HU; MODE is dvr, dvr-shaded, mip
-//! or iso.
+//! callgrind). `cargo run --release --example frame -- RAW NX NY NZ MODE [FRAMES [STEP]]` with
+//! an int16 little-endian raw file (1 mm voxels) holding CT in HU, or a uint8 one holding
+//! HU / 8 + 128 (the bench's phantom); MODE is dvr, dvr-shaded, mip or iso.
 use std::time::Instant;
 
 use voxray_core::accel::Prepared;
@@ -14,17 +14,29 @@ use voxray_core::volume::{Geometry, Volume};
 
 fn main() {
     let a: Vec<String> = std::env::args().collect();
-    let n = [a[2].parse().unwrap(), a[3].parse().unwrap(), a[4].parse().unwrap()];
+    let n: [usize; 3] = [a[2].parse().unwrap(), a[3].parse().unwrap(), a[4].parse().unwrap()];
     let bytes = std::fs::read(&a[1]).unwrap();
+    if bytes.len() == n[0] * n[1] * n[2] {
+        // one byte per voxel: the bench's uint8 phantom (HU / 8 + 128)
+        let vol = Volume::new(bytes, Geometry::unit(n)).unwrap();
+        return run(&vol, &a, |hu| hu / 8.0 + 128.0);
+    }
     let data: Vec<i16> = bytes.chunks_exact(2).map(|b| i16::from_le_bytes([b[0], b[1]])).collect();
     let vol = Volume::new(data, Geometry::unit(n)).unwrap();
+    run(&vol, &a, |hu| hu)
+}
+
+fn run<T: voxray_core::volume::Voxel>(vol: &Volume<'_, T>, a: &[String], hu: impl Fn(f32) -> f32) {
     let frames: usize = a.get(6).map_or(5, |s| s.parse().unwrap());
-    let skin = TransferFunction::new(
+    let tf = |c: Vec<(f32, [f32; 3])>, o: Vec<(f32, f32)>| {
+        let c = c.into_iter().map(|(v, rgb)| (hu(v), rgb)).collect();
+        TransferFunction::new(c, o.into_iter().map(|(v, x)| (hu(v), x)).collect()).unwrap()
+    };
+    let skin = tf(
         vec![(-1024.0, [0.0; 3]), (-500.0, [0.93, 0.72, 0.6]), (0.0, [0.96, 0.8, 0.7])],
         vec![(-1024.0, 0.0), (-650.0, 0.0), (-400.0, 0.06), (-200.0, 0.0)],
-    )
-    .unwrap();
-    let bone = TransferFunction::new(
+    );
+    let bone = tf(
         vec![
             (-1024.0, [0.0; 3]),
             (150.0, [0.55, 0.25, 0.15]),
@@ -32,11 +44,11 @@ fn main() {
             (1200.0, [1.0, 0.98, 0.92]),
         ],
         vec![(-1024.0, 0.0), (150.0, 0.0), (350.0, 0.35), (800.0, 0.75), (3071.0, 0.9)],
-    )
-    .unwrap();
+    );
     let cls = Classifier::new(vec![skin, bone], 1.0).unwrap();
     let cam = Camera::orbit(vol.geometry(), 20.0, -60.0, 0.0, 1.5, true).unwrap();
-    let mut st = RenderSettings { width: 512, height: 512, step: Some(0.5), ..Default::default() };
+    let step = a.get(7).map_or(0.5, |s| s.parse().unwrap());
+    let mut st = RenderSettings { width: 512, height: 512, step: Some(step), ..Default::default() };
     match a[5].as_str() {
         "dvr" => {}
         "dvr-shaded" => st.shading = Shading::phong(),
@@ -45,7 +57,7 @@ fn main() {
             st.mode = Mode::Iso;
             st.shading = Shading::lambert();
             st.surfaces = vec![voxray_core::integrate::IsoSurface {
-                value: -400.0,
+                value: hu(-400.0),
                 color: [0.9, 0.8, 0.7],
                 alpha: 1.0,
             }];
@@ -55,7 +67,7 @@ fn main() {
     let prepared = Prepared::new();
     for _ in 0..frames {
         let t = Instant::now();
-        let img = render_prepared(&vol, &cam, Some(&cls), &st, None, &prepared).unwrap();
+        let img = render_prepared(vol, &cam, Some(&cls), &st, None, &prepared).unwrap();
         let mean: f32 = img.rgba.iter().sum::<f32>() / img.rgba.len() as f32;
         println!("{:.1} ms (mean {mean:.5})", t.elapsed().as_secs_f64() * 1e3);
     }

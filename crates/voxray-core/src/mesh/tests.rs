@@ -48,16 +48,20 @@ fn torus_has_euler_characteristic_0() {
     assert!((m.volume() / vol - 1.0).abs() < 0.01, "volume {} vs {vol}", m.volume());
 }
 
-#[test]
-fn random_grids_always_give_closed_manifolds() {
-    // seeded random grids from 3³ to 8³ cover every face-ambiguous configuration many times
-    let mut s = 0x1234_5678u32;
-    let mut rnd = || {
+/// A seeded xorshift32 generator.
+fn xorshift(mut s: u32) -> impl FnMut() -> u32 {
+    move || {
         s ^= s << 13;
         s ^= s >> 17;
         s ^= s << 5;
         s
-    };
+    }
+}
+
+#[test]
+fn random_grids_always_give_closed_manifolds() {
+    // seeded random grids from 3³ to 8³ cover every face-ambiguous configuration many times
+    let mut rnd = xorshift(0x1234_5678);
     for trial in 0..3000 {
         let dims = [3 + rnd() as usize % 6, 3 + rnd() as usize % 6, 3 + rnd() as usize % 6];
         let g = Geometry::unit(dims);
@@ -232,13 +236,8 @@ fn every_mc33_subcase_has_the_topology_of_the_trilinear_interpolant() {
     // a few cells are checked against the interpolant resolved on a 24³ grid, keeping only
     // cells whose reference topology is stable under a small change of the iso-value (so none
     // sits on a degenerate saddle).
-    let mut s = 0x9e37_79b9u32;
-    let mut rnd = || {
-        s ^= s << 13;
-        s ^= s >> 17;
-        s ^= s << 5;
-        (s >> 8) as f32 / (1u32 << 24) as f32
-    };
+    let mut bits = xorshift(0x9e37_79b9);
+    let mut rnd = || (bits() >> 8) as f32 / (1u32 << 24) as f32;
     let faces: [[usize; 4]; 6] =
         [[0, 2, 6, 4], [1, 3, 7, 5], [0, 1, 5, 4], [2, 3, 7, 6], [0, 1, 3, 2], [4, 5, 7, 6]];
     let mut checked: HashMap<(u32, usize, bool), usize> = HashMap::new();

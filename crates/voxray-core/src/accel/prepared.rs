@@ -22,8 +22,9 @@ use crate::volume::{Volume, Voxel};
 #[derive(Default)]
 struct Built {
     fingerprint: Option<(Vec<usize>, &'static str, u64)>,
-    /// One grid per filter (their stencil radius and overshoot differ).
-    grids: [OnceLock<Arc<MacroGrid>>; 4],
+    /// One grid per stencil (nearest and trilinear read the same voxels; the cubic filters
+    /// one more on each side, and Catmull–Rom overshoots).
+    grids: [OnceLock<Arc<MacroGrid>>; 3],
     range: OnceLock<(Option<(f64, f64)>, usize)>,
     gradients: Mutex<Vec<(GradientScheme, Arc<GradientCache>)>>,
 }
@@ -36,10 +37,9 @@ pub struct Prepared {
 
 fn filter_slot(f: Filter) -> usize {
     match f {
-        Filter::Nearest => 0,
-        Filter::Trilinear => 1,
-        Filter::CatmullRom => 2,
-        Filter::BSpline => 3,
+        Filter::Nearest | Filter::Trilinear => 0,
+        Filter::CatmullRom => 1,
+        Filter::BSpline => 2,
     }
 }
 

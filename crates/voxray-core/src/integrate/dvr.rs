@@ -147,8 +147,7 @@ pub fn integrate_dvr<T: Voxel>(
     // `value` is the reconstructed value at the midpoint when the caller sampled it already
     // (a batch), which the tabulated path uses.
     let tabulated = p.table.filter(|_| p.classification == Classification::Post);
-    let sample = |k: usize, value: Option<f32>| -> Option<(f32, [f32; 3], f32)> {
-        let (t, len) = segs.get(k);
+    let sample = |(t, len): (f32, f32), value: Option<f32>| -> Option<(f32, [f32; 3], f32)> {
         if !(len > 0.0) {
             return None;
         }
@@ -202,20 +201,22 @@ pub fn integrate_dvr<T: Voxel>(
             // order; a batch may run a few samples past early termination, unused.
             const BATCH: usize = 16;
             let mut qs = [[0.0f32; 3]; BATCH];
+            let mut seg = [(0.0f32, 0.0f32); BATCH];
             let mut vs = [0.0f32; BATCH];
             let mut run = |ka: usize, kb: usize| -> bool {
                 let mut k0 = ka;
                 while k0 < kb {
                     let m = (kb - k0).min(BATCH);
                     let batched = tabulated.is_some();
+                    for (i, sg) in seg[..m].iter_mut().enumerate() {
+                        *sg = segs.get(k0 + i);
+                        qs[i] = ray.at(sg.0);
+                    }
                     if batched {
-                        for (i, q) in qs[..m].iter_mut().enumerate() {
-                            *q = ray.at(segs.get(k0 + i).0);
-                        }
                         s.sample_batch(&qs[..m], &mut vs[..m]);
                     }
                     for (i, &v) in vs[..m].iter().enumerate() {
-                        let Some((alpha, rgb, t)) = sample(k0 + i, batched.then_some(v)) else { continue };
+                        let Some((alpha, rgb, t)) = sample(seg[i], batched.then_some(v)) else { continue };
                         depth = depth.min(t);
                         if emission {
                             for (ci, x) in c.iter_mut().zip(rgb) {
@@ -285,7 +286,7 @@ pub fn integrate_dvr<T: Voxel>(
             }
             for &(ka, kb) in ranges.iter().rev() {
                 for k in (ka..kb).rev() {
-                    let Some((alpha, rgb, t)) = sample(k, None) else { continue };
+                    let Some((alpha, rgb, t)) = sample(segs.get(k), None) else { continue };
                     depth = depth.min(t);
                     if emission {
                         for (ci, x) in c.iter_mut().zip(rgb) {

@@ -22,7 +22,7 @@ os.environ.setdefault("VTK_DEFAULT_OPENGL_WINDOW", "vtkOSOpenGLRenderWindow")
 import vtk  # noqa: E402  (benchmark-only dependency; after the window choice)
 from vtk.util import numpy_support  # noqa: E402
 
-from .bench import PHONG, _shift  # noqa: E402,F401
+from .bench import PHONG  # noqa: E402
 
 _VTK_TYPES = {
     "uint8": vtk.VTK_UNSIGNED_CHAR,

@@ -290,7 +290,7 @@ fn validate(volume_geom: &Geometry, st: &RenderSettings, classifier: Option<&Cla
 /// widened by Catmull–Rom's overshoot.
 fn prepared_sample_range<T: Voxel>(p: &Prepared, v: &Volume<'_, T>, filter: Filter) -> Option<(f32, f32)> {
     let (lo, hi) = p.value_range(v).0?;
-    let o = if filter == Filter::CatmullRom { (1.25f64.powi(3) - 1.0) / 2.0 * (hi - lo) } else { 0.0 };
+    let o = filter.overshoot() as f64 * (hi - lo);
     Some(((lo - o) as f32, (hi + o) as f32))
 }
 

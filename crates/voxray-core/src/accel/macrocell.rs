@@ -20,7 +20,7 @@ pub struct MacroGrid {
     cells: [usize; 3],
     min: Vec<f32>,
     max: Vec<f32>,
-    /// Catmull–Rom overshoots its taps by up to (1.25³ − 1)/2 of their range.
+    /// How far the filter's samples leave their taps' range (`Filter::overshoot`).
     overshoot: f32,
 }
 
@@ -32,7 +32,7 @@ impl MacroGrid {
             Filter::Nearest | Filter::Trilinear => 0usize,
             Filter::CatmullRom | Filter::BSpline => 1,
         };
-        let overshoot = if filter == Filter::CatmullRom { (1.25f32.powi(3) - 1.0) / 2.0 } else { 0.0 };
+        let overshoot = filter.overshoot();
         let span = |c: usize, axis: usize| {
             let lo = (c * MACROCELL).saturating_sub(r);
             let hi = (c * MACROCELL + MACROCELL + r).min(n[axis] - 1);

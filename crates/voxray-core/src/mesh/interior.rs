@@ -14,21 +14,22 @@
 //! one piece of the 3D region exactly when they share a corner (its vertical edge stays inside
 //! the region between them).
 
-/// Union–find over a few dozen nodes.
-struct Dsu<const N: usize>([u8; N]);
+/// Union–find over a few dozen nodes (a cell's corners, or its slices' corners); the root is
+/// always the smallest node of a set.
+pub(super) struct Dsu<const N: usize>([u8; N]);
 
 impl<const N: usize> Dsu<N> {
-    fn new() -> Self {
+    pub(super) fn new() -> Self {
         Dsu(std::array::from_fn(|i| i as u8))
     }
-    fn find(&mut self, mut i: usize) -> usize {
+    pub(super) fn find(&mut self, mut i: usize) -> usize {
         while self.0[i] as usize != i {
             self.0[i] = self.0[self.0[i] as usize];
             i = self.0[i] as usize;
         }
         i
     }
-    fn union(&mut self, a: usize, b: usize) {
+    pub(super) fn union(&mut self, a: usize, b: usize) {
         let (a, b) = (self.find(a), self.find(b));
         if a != b {
             self.0[a.max(b)] = a.min(b) as u8;

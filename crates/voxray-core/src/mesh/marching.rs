@@ -20,7 +20,7 @@ use rayon::prelude::*;
 /// Per z-slab of cells: triangles and the centre vertices (index space) they add.
 type SlabTriangles = (Vec<[u32; 3]>, Vec<[f32; 3]>);
 
-use super::interior::{diagonal_joined, interior_join};
+use super::interior::{diagonal_joined, interior_join, Dsu};
 use super::Mesh;
 use crate::error::{invalid, Result};
 use crate::gradient::{GradientFrame, GradientScheme, GradientSource};
@@ -384,20 +384,10 @@ pub fn marching_cubes<T: Voxel>(volume: &Volume<'_, T>, iso: f32, closed: bool) 
                     next.fill(usize::MAX);
                     // corners joined on the cell's boundary: along edges, and across an
                     // ambiguous face as its decider says
-                    let mut region: [usize; 8] = std::array::from_fn(|c| c);
-                    fn root(r: &mut [usize; 8], mut i: usize) -> usize {
-                        while r[i] != i {
-                            i = r[i];
-                        }
-                        i
-                    }
-                    let join = |r: &mut [usize; 8], a: usize, b: usize| {
-                        let (a, b) = (root(r, a), root(r, b));
-                        r[a.max(b)] = a.min(b);
-                    };
+                    let mut region = Dsu::<8>::new();
                     for (a, b) in EDGES {
                         if pos[a] == pos[b] {
-                            join(&mut region, a, b);
+                            region.union(a, b);
                         }
                     }
                     for face in FACES {
@@ -440,12 +430,12 @@ pub fn marching_cubes<T: Voxel>(volume: &Volume<'_, T>, iso: f32, closed: bool) 
                                 } else {
                                     (face[1], face[3])
                                 };
-                                join(&mut region, a, b);
+                                region.union(a, b);
                             }
                             _ => unreachable!("a face has 0, 2 or 4 crossings"),
                         }
                     }
-                    let region: [usize; 8] = std::array::from_fn(|c| root(&mut region, c));
+                    let region: [usize; 8] = std::array::from_fn(|c| region.find(c));
                     // follow the loops (at most four: each has three edges or more)
                     let mut loops = [Loop::default(); 4];
                     let mut nl = 0;

@@ -57,6 +57,16 @@ impl Filter {
         }
     }
 
+    /// How far a sample can leave the range of the voxels it reads, as a fraction of that
+    /// range: Catmull–Rom's negative lobes overshoot by up to (1.25³ − 1)/2; the other filters
+    /// have non-negative weights and never leave it.
+    pub fn overshoot(self) -> f32 {
+        match self {
+            Filter::CatmullRom => (1.25f32.powi(3) - 1.0) / 2.0,
+            _ => 0.0,
+        }
+    }
+
     /// Taps along one axis at continuous index `t`: (indices, weights, count). Indices may lie
     /// outside the grid; the sampler clamps them.
     #[inline(always)]

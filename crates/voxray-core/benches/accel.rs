@@ -2,7 +2,7 @@
 //! a transfer-function edit costs), and walking it along rays (the DDA).
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
 use std::hint::black_box;
-use voxray_core::accel::MacroGrid;
+use voxray_core::accel::{EmptySpace, MacroGrid};
 use voxray_core::sampler::Filter;
 
 mod common;
@@ -14,6 +14,11 @@ fn macrocells(c: &mut Criterion) {
     g.bench_function("build", |b| b.iter(|| MacroGrid::build(black_box(&v), Filter::Trilinear)));
     let grid = MacroGrid::build(&v, Filter::Trilinear);
     g.bench_function("classify (a TF change)", |b| b.iter(|| grid.classify(black_box(&cls))));
+    let empty = grid.classify(&cls);
+    g.bench_function("leap distances (a TF change)", |b| {
+        b.iter(|| EmptySpace::new(grid.cells(), black_box(&empty)))
+    });
+    let space = EmptySpace::new(grid.cells(), &empty);
     let rays: Vec<([f32; 3], [f32; 3])> = common::ray_positions(256, 4096 * 256)
         .chunks(256)
         .map(|c| {
@@ -34,6 +39,18 @@ fn macrocells(c: &mut Criterion) {
                 });
             }
             cells
+        })
+    });
+    g.bench_function("runs (DDA leaping over empty space, per ray)", |b| {
+        b.iter(|| {
+            let mut runs = 0usize;
+            for (q0, dq) in &rays {
+                grid.runs(*q0, *dq, 0.0, 255.0, &space, |_, _| {
+                    runs += 1;
+                    true
+                });
+            }
+            runs
         })
     });
     g.finish();

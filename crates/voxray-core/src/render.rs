@@ -5,7 +5,7 @@
 
 use rayon::prelude::*;
 
-use crate::accel::Prepared;
+use crate::accel::{EmptySpace, Prepared};
 use crate::camera::{Camera, CameraFrame, Ray};
 use crate::classify::{Classification, Classifier, OpticalTable};
 use crate::error::{invalid, Error, Result};
@@ -382,13 +382,16 @@ pub fn render_prepared<T: Voxel>(
     };
     let params = DvrParams { table: table.as_ref(), ..params };
     let empty = match (grid, classifier, st.mode) {
-        (Some(g), Some(c), Mode::Dvr) => Some(match &table {
-            Some(t) => g.classify_with(|a, b| t.is_transparent(a, b)),
-            None => g.classify(c),
-        }),
+        (Some(g), Some(c), Mode::Dvr) => Some(EmptySpace::new(
+            g.cells(),
+            &match &table {
+                Some(t) => g.classify_with(|a, b| t.is_transparent(a, b)),
+                None => g.classify(c),
+            },
+        )),
         _ => None,
     };
-    let skip = grid.zip(empty.as_deref());
+    let skip = grid.zip(empty.as_ref());
     let iso = IsoParams {
         surfaces: &st.surfaces,
         shading: st.shading,

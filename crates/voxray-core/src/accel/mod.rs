@@ -7,10 +7,15 @@
 //! misses the iso-value). Skipped samples are exactly those that would have contributed
 //! nothing, so an image with skipping is bit-identical to one without.
 //!
+//! [`EmptySpace`] turns that classification into leap distances, so that a ray crosses a
+//! stretch of empty cells in one step instead of one DDA step per cell.
+//!
 //! [`Prepared`] keeps a volume's structures across renders (built on first use).
 
+mod leap;
 mod macrocell;
 mod prepared;
 
+pub use leap::EmptySpace;
 pub use macrocell::{MacroGrid, MACROCELL};
 pub use prepared::Prepared;

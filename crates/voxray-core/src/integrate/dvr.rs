@@ -1,7 +1,7 @@
 //! Direct volume rendering: the emission–absorption integral, absorption-only and emission-only.
 
 use super::{IndexRay, Segments};
-use crate::accel::MacroGrid;
+use crate::accel::{EmptySpace, MacroGrid};
 use crate::classify::OpticalTable;
 use crate::classify::{Classification, Classifier, Optical};
 use crate::gradient::GradientSource;
@@ -119,15 +119,15 @@ fn shading_terms<T: Voxel>(s: &Sampler<'_, T>, p: &DvrParams<'_>, q: [f32; 3], v
     (1.0 + w * (diff - 1.0), w * spec)
 }
 
-/// Empty-space skipping: a macrocell grid and its transparency flags for the current TF.
-pub type Skip<'a> = Option<(&'a MacroGrid, &'a [bool])>;
+/// Empty-space skipping: a macrocell grid and its leap distances for the current TF.
+pub type Skip<'a> = Option<(&'a MacroGrid, &'a EmptySpace)>;
 
 /// Integrates one ray; returns premultiplied RGB and the accumulated opacity A (no
 /// background), and the depth (world mm) of the first sample that contributes (`inf` if none).
 /// `view` is the unit vector toward the viewer.
 ///
-/// With skipping, a 3D DDA over the macrocells yields the runs of cells that are not empty,
-/// and only the samples inside those runs (widened by a hair, so rounding never drops one)
+/// With skipping, a 3D DDA over the macrocells, leaping over empty space, yields the runs of
+/// cells that are not empty, and only the samples inside those runs (widened by a hair, so rounding never drops one)
 /// are taken; everything else is known to be transparent, so the image is the same.
 pub fn integrate_dvr<T: Voxel>(
     s: &Sampler<'_, T>,
@@ -241,25 +241,11 @@ pub fn integrate_dvr<T: Voxel>(
                 None => {
                     run(0, segs.count());
                 }
-                Some((g, empty)) => {
-                    let mut start: Option<f32> = None;
-                    let mut going = true;
-                    g.walk(ray.q0, ray.dq, ray.t0, ray.t1, |ta, tb, cell| {
-                        if empty[cell] {
-                            if let Some(t) = start.take() {
-                                let (ka, kb) = range_of(t, ta);
-                                going = run(ka, kb);
-                            }
-                        } else if start.is_none() {
-                            start = Some(ta);
-                        }
-                        let _ = tb;
-                        going
+                Some((g, space)) => {
+                    g.runs(ray.q0, ray.dq, ray.t0, ray.t1, space, |ta, tb| {
+                        let (ka, kb) = range_of(ta, tb);
+                        run(ka, kb)
                     });
-                    if let (true, Some(t)) = (going, start) {
-                        let (ka, kb) = range_of(t, ray.t1);
-                        run(ka, kb);
-                    }
                 }
             }
         }
@@ -267,22 +253,10 @@ pub fn integrate_dvr<T: Voxel>(
             let mut ranges: Vec<(usize, usize)> = Vec::new();
             match skip {
                 None => ranges.push((0, segs.count())),
-                Some((g, empty)) => {
-                    let mut start: Option<f32> = None;
-                    g.walk(ray.q0, ray.dq, ray.t0, ray.t1, |ta, _, cell| {
-                        if empty[cell] {
-                            if let Some(t) = start.take() {
-                                ranges.push(range_of(t, ta));
-                            }
-                        } else if start.is_none() {
-                            start = Some(ta);
-                        }
-                        true
-                    });
-                    if let Some(t) = start {
-                        ranges.push(range_of(t, ray.t1));
-                    }
-                }
+                Some((g, space)) => g.runs(ray.q0, ray.dq, ray.t0, ray.t1, space, |ta, tb| {
+                    ranges.push(range_of(ta, tb));
+                    true
+                }),
             }
             for &(ka, kb) in ranges.iter().rev() {
                 for k in (ka..kb).rev() {

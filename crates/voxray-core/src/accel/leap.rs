@@ -1,0 +1,287 @@
+//! Empty-space leaping: how far each empty macrocell is from anything visible.
+//!
+//! A DDA visits every macrocell a ray crosses, and in the air around a scan that is most of
+//! them: the profile of a bone+skin frame spent more time stepping through empty cells than
+//! sampling. So after classifying the grid for a transfer function, each cell gets its
+//! Chebyshev (L∞) distance, in cells, to the nearest cell that is not empty. A ray inside an
+//! empty cell at distance `d` is inside a cube of `(2d − 1)³` empty cells centred on it, and
+//! jumps straight to where it leaves that cube: one slab test instead of up to `d − 1` DDA
+//! steps per axis. Only the empty cells are jumped, so the runs of visible cells, and with
+//! them the image, are those of the plain walk.
+//!
+//! One byte per macrocell (distances saturate at 255), so 1/512 byte per voxel; recomputed on
+//! every transfer-function change with three separable passes, each linear in the cells times
+//! the distances found (milliseconds for the ankle CT's 78 000 cells).
+
+use rayon::prelude::*;
+
+use super::{MacroGrid, MACROCELL};
+
+/// Per macrocell, 0 where a sample may be visible, else the L∞ distance in cells to the
+/// nearest such cell (saturating at 255; cells past the grid's faces count as empty).
+#[derive(Debug, Clone)]
+pub struct EmptySpace {
+    cells: [usize; 3],
+    dist: Vec<u8>,
+}
+
+/// Far enough that no grid has it: stands for "no visible cell on this line".
+const FAR: u16 = u16::MAX;
+
+impl EmptySpace {
+    /// From one flag per cell (true: empty), laid out as the grid's cells.
+    pub fn new(cells: [usize; 3], empty: &[bool]) -> Self {
+        let [nx, ny, nz] = cells;
+        assert_eq!(empty.len(), nx * ny * nz);
+        // x: the 1D distance along each row, by a forward and a backward sweep
+        let mut d: Vec<u16> = vec![FAR; empty.len()];
+        d.par_chunks_mut(nx).zip(empty.par_chunks(nx)).for_each(|(row, e)| {
+            let mut last = FAR;
+            for (x, v) in row.iter_mut().enumerate() {
+                last = if e[x] { last.saturating_add(1) } else { 0 };
+                *v = last;
+            }
+            last = FAR;
+            for v in row.iter_mut().rev() {
+                last = if *v == 0 { 0 } else { last.saturating_add(1).min(*v) };
+                *v = last;
+            }
+        });
+        // y, then z: g(p) = min over q on the line through p of max(|p − q|, f(q)). The search
+        // stops at the distance found so far, so the cost follows the distances.
+        let pass = |f: &[u16], stride: usize, len: usize, p: usize, along: usize| -> u16 {
+            let mut best = f[p];
+            let mut r = 1usize;
+            // (past both ends of the line nothing is left to find)
+            while r < (best as usize).min(len.max(along + 1)) {
+                if along >= r {
+                    best = best.min(f[p - r * stride].max(r as u16));
+                }
+                if along + r < len {
+                    best = best.min(f[p + r * stride].max(r as u16));
+                }
+                r += 1;
+            }
+            best
+        };
+        let g: Vec<u16> = (0..d.len()).into_par_iter().map(|i| pass(&d, nx, ny, i, (i / nx) % ny)).collect();
+        let h: Vec<u16> =
+            (0..g.len()).into_par_iter().map(|i| pass(&g, nx * ny, nz, i, i / (nx * ny))).collect();
+        EmptySpace { cells, dist: h.into_iter().map(|v| v.min(255) as u8).collect() }
+    }
+
+    /// The distances, one per macrocell in the grid's order.
+    pub fn dist(&self) -> &[u8] {
+        &self.dist
+    }
+
+    /// Whether macrocell `i` is empty.
+    #[inline(always)]
+    pub fn is_empty(&self, i: usize) -> bool {
+        self.dist[i] > 0
+    }
+
+    /// Bytes this structure holds.
+    pub fn nbytes(&self) -> usize {
+        self.dist.len()
+    }
+
+    pub fn cells(&self) -> [usize; 3] {
+        self.cells
+    }
+}
+
+impl MacroGrid {
+    /// The runs of consecutive non-empty macrocells that the ray `q0 + t·dq` crosses for `t`
+    /// in `[t0, t1]`, front to back, as `visit(t_enter, t_exit)`; stops early when `visit`
+    /// returns false. The same runs as [`walk`](Self::walk) gives, with empty stretches
+    /// jumped by their leap distance.
+    #[inline]
+    pub fn runs(
+        &self,
+        q0: [f32; 3],
+        dq: [f32; 3],
+        t0: f32,
+        t1: f32,
+        space: &EmptySpace,
+        mut visit: impl FnMut(f32, f32) -> bool,
+    ) {
+        debug_assert_eq!(space.cells, self.cells());
+        let cells = self.cells();
+        let m = MACROCELL as f32;
+        let inv = [1.0 / dq[0], 1.0 / dq[1], 1.0 / dq[2]];
+        let cell_at = |t: f32| {
+            let mut c = [0usize; 3];
+            for k in 0..3 {
+                let q = q0[k] + t * dq[k];
+                c[k] = ((q.max(0.0) / m) as usize).min(cells[k] - 1);
+            }
+            c
+        };
+        // the time the ray crosses plane `i · MACROCELL` of axis k
+        let plane = |k: usize, i: usize| ((i * MACROCELL) as f32 - q0[k]) * inv[k];
+        // the next crossing out of cell `ck` along axis k, past which lies cell ck ± 1
+        let next = |k: usize, ck: usize| -> f32 {
+            if dq[k] > 0.0 && ck + 1 < cells[k] {
+                plane(k, ck + 1)
+            } else if dq[k] < 0.0 && ck > 0 {
+                plane(k, ck)
+            } else {
+                f32::INFINITY
+            }
+        };
+        let mut c = cell_at(t0);
+        let mut tn = [next(0, c[0]), next(1, c[1]), next(2, c[2])];
+        let mut t = t0;
+        let mut start: Option<f32> = None;
+        loop {
+            let cell = (c[2] * cells[1] + c[1]) * cells[0] + c[0];
+            let d = space.dist[cell] as usize;
+            if d == 0 {
+                start.get_or_insert(t);
+            } else {
+                if let Some(s) = start.take() {
+                    if !visit(s, t) {
+                        return;
+                    }
+                }
+                if d >= 2 {
+                    // leave the cube of cells within d − 1 of this one (open where it meets
+                    // the grid's faces, whose cells reach to infinity)
+                    let r = d - 1;
+                    let mut out = f32::INFINITY;
+                    for k in 0..3 {
+                        let tk = if dq[k] > 0.0 && c[k] + r + 1 < cells[k] {
+                            plane(k, c[k] + r + 1)
+                        } else if dq[k] < 0.0 && c[k] > r {
+                            plane(k, c[k] - r)
+                        } else {
+                            f32::INFINITY
+                        };
+                        out = out.min(tk);
+                    }
+                    if out >= t1 {
+                        return;
+                    }
+                    if out > t {
+                        // land on the cube's face: in its last cell or the first one past it
+                        t = out;
+                        c = cell_at(t);
+                        tn = [next(0, c[0]), next(1, c[1]), next(2, c[2])];
+                        continue;
+                    }
+                }
+            }
+            let axis = if tn[0] <= tn[1] && tn[0] <= tn[2] {
+                0
+            } else if tn[1] <= tn[2] {
+                1
+            } else {
+                2
+            };
+            let texit = tn[axis].max(t);
+            if texit >= t1 {
+                break;
+            }
+            t = texit;
+            if dq[axis] > 0.0 {
+                c[axis] += 1;
+            } else {
+                c[axis] -= 1;
+            }
+            tn[axis] = next(axis, c[axis]);
+        }
+        if let Some(s) = start {
+            visit(s, t1);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sampler::Filter;
+    use crate::volume::{Geometry, Volume};
+
+    fn lcg(seed: &mut u32) -> f32 {
+        *seed = seed.wrapping_mul(1664525).wrapping_add(1013904223);
+        (*seed >> 8) as f32 / (1u32 << 24) as f32
+    }
+
+    #[test]
+    fn distances_are_the_chebyshev_distance_to_the_nearest_visible_cell() {
+        let mut seed = 3u32;
+        for &(cells, p) in
+            &[([7usize, 5, 6], 0.05f32), ([13, 4, 9], 0.01), ([9, 9, 9], 0.0), ([6, 7, 3], 0.5)]
+        {
+            let empty: Vec<bool> = (0..cells[0] * cells[1] * cells[2]).map(|_| lcg(&mut seed) >= p).collect();
+            let s = EmptySpace::new(cells, &empty);
+            let idx = |x: usize, y: usize, z: usize| (z * cells[1] + y) * cells[0] + x;
+            for z in 0..cells[2] {
+                for y in 0..cells[1] {
+                    for x in 0..cells[0] {
+                        let mut best = 255usize;
+                        for (i, &e) in empty.iter().enumerate() {
+                            if !e {
+                                let (qx, qy, qz) =
+                                    (i % cells[0], (i / cells[0]) % cells[1], i / (cells[0] * cells[1]));
+                                let d = x.abs_diff(qx).max(y.abs_diff(qy)).max(z.abs_diff(qz));
+                                best = best.min(d);
+                            }
+                        }
+                        assert_eq!(s.dist()[idx(x, y, z)] as usize, best, "{cells:?} p {p} at {x} {y} {z}");
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn leaping_gives_the_runs_of_the_plain_walk() {
+        let g = Geometry::unit([61, 47, 53]);
+        let v = Volume::from_fn(g, |x, _, _| x as f32);
+        let grid = MacroGrid::build(&v, Filter::Trilinear);
+        let cells = grid.cells();
+        let n = cells[0] * cells[1] * cells[2];
+        let mut seed = 11u32;
+        for trial in 0..60 {
+            // a few blobs of visible cells, or scattered ones, or none
+            let p = [0.0f32, 0.02, 0.1, 0.4][trial % 4];
+            let empty: Vec<bool> = (0..n).map(|_| lcg(&mut seed) >= p).collect();
+            let space = EmptySpace::new(cells, &empty);
+            for _ in 0..300 {
+                let q0 = [lcg(&mut seed) * 60.0, lcg(&mut seed) * 46.0, lcg(&mut seed) * 52.0];
+                let mut dq = [lcg(&mut seed) - 0.5, lcg(&mut seed) - 0.5, lcg(&mut seed) - 0.5];
+                if lcg(&mut seed) < 0.2 {
+                    dq[(lcg(&mut seed) * 3.0) as usize % 3] = 0.0;
+                }
+                let (t0, t1) = (lcg(&mut seed) * 5.0, 40.0 + lcg(&mut seed) * 100.0);
+                let mut plain: Vec<(f32, f32)> = Vec::new();
+                let mut start = None;
+                grid.walk(q0, dq, t0, t1, |a, _, c| {
+                    if empty[c] {
+                        if let Some(s) = start.take() {
+                            plain.push((s, a));
+                        }
+                    } else {
+                        start.get_or_insert(a);
+                    }
+                    true
+                });
+                if let Some(s) = start {
+                    plain.push((s, t1));
+                }
+                let mut leapt = Vec::new();
+                grid.runs(q0, dq, t0, t1, &space, |a, b| {
+                    leapt.push((a, b));
+                    true
+                });
+                assert_eq!(plain.len(), leapt.len(), "{q0:?} {dq:?}: {plain:?} vs {leapt:?}");
+                for (a, b) in plain.iter().zip(&leapt) {
+                    let tol = 1e-4 * (1.0 + a.0.abs().max(a.1.abs()));
+                    assert!((a.0 - b.0).abs() <= tol && (a.1 - b.1).abs() <= tol, "{a:?} vs {b:?}");
+                }
+            }
+        }
+    }
+}

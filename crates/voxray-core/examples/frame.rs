@@ -1,7 +1,8 @@
 //! Renders one scene repeatedly and prints ms per frame: a harness for profilers (perf,
 //! callgrind). `cargo run --release --example frame -- RAW NX NY NZ MODE [FRAMES [STEP]]` with
 //! an int16 little-endian raw file (1 mm voxels) holding CT in HU, or a uint8 one holding
-//! HU / 8 + 128 (the bench's phantom); MODE is dvr, dvr-shaded, mip or iso.
+//! HU / 8 + 128 (the bench's phantom); MODE is dvr, dvr-shaded, dvr-empty (a transparent TF:
+//! what the rays cost without samples), mip or iso.
 use std::time::Instant;
 
 use voxray_core::accel::Prepared;
@@ -45,12 +46,17 @@ fn run<T: voxray_core::volume::Voxel>(vol: &Volume<'_, T>, a: &[String], hu: imp
         ],
         vec![(-1024.0, 0.0), (150.0, 0.0), (350.0, 0.35), (800.0, 0.75), (3071.0, 0.9)],
     );
-    let cls = Classifier::new(vec![skin, bone], 1.0).unwrap();
+    let cls = if a[5] == "dvr-empty" {
+        Classifier::new(vec![tf(vec![(-1024.0, [0.0; 3])], vec![(-1024.0, 0.0), (3071.0, 0.0)])], 1.0)
+            .unwrap()
+    } else {
+        Classifier::new(vec![skin, bone], 1.0).unwrap()
+    };
     let cam = Camera::orbit(vol.geometry(), 20.0, -60.0, 0.0, 1.5, true).unwrap();
     let step = a.get(7).map_or(0.5, |s| s.parse().unwrap());
     let mut st = RenderSettings { width: 512, height: 512, step: Some(step), ..Default::default() };
     match a[5].as_str() {
-        "dvr" => {}
+        "dvr" | "dvr-empty" => {}
         "dvr-shaded" => st.shading = Shading::phong(),
         "mip" => st.mode = Mode::Projection(ProjectionKind::Max),
         "iso" => {

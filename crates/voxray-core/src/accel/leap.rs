@@ -15,7 +15,10 @@
 
 use rayon::prelude::*;
 
-use super::{MacroGrid, MACROCELL};
+use super::{MacroGrid, Visit};
+
+/// Rungs of a projection's [`Ladder`].
+const RUNGS: usize = 16;
 
 /// Per macrocell, 0 where a sample may be visible, else the L∞ distance in cells to the
 /// nearest such cell (saturating at 255; cells past the grid's faces count as empty).
@@ -91,6 +94,63 @@ impl EmptySpace {
     }
 }
 
+/// Leap distances for the intensity projections, at a ladder of thresholds.
+///
+/// For MIP a cell is of no interest once the ray's running maximum reaches the cell's upper
+/// bound, which changes along every ray; so distances are kept for 16 thresholds (quantiles
+/// of the cells' bounds), and a ray whose running maximum has passed threshold θ leaps with
+/// the distances to the nearest cell whose bound exceeds θ: every cell it jumps has a bound
+/// ≤ θ ≤ the running maximum. MinIP mirrors it with the lower bounds. Built once per volume
+/// (it depends on the voxels only): 16 bytes per macrocell, 1/32 byte per voxel.
+#[derive(Debug, Clone)]
+pub struct Ladder {
+    /// Ascending.
+    thresholds: Vec<f32>,
+    rungs: Vec<EmptySpace>,
+    max: bool,
+}
+
+impl Ladder {
+    /// For MIP (`max`) or MinIP.
+    pub fn new(grid: &MacroGrid, max: bool) -> Self {
+        let n = grid.cell_count();
+        let bound = |i: usize| if max { grid.range(i).1 } else { grid.range(i).0 };
+        let mut v: Vec<f32> = (0..n).map(bound).filter(|x| x.is_finite()).collect();
+        v.sort_unstable_by(f32::total_cmp);
+        let mut thresholds: Vec<f32> =
+            (1..=RUNGS).filter_map(|l| v.get(l * v.len() / (RUNGS + 1)).copied()).collect();
+        thresholds.dedup();
+        let rungs = thresholds
+            .iter()
+            .map(|&th| {
+                // of no interest: every sample ≤ θ (MIP) or ≥ θ (MinIP); NaN-only cells too
+                let empty: Vec<bool> =
+                    (0..n).map(|i| if max { !(bound(i) > th) } else { !(bound(i) < th) }).collect();
+                EmptySpace::new(grid.cells(), &empty)
+            })
+            .collect();
+        Ladder { thresholds, rungs, max }
+    }
+
+    /// The distances for a running extreme `best`: the highest threshold `best` has reached
+    /// (MIP) or the lowest (MinIP); `None` before the first.
+    #[inline]
+    pub fn at(&self, best: f32) -> Option<&EmptySpace> {
+        if self.max {
+            let i = self.thresholds.partition_point(|&th| th <= best);
+            i.checked_sub(1).map(|i| &self.rungs[i])
+        } else {
+            let i = self.thresholds.partition_point(|&th| th < best);
+            self.rungs.get(i)
+        }
+    }
+
+    /// Bytes this structure holds.
+    pub fn nbytes(&self) -> usize {
+        self.rungs.iter().map(|r| r.nbytes()).sum::<usize>() + 4 * self.thresholds.len()
+    }
+}
+
 impl MacroGrid {
     /// The runs of consecutive non-empty macrocells that the ray `q0 + t·dq` crosses for `t`
     /// in `[t0, t1]`, front to back, as `visit(t_enter, t_exit)`; stops early when `visit`
@@ -107,91 +167,23 @@ impl MacroGrid {
         mut visit: impl FnMut(f32, f32) -> bool,
     ) {
         debug_assert_eq!(space.cells, self.cells());
-        let cells = self.cells();
-        let m = MACROCELL as f32;
-        let inv = [1.0 / dq[0], 1.0 / dq[1], 1.0 / dq[2]];
-        let cell_at = |t: f32| {
-            let mut c = [0usize; 3];
-            for k in 0..3 {
-                let q = q0[k] + t * dq[k];
-                c[k] = ((q.max(0.0) / m) as usize).min(cells[k] - 1);
-            }
-            c
-        };
-        // the time the ray crosses plane `i · MACROCELL` of axis k
-        let plane = |k: usize, i: usize| ((i * MACROCELL) as f32 - q0[k]) * inv[k];
-        // the next crossing out of cell `ck` along axis k, past which lies cell ck ± 1
-        let next = |k: usize, ck: usize| -> f32 {
-            if dq[k] > 0.0 && ck + 1 < cells[k] {
-                plane(k, ck + 1)
-            } else if dq[k] < 0.0 && ck > 0 {
-                plane(k, ck)
-            } else {
-                f32::INFINITY
-            }
-        };
-        let mut c = cell_at(t0);
-        let mut tn = [next(0, c[0]), next(1, c[1]), next(2, c[2])];
-        let mut t = t0;
         let mut start: Option<f32> = None;
-        loop {
-            let cell = (c[2] * cells[1] + c[1]) * cells[0] + c[0];
+        let mut going = true;
+        self.walk_leaping(q0, dq, t0, t1, |ta, _, cell| {
             let d = space.dist[cell] as usize;
             if d == 0 {
-                start.get_or_insert(t);
-            } else {
-                if let Some(s) = start.take() {
-                    if !visit(s, t) {
-                        return;
-                    }
-                }
-                if d >= 2 {
-                    // leave the cube of cells within d − 1 of this one (open where it meets
-                    // the grid's faces, whose cells reach to infinity)
-                    let r = d - 1;
-                    let mut out = f32::INFINITY;
-                    for k in 0..3 {
-                        let tk = if dq[k] > 0.0 && c[k] + r + 1 < cells[k] {
-                            plane(k, c[k] + r + 1)
-                        } else if dq[k] < 0.0 && c[k] > r {
-                            plane(k, c[k] - r)
-                        } else {
-                            f32::INFINITY
-                        };
-                        out = out.min(tk);
-                    }
-                    if out >= t1 {
-                        return;
-                    }
-                    if out > t {
-                        // land on the cube's face: in its last cell or the first one past it
-                        t = out;
-                        c = cell_at(t);
-                        tn = [next(0, c[0]), next(1, c[1]), next(2, c[2])];
-                        continue;
-                    }
+                start.get_or_insert(ta);
+                return Visit::Next;
+            }
+            if let Some(s) = start.take() {
+                if !visit(s, ta) {
+                    going = false;
+                    return Visit::Stop;
                 }
             }
-            let axis = if tn[0] <= tn[1] && tn[0] <= tn[2] {
-                0
-            } else if tn[1] <= tn[2] {
-                1
-            } else {
-                2
-            };
-            let texit = tn[axis].max(t);
-            if texit >= t1 {
-                break;
-            }
-            t = texit;
-            if dq[axis] > 0.0 {
-                c[axis] += 1;
-            } else {
-                c[axis] -= 1;
-            }
-            tn[axis] = next(axis, c[axis]);
-        }
-        if let Some(s) = start {
+            Visit::Leap(d - 1)
+        });
+        if let (true, Some(s)) = (going, start) {
             visit(s, t1);
         }
     }

@@ -1,6 +1,10 @@
 //! The min–max macrocell grid.
 
+use std::sync::OnceLock;
+
 use rayon::prelude::*;
+
+use super::Ladder;
 
 use crate::classify::Classifier;
 use crate::sampler::Filter;
@@ -9,6 +13,17 @@ use crate::volume::{Volume, Voxel};
 /// Voxels per macrocell side. 8³ voxels per cell costs 8 bytes of min/max per 512 voxels
 /// (0.016 bytes per voxel) and still skips the air around most scans.
 pub const MACROCELL: usize = 8;
+
+/// What a walk does after visiting a cell.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Visit {
+    /// On to the next cell.
+    Next,
+    /// Jump out of the cube of cells within this Chebyshev distance (see
+    /// [`MacroGrid::walk_leaping`]).
+    Leap(usize),
+    Stop,
+}
 
 /// Value range of the voxels each macrocell's samples can read.
 ///
@@ -22,6 +37,8 @@ pub struct MacroGrid {
     max: Vec<f32>,
     /// How far the filter's samples leave their taps' range (`Filter::overshoot`).
     overshoot: f32,
+    /// The projections' leap ladders (MIP, MinIP), built on first use.
+    ladders: [OnceLock<Ladder>; 2],
 }
 
 impl MacroGrid {
@@ -77,16 +94,27 @@ impl MacroGrid {
             min.extend(a);
             max.extend(b);
         }
-        MacroGrid { cells, min, max, overshoot }
+        MacroGrid { cells, min, max, overshoot, ladders: Default::default() }
     }
 
     pub fn cells(&self) -> [usize; 3] {
         self.cells
     }
 
-    /// Bytes this structure holds.
+    /// Bytes this structure holds (with the ladders built so far).
     pub fn nbytes(&self) -> usize {
-        (self.min.len() + self.max.len()) * std::mem::size_of::<f32>()
+        let ladders: usize = self.ladders.iter().filter_map(|l| l.get()).map(|l| l.nbytes()).sum();
+        (self.min.len() + self.max.len()) * std::mem::size_of::<f32>() + ladders
+    }
+
+    /// Macrocells in all.
+    pub fn cell_count(&self) -> usize {
+        self.min.len()
+    }
+
+    /// The leap ladder for MIP (`max`) or MinIP, built on first use.
+    pub fn ladder(&self, max: bool) -> &Ladder {
+        self.ladders[usize::from(!max)].get_or_init(|| Ladder::new(self, max))
     }
 
     /// The flat index of the macrocell holding sample position `q` (continuous voxel index).
@@ -111,22 +139,54 @@ impl MacroGrid {
         t1: f32,
         mut visit: impl FnMut(f32, f32, usize) -> bool,
     ) {
-        let m = MACROCELL as f32;
-        let mut c = [0usize; 3];
-        for k in 0..3 {
-            let q = q0[k] + t0 * dq[k];
-            c[k] = ((q.max(0.0) / m) as usize).min(self.cells[k] - 1);
-        }
+        self.walk_leaping(
+            q0,
+            dq,
+            t0,
+            t1,
+            |a, b, cell| if visit(a, b, cell) { Visit::Next } else { Visit::Stop },
+        );
+    }
+
+    /// [`walk`](Self::walk), where `visit` may also answer [`Visit::Leap`]`(r)`: every cell
+    /// within Chebyshev distance `r` of this one is of no interest, and the walk jumps to
+    /// where the ray leaves that cube of cells (one slab test instead of up to `r` steps per
+    /// axis), visiting none of them.
+    #[inline(always)]
+    pub fn walk_leaping(
+        &self,
+        q0: [f32; 3],
+        dq: [f32; 3],
+        t0: f32,
+        t1: f32,
+        mut visit: impl FnMut(f32, f32, usize) -> Visit,
+    ) {
         let cells = self.cells;
+        let m = MACROCELL as f32;
+        let cell_at = |t: f32| {
+            let mut c = [0usize; 3];
+            for k in 0..3 {
+                let q = q0[k] + t * dq[k];
+                c[k] = ((q.max(0.0) / m) as usize).min(cells[k] - 1);
+            }
+            c
+        };
+        // (a product with the reciprocal is within an ulp of the quotient; callers' margins
+        // are far wider)
+        let inv = [1.0 / dq[0], 1.0 / dq[1], 1.0 / dq[2]];
+        // the time the ray crosses plane `i · MACROCELL` of axis k
+        let plane = |k: usize, i: usize| ((i * MACROCELL) as f32 - q0[k]) * inv[k];
+        // the crossing out of cell `ck` along axis k, into cell ck ± 1
         let next = |k: usize, ck: usize| -> f32 {
             if dq[k] > 0.0 && ck + 1 < cells[k] {
-                (((ck + 1) * MACROCELL) as f32 - q0[k]) / dq[k]
+                plane(k, ck + 1)
             } else if dq[k] < 0.0 && ck > 0 {
-                ((ck * MACROCELL) as f32 - q0[k]) / dq[k]
+                plane(k, ck)
             } else {
                 f32::INFINITY
             }
         };
+        let mut c = cell_at(t0);
         let mut tn = [next(0, c[0]), next(1, c[1]), next(2, c[2])];
         let mut t = t0;
         loop {
@@ -139,7 +199,36 @@ impl MacroGrid {
             };
             let texit = tn[axis].max(t);
             let cell = (c[2] * cells[1] + c[1]) * cells[0] + c[0];
-            if !visit(t, texit.min(t1), cell) || texit >= t1 {
+            match visit(t, texit.min(t1), cell) {
+                Visit::Stop => return,
+                Visit::Leap(r) if r > 0 => {
+                    // leave the cube of cells within r of this one (open where it meets the
+                    // grid's faces, whose cells reach to infinity)
+                    let mut out = f32::INFINITY;
+                    for k in 0..3 {
+                        let tk = if dq[k] > 0.0 && c[k] + r + 1 < cells[k] {
+                            plane(k, c[k] + r + 1)
+                        } else if dq[k] < 0.0 && c[k] > r {
+                            plane(k, c[k] - r)
+                        } else {
+                            f32::INFINITY
+                        };
+                        out = out.min(tk);
+                    }
+                    if out >= t1 {
+                        return;
+                    }
+                    if out > texit {
+                        // land on the cube's face: in its last cell or the first one past it
+                        t = out;
+                        c = cell_at(t);
+                        tn = [next(0, c[0]), next(1, c[1]), next(2, c[2])];
+                        continue;
+                    }
+                }
+                _ => {}
+            }
+            if texit >= t1 {
                 return;
             }
             t = texit;

@@ -16,6 +16,6 @@ mod leap;
 mod macrocell;
 mod prepared;
 
-pub use leap::EmptySpace;
-pub use macrocell::{MacroGrid, MACROCELL};
+pub use leap::{EmptySpace, Ladder};
+pub use macrocell::{MacroGrid, Visit, MACROCELL};
 pub use prepared::Prepared;

@@ -1,6 +1,6 @@
 //! Direct volume rendering: the emission–absorption integral, absorption-only and emission-only.
 
-use super::{IndexRay, Segments};
+use super::{for_each_batch, IndexRay, Segments, LANES};
 use crate::accel::{EmptySpace, MacroGrid};
 use crate::classify::OpticalTable;
 use crate::classify::{Classification, Classifier, Optical};
@@ -186,12 +186,13 @@ pub fn integrate_dvr<T: Voxel>(
     let mut depth = f32::INFINITY;
     let mut c = [0.0f32; 3];
     let mut a = 0.0f32;
-    // the runs of samples to take, as half-open index ranges, front to back
-    let margin = |t: f32| 1e-3f32.max(4e-6 * t.abs());
+    // the runs of samples to take, as half-open index ranges, front to back (each sample at
+    // most once: a range starts where the last one ended)
     let mut next_k = 0usize;
     let mut range_of = |ta: f32, tb: f32| -> (usize, usize) {
-        let ka = segs.lower(ta - margin(ta)).max(next_k);
-        let kb = segs.upper(tb + margin(tb)).max(ka);
+        let (ka, kb) = segs.span(ta, tb);
+        let ka = ka.max(next_k);
+        let kb = kb.max(ka);
         next_k = kb;
         (ka, kb)
     };
@@ -199,24 +200,17 @@ pub fn integrate_dvr<T: Voxel>(
         Compositing::FrontToBack => {
             // Samples are reconstructed a batch at a time (vectorised), then composited in
             // order; a batch may run a few samples past early termination, unused.
-            const BATCH: usize = 16;
-            let mut qs = [[0.0f32; 3]; BATCH];
-            let mut seg = [(0.0f32, 0.0f32); BATCH];
-            let mut vs = [0.0f32; BATCH];
+            let batched = tabulated.is_some();
             let mut run = |ka: usize, kb: usize| -> bool {
-                let mut k0 = ka;
-                while k0 < kb {
-                    let m = (kb - k0).min(BATCH);
-                    let batched = tabulated.is_some();
-                    for (i, sg) in seg[..m].iter_mut().enumerate() {
-                        *sg = segs.get(k0 + i);
-                        qs[i] = ray.at(sg.0);
-                    }
+                for_each_batch(&segs, ray, ka, kb, |m, seg, q| {
+                    let mut vs = [0.0f32; LANES];
                     if batched {
-                        s.sample_batch(&qs[..m], &mut vs[..m]);
+                        s.sample8(q, &mut vs);
                     }
-                    for (i, &v) in vs[..m].iter().enumerate() {
-                        let Some((alpha, rgb, t)) = sample(seg[i], batched.then_some(v)) else { continue };
+                    for i in 0..m {
+                        let Some((alpha, rgb, t)) = sample(seg[i], batched.then_some(vs[i])) else {
+                            continue;
+                        };
                         depth = depth.min(t);
                         if emission {
                             for (ci, x) in c.iter_mut().zip(rgb) {
@@ -233,9 +227,8 @@ pub fn integrate_dvr<T: Voxel>(
                             return false;
                         }
                     }
-                    k0 += m;
-                }
-                true
+                    true
+                })
             };
             match skip {
                 None => {

@@ -32,3 +32,40 @@ impl IndexRay {
         [self.q0[0] + t * self.dq[0], self.q0[1] + t * self.dq[1], self.q0[2] + t * self.dq[2]]
     }
 }
+
+/// Lanes in a batch of samples: one AVX2 register of f32.
+pub const LANES: usize = 8;
+
+/// Segments `ka..kb` of `ray`, [`LANES`] at a time: calls `f(m, seg, q)` with each batch's
+/// `m` segments as `(midpoint, length)` and their midpoints' positions laid out by axis
+/// (what [`Sampler::sample8`](crate::sampler::Sampler::sample8) reads); lanes past `m` repeat
+/// the last segment and are to be ignored. Stops when `f` returns false, and returns whether
+/// it ran to the end.
+#[inline(always)]
+pub(crate) fn for_each_batch(
+    segs: &Segments,
+    ray: &IndexRay,
+    ka: usize,
+    kb: usize,
+    mut f: impl FnMut(usize, &[(f32, f32); LANES], &[[f32; LANES]; 3]) -> bool,
+) -> bool {
+    let mut k0 = ka;
+    while k0 < kb {
+        let m = (kb - k0).min(LANES);
+        let mut seg = [(0.0f32, 0.0f32); LANES];
+        let mut q = [[0.0f32; LANES]; 3];
+        for i in 0..LANES {
+            let sg = segs.get(k0 + i.min(m - 1));
+            seg[i] = sg;
+            for (k, qk) in q.iter_mut().enumerate() {
+                // exactly `ray.at(t)`
+                qk[i] = ray.q0[k] + sg.0 * ray.dq[k];
+            }
+        }
+        if !f(m, &seg, &q) {
+            return false;
+        }
+        k0 += m;
+    }
+    true
+}

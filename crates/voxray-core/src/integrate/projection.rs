@@ -1,7 +1,7 @@
 //! Intensity projections: maximum (MIP), minimum (MinIP) and average along the ray.
 
-use super::{IndexRay, Segments};
-use crate::accel::MacroGrid;
+use super::{for_each_batch, IndexRay, Segments, LANES};
+use crate::accel::{MacroGrid, Visit};
 use crate::sampler::Sampler;
 use crate::volume::Voxel;
 
@@ -42,21 +42,11 @@ pub fn integrate_projection<T: Voxel>(
     }
     let take = |ka: usize, kb: usize, best: &mut f32, weight: &mut f32| {
         // reconstruct a batch of samples at a time (vectorised), then reduce in order
-        const BATCH: usize = 16;
-        let mut qs = [[0.0f32; 3]; BATCH];
-        let mut lens = [0.0f32; BATCH];
-        let mut vs = [0.0f32; BATCH];
-        let mut k0 = ka;
-        while k0 < kb {
-            let m = (kb - k0).min(BATCH);
+        for_each_batch(&segs, ray, ka, kb, |m, seg, q| {
+            let mut vs = [0.0f32; LANES];
+            s.sample8(q, &mut vs);
             for i in 0..m {
-                let (t, len) = segs.get(k0 + i);
-                qs[i] = ray.at(t);
-                lens[i] = len;
-            }
-            s.sample_batch(&qs[..m], &mut vs[..m]);
-            for i in 0..m {
-                let (v, len) = (vs[i], lens[i]);
+                let (v, len) = (vs[i], seg[i].1);
                 if len <= 0.0 || v.is_nan() {
                     continue;
                 }
@@ -67,29 +57,54 @@ pub fn integrate_projection<T: Voxel>(
                     ProjectionKind::Average => *best += v * len,
                 }
             }
-            k0 += m;
-        }
+            true
+        });
     };
     match grid {
         Some(g) if kind != ProjectionKind::Average => {
             // A macrocell whose bound cannot beat the running extreme changes nothing: the
-            // DDA walks the cells and only the others' samples are taken (widened by a hair
-            // so that rounding never drops one).
-            let margin = |t: f32| 1e-3f32.max(4e-6 * t.abs());
+            // DDA walks the cells and only the others' samples are taken. Consecutive useful
+            // cells are taken together, a batch or two at a time: a later cell of the pending
+            // run might have become useless meanwhile, but taking its samples anyway only
+            // costs time (they are samples of the ray), while fewer, fuller batches save more.
+            // Stretches of such cells are leapt over with the ladder's distances for the
+            // running extreme.
+            let ladder = g.ladder(kind == ProjectionKind::Max);
             let mut next_k = 0usize;
-            g.walk(ray.q0, ray.dq, ray.t0, ray.t1, |ta, tb, cell| {
+            let mut pending: Option<(usize, usize)> = None;
+            g.walk_leaping(ray.q0, ray.dq, ray.t0, ray.t1, |ta, tb, cell| {
                 let (lo, hi) = g.range(cell);
                 let useless = weight > 0.0
                     && ((kind == ProjectionKind::Max && hi <= best)
                         || (kind == ProjectionKind::Min && lo >= best));
-                if !useless {
-                    let ka = segs.lower(ta - margin(ta)).max(next_k);
-                    let kb = segs.upper(tb + margin(tb)).max(ka);
+                if useless {
+                    if let Some((ka, kb)) = pending.take() {
+                        take(ka, kb, &mut best, &mut weight);
+                    }
+                    if let Some(space) = ladder.at(best) {
+                        let d = space.dist()[cell] as usize;
+                        if d >= 2 {
+                            return Visit::Leap(d - 1);
+                        }
+                    }
+                } else {
+                    let (ka, kb) = segs.span(ta, tb);
+                    let ka = ka.max(next_k);
+                    let kb = kb.max(ka);
                     next_k = kb;
-                    take(ka, kb, &mut best, &mut weight);
+                    let (pa, _) = *pending.get_or_insert((ka, kb));
+                    if kb - pa >= 2 * LANES {
+                        take(pa, kb, &mut best, &mut weight);
+                        pending = None;
+                    } else {
+                        pending = Some((pa, kb));
+                    }
                 }
-                true
+                Visit::Next
             });
+            if let Some((ka, kb)) = pending {
+                take(ka, kb, &mut best, &mut weight);
+            }
         }
         _ => take(0, segs.count(), &mut best, &mut weight),
     }

@@ -17,7 +17,9 @@ impl Segments {
     /// `jitter` in (0, 1]; 1 means no jitter (full first segment).
     pub fn new(t0: f32, t1: f32, step: f32, jitter: f32) -> Self {
         let len = (t1 - t0).max(0.0);
-        let count = if len > 0.0 { ((len / step) - jitter + 1.0).ceil().max(1.0) as usize } else { 0 };
+        // ceil without a libm call (the baseline x86-64 target has no rounding instruction)
+        let x = (len / step) - jitter + 1.0;
+        let count = if len > 0.0 { (x as usize + (x.fract() > 0.0) as usize).max(1) } else { 0 };
         Segments { t0, t1, step, jitter, count }
     }
 
@@ -39,6 +41,22 @@ impl Segments {
 }
 
 impl Segments {
+    /// A range of segments holding every one whose midpoint lies in `[ta, tb]`, and a segment
+    /// or two more on each side: no search, and wide enough that rounding in the times never
+    /// drops one. The integrators take every sample of a range; an extra one lies in a cell
+    /// known to add nothing (or is simply a sample of the ray, for MIP), so it changes nothing.
+    #[inline(always)]
+    pub fn span(&self, ta: f32, tb: f32) -> (usize, usize) {
+        // midpoint k (0 < k < count − 1) is t0 + (j + k − ½)·Δs; the first one lies later
+        // and the last one earlier than that, so ±1 covers them too
+        let f = |t: f32| (t - self.t0) / self.step - self.jitter + 0.5;
+        let a = f(ta);
+        let b = f(tb);
+        let ka = if a > 1.0 { (a as usize).saturating_sub(1).min(self.count) } else { 0 };
+        let kb = if b > -2.0 { ((b.min(self.count as f32) + 2.0) as usize).min(self.count) } else { 0 };
+        (ka, kb.max(ka))
+    }
+
     /// The first segment whose midpoint is ≥ `t` (`count()` if none).
     pub fn lower(&self, t: f32) -> usize {
         self.search(t, |m, t| m >= t)
@@ -107,6 +125,36 @@ mod tests {
         }
         assert_eq!(s.lower(f32::INFINITY), s.count());
         assert_eq!(s.upper(f32::NEG_INFINITY), 0);
+    }
+
+    #[test]
+    fn spans_cover_the_midpoints_they_bound() {
+        for &(t0, t1, step, j) in
+            &[(1.0f32, 50.0f32, 0.7f32, 0.3f32), (0.0, 3.0, 1.0, 1.0), (5.0, 400.0, 0.5, 0.01)]
+        {
+            let s = Segments::new(t0, t1, step, j);
+            for i in 0..3000 {
+                let ta = t0 - 2.0 + i as f32 * (t1 - t0 + 4.0) / 3000.0;
+                for w in [0.0f32, 0.3, 4.0, 1e3] {
+                    let tb = ta + w;
+                    let (ka, kb) = s.span(ta, tb);
+                    assert!(ka <= kb && kb <= s.count());
+                    for k in 0..s.count() {
+                        let m = s.get(k).0;
+                        if m >= ta && m <= tb {
+                            assert!(ka <= k && k < kb, "{ta} {tb}: {k} outside {ka}..{kb}");
+                        }
+                    }
+                    // and at most three extra on each side (the last segment is short)
+                    assert!(
+                        ka + 3 >= s.lower(ta) && kb <= s.upper(tb) + 3,
+                        "{ta} {tb}: {ka}..{kb} vs {}..{}",
+                        s.lower(ta),
+                        s.upper(tb)
+                    );
+                }
+            }
+        }
     }
 
     #[test]

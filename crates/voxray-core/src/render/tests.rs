@@ -394,13 +394,65 @@ fn empty_space_skipping_never_changes_the_image() {
                     classification,
                     ..Default::default()
                 };
-                let with = render(&v, &cam, Some(&cls), &st, None).unwrap();
+                // (projections in grey: this TF's colour map is one colour, which would hide
+                // a wrong projected value)
+                let cls = (mode == Mode::Dvr).then_some(&cls);
+                let with = render(&v, &cam, cls, &st, None).unwrap();
                 let without =
-                    render(&v, &cam, Some(&cls), &RenderSettings { empty_space_skipping: false, ..st }, None)
+                    render(&v, &cam, cls, &RenderSettings { empty_space_skipping: false, ..st }, None)
                         .unwrap();
                 assert_eq!(with.rgba, without.rgba, "{filter:?} {mode:?} {classification:?}");
                 assert!(with.rgba.iter().skip(3).step_by(4).any(|&a| a > 0.1));
             }
+        }
+    }
+}
+
+#[test]
+fn leaping_over_wide_empty_space_never_changes_the_image() {
+    // a few small blobs and a faint haze in a volume of many macrocells, so that rays leap
+    // over long stretches (DVR) and over cells below the running extreme (MIP, MinIP)
+    let g = Geometry::new([120, 100, 90], [0.8, 1.0, 1.3], [0.0; 3], math::IDENTITY).unwrap();
+    // blobs brighter and brighter along x, so that a MIP ray along x keeps finding a higher
+    // maximum behind stretches of haze it may leap over
+    let blobs = [
+        (20.0f32, 45.0f32, 40.0f32, 6.0f32, 140.0f32),
+        (50.0, 50.0, 45.0, 5.0, 170.0),
+        (80.0, 48.0, 42.0, 7.0, 200.0),
+        (105.0, 52.0, 40.0, 4.0, 250.0),
+        (60.0, 20.0, 75.0, 4.0, 230.0),
+    ];
+    let v = Volume::from_fn(g, |x, y, z| {
+        let (x, y, z) = (x as f32, y as f32, z as f32);
+        // (a uniform haze: its samples reach its macrocells' maximum, so MIP rays leap it)
+        let mut v = 30.0f32;
+        for &(cx, cy, cz, r, peak) in &blobs {
+            let d = ((x - cx).powi(2) + (y - cy).powi(2) + (z - cz).powi(2)).sqrt();
+            v = v.max(peak * (1.0 - d / r).max(0.0));
+        }
+        v as u8
+    });
+    let tf = TransferFunction::new(vec![(0.0, [1.0, 0.8, 0.6])], vec![(120.0, 0.0), (200.0, 0.5)]).unwrap();
+    let cls = Classifier::new(vec![tf], 1.0).unwrap();
+    for (az, el) in [(25.0, 15.0), (-70.0, 40.0), (180.0, -89.0), (90.0, 5.0), (-90.0, -5.0)] {
+        let cam = Camera::orbit(v.geometry(), az, el, 0.0, 1.2, true).unwrap();
+        let modes = [
+            (Mode::Dvr, Compositing::FrontToBack, Shading::NONE),
+            (Mode::Dvr, Compositing::BackToFront, Shading::NONE),
+            (Mode::Dvr, Compositing::FrontToBack, Shading::phong()),
+            (Mode::Projection(ProjectionKind::Max), Compositing::FrontToBack, Shading::NONE),
+            (Mode::Projection(ProjectionKind::Min), Compositing::FrontToBack, Shading::NONE),
+        ];
+        for (mode, compositing, shading) in modes {
+            let st =
+                RenderSettings { width: 48, height: 40, mode, compositing, shading, ..Default::default() };
+            // (projections in grey, so that every value shows)
+            let cls = (mode == Mode::Dvr).then_some(&cls);
+            let with = render(&v, &cam, cls, &st, None).unwrap();
+            let off = RenderSettings { empty_space_skipping: false, ..st };
+            let without = render(&v, &cam, cls, &off, None).unwrap();
+            assert_eq!(with.rgba, without.rgba, "{az} {el} {mode:?} {compositing:?}");
+            assert!(with.rgba.iter().skip(3).step_by(4).any(|&a| a > 0.1));
         }
     }
 }

@@ -22,12 +22,24 @@ pub struct Sampler<'a, T: Voxel> {
     /// Elements between neighbours along x, y, z.
     stride: [usize; 3],
     filter: Filter,
+    /// Trilinear batches may use the AVX2 kernel: the CPU has it, the voxel type is one it
+    /// reads, the gathers' i32 indices fit, and no axis is a single voxel.
+    simd: bool,
 }
 
 impl<'a, T: Voxel> Sampler<'a, T> {
     pub fn new(volume: &'a Volume<'_, T>, filter: Filter) -> Self {
         let n = volume.dims();
-        Sampler { data: volume.data(), n, stride: [1, n[0], n[0] * n[1]], filter }
+        let data = volume.data();
+        #[cfg(target_arch = "x86_64")]
+        let simd = filter == Filter::Trilinear
+            && !n.contains(&1)
+            && data.len() < (i32::MAX as usize) / 4
+            && simd::supported::<T>()
+            && std::arch::is_x86_feature_detected!("avx2");
+        #[cfg(not(target_arch = "x86_64"))]
+        let simd = false;
+        Sampler { data, n, stride: [1, n[0], n[0] * n[1]], filter, simd }
     }
 
     pub fn filter(&self) -> Filter {
@@ -123,48 +135,43 @@ impl<'a, T: Voxel> Sampler<'a, T> {
     #[inline]
     pub fn sample_batch(&self, qs: &[[f32; 3]], out: &mut [f32]) {
         let n = qs.len().min(out.len());
-        if self.filter != Filter::Trilinear || self.n.contains(&1) {
-            for i in 0..n {
-                out[i] = self.sample(qs[i]);
+        let mut i = 0;
+        if self.simd {
+            while i + 8 <= n {
+                let mut c = [[0.0f32; 8]; 3];
+                for l in 0..8 {
+                    for k in 0..3 {
+                        c[k][l] = qs[i + l][k];
+                    }
+                }
+                let mut o = [0.0f32; 8];
+                self.sample8(&c, &mut o);
+                out[i..i + 8].copy_from_slice(&o);
+                i += 8;
             }
+        }
+        for j in i..n {
+            out[j] = self.sample(qs[j]);
+        }
+    }
+
+    /// `out[l] = self.sample([q[0][l], q[1][l], q[2][l]])`, bit for bit: eight positions laid
+    /// out by axis (what a ray's batch of samples computes directly), with AVX2 gathers for
+    /// trilinear where the CPU has them.
+    #[inline]
+    pub fn sample8(&self, q: &[[f32; 8]; 3], out: &mut [f32; 8]) {
+        #[cfg(target_arch = "x86_64")]
+        if self.simd && !(std::mem::size_of::<T>() == 1 && self.near_end(q)) {
+            // (a byte type's 4-byte read at the grid's last row could pass the data's end:
+            // those batches go the scalar way)
+            let (sy, sz) = (self.stride[1], self.stride[2]);
+            // SAFETY: AVX2 is present, T is supported and the indices fit in i32; every read
+            // lies inside the data (clamped cells; byte types checked above)
+            unsafe { simd::trilinear8(self.data, self.n, sy, sz, q, out) };
             return;
         }
-        #[cfg(target_arch = "x86_64")]
-        {
-            // the gathers use i32 element indices
-            let fits = self.data.len() < (i32::MAX as usize) / 4;
-            if fits && simd::supported::<T>() && std::arch::is_x86_feature_detected!("avx2") {
-                let mut i = 0;
-                while i + 8 <= n {
-                    let mut c = [[0.0f32; 8]; 3];
-                    for l in 0..8 {
-                        for k in 0..3 {
-                            c[k][l] = qs[i + l][k];
-                        }
-                    }
-                    let mut o = [0.0f32; 8];
-                    if std::mem::size_of::<T>() == 1 && self.near_end(&c) {
-                        // a byte type's 4-byte read at the last row could pass the data's end
-                        for l in 0..8 {
-                            o[l] = self.trilinear(qs[i + l]);
-                        }
-                    } else {
-                        let (sy, sz) = (self.stride[1], self.stride[2]);
-                        // SAFETY: AVX2 is present, T is supported and the indices fit in i32;
-                        // every read lies inside the data (clamped cells; byte types checked)
-                        unsafe { simd::trilinear8(self.data, self.n, sy, sz, &c, &mut o) };
-                    }
-                    out[i..i + 8].copy_from_slice(&o);
-                    i += 8;
-                }
-                for j in i..n {
-                    out[j] = self.trilinear(qs[j]);
-                }
-                return;
-            }
-        }
-        for i in 0..n {
-            out[i] = self.trilinear(qs[i]);
+        for l in 0..8 {
+            out[l] = self.sample([q[0][l], q[1][l], q[2][l]]);
         }
     }
 

@@ -163,31 +163,41 @@ impl MacroGrid {
     ) {
         let cells = self.cells;
         let m = MACROCELL as f32;
-        let cell_at = |t: f32| {
-            let mut c = [0usize; 3];
-            for k in 0..3 {
-                let q = q0[k] + t * dq[k];
-                c[k] = ((q.max(0.0) / m) as usize).min(cells[k] - 1);
-            }
-            c
-        };
         // (a product with the reciprocal is within an ulp of the quotient; callers' margins
         // are far wider)
         let inv = [1.0 / dq[0], 1.0 / dq[1], 1.0 / dq[2]];
+        let up = [dq[0] > 0.0, dq[1] > 0.0, dq[2] > 0.0];
+        // the flat index's change for a step along each axis, in the ray's direction
+        let stride = [1usize, cells[0], cells[0] * cells[1]];
+        let delta = [0, 1, 2].map(|k| if up[k] { stride[k] } else { stride[k].wrapping_neg() });
         // the time the ray crosses plane `i · MACROCELL` of axis k
         let plane = |k: usize, i: usize| ((i * MACROCELL) as f32 - q0[k]) * inv[k];
-        // the crossing out of cell `ck` along axis k, into cell ck ± 1
-        let next = |k: usize, ck: usize| -> f32 {
-            if dq[k] > 0.0 && ck + 1 < cells[k] {
-                plane(k, ck + 1)
-            } else if dq[k] < 0.0 && ck > 0 {
-                plane(k, ck)
-            } else {
-                f32::INFINITY
+        // From the cell holding the ray at time t: the cell, its flat index, each axis's next
+        // crossing and how many crossings are left along it before the grid's face (whose
+        // cells reach to infinity).
+        let enter = |t: f32| {
+            let mut c = [0usize; 3];
+            let mut tn = [f32::INFINITY; 3];
+            let mut left = [0usize; 3];
+            for k in 0..3 {
+                let q = q0[k] + t * dq[k];
+                c[k] = ((q.max(0.0) / m) as usize).min(cells[k] - 1);
+                if up[k] {
+                    left[k] = cells[k] - 1 - c[k];
+                    if left[k] > 0 {
+                        tn[k] = plane(k, c[k] + 1);
+                    }
+                } else if dq[k] < 0.0 {
+                    left[k] = c[k];
+                    if left[k] > 0 {
+                        tn[k] = plane(k, c[k]);
+                    }
+                }
             }
+            let idx = c[0] + c[1] * stride[1] + c[2] * stride[2];
+            (c, idx, tn, left)
         };
-        let mut c = cell_at(t0);
-        let mut tn = [next(0, c[0]), next(1, c[1]), next(2, c[2])];
+        let (mut c, mut idx, mut tn, mut left) = enter(t0);
         let mut t = t0;
         loop {
             let axis = if tn[0] <= tn[1] && tn[0] <= tn[2] {
@@ -198,15 +208,14 @@ impl MacroGrid {
                 2
             };
             let texit = tn[axis].max(t);
-            let cell = (c[2] * cells[1] + c[1]) * cells[0] + c[0];
-            match visit(t, texit.min(t1), cell) {
+            match visit(t, texit.min(t1), idx) {
                 Visit::Stop => return,
                 Visit::Leap(r) if r > 0 => {
                     // leave the cube of cells within r of this one (open where it meets the
-                    // grid's faces, whose cells reach to infinity)
+                    // grid's faces)
                     let mut out = f32::INFINITY;
                     for k in 0..3 {
-                        let tk = if dq[k] > 0.0 && c[k] + r + 1 < cells[k] {
+                        let tk = if up[k] && c[k] + r + 1 < cells[k] {
                             plane(k, c[k] + r + 1)
                         } else if dq[k] < 0.0 && c[k] > r {
                             plane(k, c[k] - r)
@@ -221,8 +230,7 @@ impl MacroGrid {
                     if out > texit {
                         // land on the cube's face: in its last cell or the first one past it
                         t = out;
-                        c = cell_at(t);
-                        tn = [next(0, c[0]), next(1, c[1]), next(2, c[2])];
+                        (c, idx, tn, left) = enter(t);
                         continue;
                     }
                 }
@@ -232,12 +240,15 @@ impl MacroGrid {
                 return;
             }
             t = texit;
-            if dq[axis] > 0.0 {
+            idx = idx.wrapping_add(delta[axis]);
+            left[axis] -= 1;
+            if up[axis] {
                 c[axis] += 1;
+                tn[axis] = if left[axis] > 0 { plane(axis, c[axis] + 1) } else { f32::INFINITY };
             } else {
                 c[axis] -= 1;
+                tn[axis] = if left[axis] > 0 { plane(axis, c[axis]) } else { f32::INFINITY };
             }
-            tn[axis] = next(axis, c[axis]);
         }
     }
 

@@ -146,6 +146,20 @@ pub struct CameraFrame {
 }
 
 impl CameraFrame {
+    /// The same camera seen from another frame: `point` maps positions and `dir` directions
+    /// (a rigid motion, so lengths, and with them the rays' parameter t, are kept). The
+    /// renderer makes its rays in the volume's own frame this way, once per image instead of
+    /// once per pixel.
+    pub fn transformed(&self, point: impl Fn(V3) -> V3, dir: impl Fn(V3) -> V3) -> CameraFrame {
+        CameraFrame {
+            position: point(self.position),
+            fwd: dir(self.fwd),
+            right: dir(self.right),
+            up: dir(self.up),
+            ..*self
+        }
+    }
+
     /// The ray through image point `(px, py)` in pixels, with (0, 0) the top-left corner of the
     /// image: the centre of pixel (i, j) is (i + ½, j + ½).
     pub fn ray(&self, px: f64, py: f64) -> Ray {

@@ -175,8 +175,15 @@ fn clip_interval(ray: &Ray, planes: &[(V3, V3)], crop: Option<[f64; 6]>) -> (f64
 
 /// A world ray restricted to `[tmin, tmax]` and to the volume's box, in index space.
 pub fn clipped_index_ray(geometry: &Geometry, ray: Ray, tmin: f64, tmax: f64) -> Option<IndexRay> {
-    let o = geometry.world_to_local(ray.origin);
-    let d = geometry.world_dir_to_local(ray.dir);
+    let local =
+        Ray { origin: geometry.world_to_local(ray.origin), dir: geometry.world_dir_to_local(ray.dir) };
+    clipped_local_ray(geometry, local, tmin, tmax)
+}
+
+/// [`clipped_index_ray`] for a ray already in the volume's local frame (mm, axis-aligned).
+#[inline]
+fn clipped_local_ray(geometry: &Geometry, local: Ray, tmin: f64, tmax: f64) -> Option<IndexRay> {
+    let (o, d) = (local.origin, local.dir);
     let (lo, hi) = geometry.local_box();
     let mut t0 = tmin.max(0.0); // nothing behind the eye (or the orthographic camera plane)
     let mut t1 = tmax;
@@ -186,8 +193,9 @@ pub fn clipped_index_ray(geometry: &Geometry, ray: Ray, tmin: f64, tmax: f64) ->
                 return None;
             }
         } else {
-            let a = (lo[k] - o[k]) / d[k];
-            let b = (hi[k] - o[k]) / d[k];
+            let inv = 1.0 / d[k];
+            let a = (lo[k] - o[k]) * inv;
+            let b = (hi[k] - o[k]) * inv;
             t0 = t0.max(a.min(b));
             t1 = t1.min(a.max(b));
         }
@@ -401,9 +409,13 @@ pub fn render_prepared<T: Voxel>(
         grid,
     };
 
+    // rays are made in the volume's frame; the world ray only where something needs it
+    let local_frame = frame.transformed(|p| geom.world_to_local(p), |d| geom.world_dir_to_local(d));
+    let needs_world_ray =
+        !st.clip_planes.is_empty() || st.crop.is_some() || st.shading.is_on() || st.mode == Mode::Iso;
     let shade_pixel = |px: usize, py: usize| -> ([f32; 4], f32) {
         let (wx, wy) = (px as f64 + 0.5, py as f64 + 0.5);
-        let world_ray = frame.ray(wx, wy);
+        let local_ray = local_frame.ray(wx, wy);
         // what lies behind the volume: the geometry layer over the background
         let (behind, geo_depth) = match &st.geometry {
             Some(gl) => {
@@ -413,12 +425,18 @@ pub fn render_prepared<T: Voxel>(
             }
             None => ([bg[0], bg[1], bg[2], 0.0], f32::INFINITY),
         };
-        let (c0, c1) = clip_interval(&world_ray, &st.clip_planes, st.crop);
-        let Some(ray) = clipped_index_ray(geom, world_ray, c0, c1.min(geo_depth as f64)) else {
+        let world_ray = needs_world_ray.then(|| frame.ray(wx, wy));
+        let (c0, c1) = match &world_ray {
+            Some(r) => clip_interval(r, &st.clip_planes, st.crop),
+            None => (0.0, f64::INFINITY),
+        };
+        let Some(ray) = clipped_local_ray(geom, local_ray, c0, c1.min(geo_depth as f64)) else {
             return (behind, geo_depth);
         };
-        let d = world_ray.dir;
-        let view = [-d[0] as f32, -d[1] as f32, -d[2] as f32];
+        let view = match world_ray {
+            Some(Ray { dir: d, .. }) => [-d[0] as f32, -d[1] as f32, -d[2] as f32],
+            None => [0.0; 3], // (unshaded DVR and the projections: unused)
+        };
         let j = if st.jitter { pixel_jitter(st.seed, px, py) } else { 1.0 };
         let over = |[r, g, b, a]: [f32; 4]| {
             let t = 1.0 - a;

@@ -99,6 +99,56 @@ impl OpticalTable {
     pub fn step(&self, v: f32) -> [f32; 4] {
         Self::lerp(&self.step, (v - self.lo) * self.scale)
     }
+
+    /// [`step`](Self::step) of eight values at once, laid out by channel: `[α, αr, αg, αb]`,
+    /// each eight lanes; bit for bit `step(v[l])`, and all zero where `v[l]` is NaN. With AVX2
+    /// gathers where the CPU has them.
+    #[inline]
+    pub fn step8(&self, v: &[f32; 8]) -> [[f32; 8]; 4] {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: AVX2 is present; every index is clamped into the table
+            return unsafe { self.step8_avx2(v) };
+        }
+        let mut out = [[0.0f32; 8]; 4];
+        for (l, &x) in v.iter().enumerate() {
+            if !x.is_nan() {
+                let e = self.step(x);
+                for c in 0..4 {
+                    out[c][l] = e[c];
+                }
+            }
+        }
+        out
+    }
+
+    /// # Safety
+    /// The CPU must have AVX2.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn step8_avx2(&self, v: &[f32; 8]) -> [[f32; 8]; 4] {
+        use std::arch::x86_64::*;
+        let last = self.step.len() - 1;
+        let x = _mm256_loadu_ps(v.as_ptr());
+        let valid = _mm256_cmp_ps::<_CMP_ORD_Q>(x, x);
+        // exactly `lerp`: clamp, truncate, the same two products and sums (no fused ones)
+        let x = _mm256_mul_ps(_mm256_sub_ps(x, _mm256_set1_ps(self.lo)), _mm256_set1_ps(self.scale));
+        let x = _mm256_min_ps(_mm256_max_ps(x, _mm256_setzero_ps()), _mm256_set1_ps(last as f32));
+        let i = _mm256_min_epi32(_mm256_cvttps_epi32(x), _mm256_set1_epi32(last.saturating_sub(1) as i32));
+        let u = _mm256_sub_ps(x, _mm256_cvtepi32_ps(i));
+        let j = _mm256_min_epi32(_mm256_add_epi32(i, _mm256_set1_epi32(1)), _mm256_set1_epi32(last as i32));
+        let (i4, j4) = (_mm256_slli_epi32::<2>(i), _mm256_slli_epi32::<2>(j));
+        let base = self.step.as_ptr() as *const f32;
+        let mut out = [[0.0f32; 8]; 4];
+        for (c, o) in out.iter_mut().enumerate() {
+            let ch = _mm256_set1_epi32(c as i32);
+            let a = _mm256_i32gather_ps::<4>(base, _mm256_add_epi32(i4, ch));
+            let b = _mm256_i32gather_ps::<4>(base, _mm256_add_epi32(j4, ch));
+            let r = _mm256_add_ps(a, _mm256_mul_ps(u, _mm256_sub_ps(b, a)));
+            _mm256_storeu_ps(o.as_mut_ptr(), _mm256_and_ps(r, valid));
+        }
+        out
+    }
 }
 
 #[cfg(test)]
@@ -137,9 +187,30 @@ mod tests {
                 assert!((0..=70).all(|j| t.optical(lo + j as f32 * 0.1).kappa == 0.0), "{lo}..{hi}");
             }
         }
+        // eight at a time, bit for bit (NaN lanes zero)
+        for i in 0..3000 {
+            let mut v = [0.0f32; 8];
+            for (l, x) in v.iter_mut().enumerate() {
+                *x = -1200.0 + (i * 8 + l) as f32 * 0.137;
+            }
+            if i % 7 == 0 {
+                v[i % 8] = f32::NAN;
+            }
+            let e = t.step8(&v);
+            for l in 0..8 {
+                let want = if v[l].is_nan() { [0.0; 4] } else { t.step(v[l]) };
+                for c in 0..4 {
+                    assert_eq!(e[c][l].to_bits(), want[c].to_bits(), "{} lane {l} channel {c}", v[l]);
+                }
+            }
+        }
         // a constant classification is exact
         let c = Classifier::new(vec![TransferFunction::ramp(0.0, 0.0, 0.3).unwrap()], 1.0).unwrap();
         let t = OpticalTable::new(&c, 5.0, 9.0, 0.25).unwrap();
         assert_eq!(t.step(7.3)[0], -(-c.optical(7.3, 0.0).kappa * 0.25).exp_m1());
+        assert_eq!(t.step8(&[7.3; 8])[0], [t.step(7.3)[0]; 8]);
+        // a one-entry table (a constant volume) too
+        let t = OpticalTable::new(&c, 5.0, 5.0, 0.25).unwrap();
+        assert_eq!(t.step8(&[5.0, 1.0, 9.0, 5.0, 5.0, 5.0, 5.0, 5.0])[1], [t.step(5.0)[1]; 8]);
     }
 }

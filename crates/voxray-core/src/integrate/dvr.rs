@@ -147,12 +147,25 @@ pub fn integrate_dvr<T: Voxel>(
     // `value` is the reconstructed value at the midpoint when the caller sampled it already
     // (a batch), which the tabulated path uses.
     let tabulated = p.table.filter(|_| p.classification == Classification::Post);
+    // The colour of a contributing sample at `q` as the light sees it: none for absorption
+    // only, shaded (affine in the colour, so premultiplied by `weight`) where shading is on.
+    let light = |q: [f32; 3], rgb: [f32; 3], weight: f32| -> [f32; 3] {
+        if p.optical == OpticalModel::Absorption {
+            [0.0; 3]
+        } else if shading {
+            let (mul, add) = shading_terms(s, p, q, view);
+            let add = add * weight;
+            [rgb[0] * mul + add, rgb[1] * mul + add, rgb[2] * mul + add]
+        } else {
+            rgb
+        }
+    };
     let sample = |(t, len): (f32, f32), value: Option<f32>| -> Option<(f32, [f32; 3], f32)> {
         if !(len > 0.0) {
             return None;
         }
         let q = ray.at(t);
-        let (alpha, mut rgb, weight) = match tabulated {
+        let (alpha, rgb, weight) = match tabulated {
             Some(tab) => {
                 let v = value.unwrap_or_else(|| s.sample(q));
                 if v.is_nan() {
@@ -174,14 +187,7 @@ pub fn integrate_dvr<T: Voxel>(
             }
             None => optical_terms(classify_at(s, cls, p, q)?, len, emission),
         };
-        if p.optical == OpticalModel::Absorption {
-            rgb = [0.0; 3];
-        } else if shading {
-            let (mul, add) = shading_terms(s, p, q, view);
-            let add = add * weight;
-            rgb = [rgb[0] * mul + add, rgb[1] * mul + add, rgb[2] * mul + add];
-        }
-        Some((alpha, rgb, t))
+        Some((alpha, light(q, rgb, weight), t))
     };
     let mut depth = f32::INFINITY;
     let mut c = [0.0f32; 3];
@@ -200,16 +206,31 @@ pub fn integrate_dvr<T: Voxel>(
         Compositing::FrontToBack => {
             // Samples are reconstructed a batch at a time (vectorised), then composited in
             // order; a batch may run a few samples past early termination, unused.
+            // Tabulated, a full segment's opacity and colour are looked up eight at a time
+            // too (`step8`, bit for bit `step`).
             let batched = tabulated.is_some();
             let mut run = |ka: usize, kb: usize| -> bool {
                 for_each_batch(&segs, ray, ka, kb, |m, seg, q| {
                     let mut vs = [0.0f32; LANES];
-                    if batched {
+                    let mut e = [[0.0f32; LANES]; 4];
+                    if let Some(tab) = tabulated {
                         s.sample8(q, &mut vs);
+                        if !emission {
+                            e = tab.step8(&vs);
+                        }
                     }
                     for i in 0..m {
-                        let Some((alpha, rgb, t)) = sample(seg[i], batched.then_some(vs[i])) else {
-                            continue;
+                        let (alpha, rgb, t) = if batched && !emission && seg[i].1 == full {
+                            let alpha = e[0][i];
+                            if !(alpha > 0.0) {
+                                continue;
+                            }
+                            let t = seg[i].0;
+                            let qi = [q[0][i], q[1][i], q[2][i]];
+                            (alpha, light(qi, [e[1][i], e[2][i], e[3][i]], alpha), t)
+                        } else {
+                            let Some(x) = sample(seg[i], batched.then_some(vs[i])) else { continue };
+                            x
                         };
                         depth = depth.min(t);
                         if emission {

@@ -31,6 +31,22 @@ fn sample_group<T: Voxel>(c: &mut Criterion, name: &str, v: &Volume<'_, T>) {
                 acc
             })
         });
+        // eight positions laid out by axis, as the integrators hand them over
+        let soa: Vec<[[f32; 8]; 3]> = qs
+            .chunks_exact(8)
+            .map(|c| [0, 1, 2].map(|k| [0, 1, 2, 3, 4, 5, 6, 7].map(|l| c[l][k])))
+            .collect();
+        g.bench_function(BenchmarkId::new("sample8", f.name()), |b| {
+            b.iter(|| {
+                let mut acc = 0.0;
+                let mut o = [0.0f32; 8];
+                for q in &soa {
+                    s.sample8(black_box(q), &mut o);
+                    acc += o[0];
+                }
+                acc
+            })
+        });
     }
     g.finish();
 }

@@ -107,7 +107,15 @@ pub fn shade_terms(s: &Shading, n: [f32; 3], v: [f32; 3], l: [f32; 3]) -> (f32, 
         let h = [l[0] + v[0], l[1] + v[1], l[2] + v[2]];
         let hn = dot(h, h).sqrt();
         if hn > 0.0 {
-            spec = s.specular * (dot(n, h) / hn).max(0.0).powf(s.shininess);
+            let c = (dot(n, h) / hn).max(0.0);
+            // an integer exponent (the usual case) by repeated squaring: a few products
+            // instead of a logarithm and an exponential per sample
+            let p = if s.shininess.fract() == 0.0 && s.shininess <= 1024.0 {
+                c.powi(s.shininess as i32)
+            } else {
+                c.powf(s.shininess)
+            };
+            spec = s.specular * p;
         }
     }
     (diff, spec)

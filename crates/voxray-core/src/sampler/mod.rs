@@ -206,13 +206,13 @@ impl<'a, T: Voxel> Sampler<'a, T> {
     pub fn central_difference(&self, q: [f32; 3]) -> [f32; 3] {
         // the six samples as one batch of eight (one AVX2 kernel call for trilinear; the
         // last two are spare), each exactly `sample`
-        let mut qs = [q; 8];
-        for k in 0..3 {
-            qs[2 * k][k] += 1.0;
-            qs[2 * k + 1][k] -= 1.0;
+        let mut qs = [[q[0]; 8], [q[1]; 8], [q[2]; 8]];
+        for (k, qk) in qs.iter_mut().enumerate() {
+            qk[2 * k] += 1.0;
+            qk[2 * k + 1] -= 1.0;
         }
         let mut v = [0.0f32; 8];
-        self.sample_batch(&qs, &mut v);
+        self.sample8(&qs, &mut v);
         [0.5 * (v[0] - v[1]), 0.5 * (v[2] - v[3]), 0.5 * (v[4] - v[5])]
     }
 }

@@ -110,6 +110,18 @@ def psnr(a, b) -> float:
     return float("inf") if d == 0 else float(10 * np.log10(255.0**2 / d))
 
 
+def raw_sampling_rate(volume: Volume, min_seconds: float = 0.5) -> float:
+    """Trilinear samples per second of this volume along straight rays, all threads, with
+    nothing else done: the floor a renderer's rate is compared with."""
+    from . import _core
+    from .camera import _rows
+
+    a = np.ascontiguousarray(volume.array)
+    return _core.raw_sampling_rate(
+        a, volume.spacing, volume.origin, _rows(volume.direction), min_seconds
+    )
+
+
 def ray_samples(volume: Volume, camera: Camera, size: int, step: float) -> float:
     """Samples per frame without any skipping: the rays' path length in the box / step."""
     from . import _core
@@ -139,13 +151,23 @@ def run(args) -> dict:
         cam = Camera.orbit(vol, azimuth=20, elevation=-60, zoom=scene["zoom"])
         step = scene["step"]
         nsamp = ray_samples(vol, cam, size, step)
+        raw = raw_sampling_rate(vol)
+        results.setdefault("raw_trilinear_samples_per_s", {})[scene["name"]] = raw
         print(f"\n{scene['name']}: {vol.dims} {vol.dtype}, {size}², step {step} mm")
+        print(
+            f"  raw trilinear sampling (AVX2 gathers where present, no classification): "
+            f"{raw / 1e9:.2f} G samples/s = {1e9 / raw:.2f} ns/sample"
+        )
         for case in args.cases.split(","):
             ms, img = _median_ms(_voxray(scene, case, size, step, cam), repeat)
             row = dict(
                 scene=scene["name"], case=case, voxray_ms=ms, samples_per_s=nsamp / (ms / 1e3)
             )
-            line = f"  {case:11s} voxray {ms:8.1f} ms  ({row['samples_per_s'] / 1e9:.2f} G ray samples/s)"
+            row["ray_samples_per_s_over_raw"] = row["samples_per_s"] / raw
+            line = (
+                f"  {case:11s} voxray {ms:8.1f} ms  ({row['samples_per_s'] / 1e9:.2f} G ray "
+                f"samples/s, {row['ray_samples_per_s_over_raw']:.2f}× raw)"
+            )
             if vtk is not None:
                 ref = _voxray(scene, case, size, step / 4, cam)()
                 mine = to_u8(img)

@@ -24,7 +24,7 @@ use voxray_core::mesh::{dividing_cubes, marching_cubes, Mesh};
 use voxray_core::progress::Progress as CoreProgress;
 use voxray_core::raster::{rasterize, RasterStyle};
 use voxray_core::render::{render_prepared, GeometryLayer, Mode, RenderSettings};
-use voxray_core::sampler::Filter;
+use voxray_core::sampler::{raw_trilinear_rate, Filter};
 use voxray_core::shade::{Light, Shading, ShadingModel};
 use voxray_core::slice::{sample_points, slice, SliceGrid};
 use voxray_core::volume::{Geometry, Volume};
@@ -633,6 +633,24 @@ fn sample<'py>(
     Ok(numpy::PyArray1::from_vec(py, vals))
 }
 
+/// Raw trilinear samples per second of this volume on this machine, all threads: the floor
+/// `voxray bench` compares the renderers' sample rates with (see `raw_trilinear_rate`).
+#[pyfunction]
+fn raw_sampling_rate<'py>(
+    py: Python<'py>,
+    array: &Bound<'py, PyAny>,
+    spacing: [f64; 3],
+    origin: [f64; 3],
+    direction: [[f64; 3]; 3],
+    min_seconds: f64,
+) -> PyResult<f64> {
+    let (_, g) = array_geometry(array, spacing, origin, direction)?;
+    if !(min_seconds.is_finite() && min_seconds >= 0.0) {
+        return Err(PyValueError::new_err(format!("min_seconds must be ≥ 0, got {min_seconds}")));
+    }
+    Ok(with_volume!(py, array, g, |vol| Ok(raw_trilinear_rate(&vol, min_seconds))))
+}
+
 /// The camera's rays for an image: `(origins (h, w, 3), directions (h, w, 3))`, pixel centres.
 #[pyfunction]
 fn camera_rays<'py>(py: Python<'py>, camera: CameraArgs, size: (usize, usize)) -> PyResult<RaysResult<'py>> {
@@ -777,6 +795,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(slice_volume, m)?)?;
     m.add_function(wrap_pyfunction!(sample, m)?)?;
     m.add_function(wrap_pyfunction!(camera_rays, m)?)?;
+    m.add_function(wrap_pyfunction!(raw_sampling_rate, m)?)?;
     m.add_function(wrap_pyfunction!(marching_cubes_volume, m)?)?;
     m.add_function(wrap_pyfunction!(dividing_cubes_volume, m)?)?;
     m.add_function(wrap_pyfunction!(mesh_components, m)?)?;

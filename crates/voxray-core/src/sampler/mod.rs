@@ -12,7 +12,9 @@ use crate::volume::{Volume, Voxel};
 
 mod kernels;
 mod simd;
+mod throughput;
 pub use kernels::{fast_floor, Filter};
+pub use throughput::raw_trilinear_rate;
 
 /// Reads one volume through one filter.
 #[derive(Clone, Copy)]

@@ -1,0 +1,101 @@
+//! The raw reconstruction rate of this machine: the floor the renderers' sample rates are
+//! measured against (`voxray bench`).
+//!
+//! Trilinear samples at one-voxel steps along the rays of an orthographic view, oblique to
+//! every axis, one ray per voxel of the view plane, taken in 16 × 16 tiles as the renderer
+//! takes them (so neighbouring rays share cache lines as they do in a frame), eight at a time
+//! laid out by axis (`Sampler::sample8`: AVX2 gathers where the CPU has them), on every rayon
+//! thread; no classification, compositing or skipping.
+
+use std::hint::black_box;
+use std::time::Instant;
+
+use rayon::prelude::*;
+
+use super::{Filter, Sampler};
+use crate::volume::{Volume, Voxel};
+
+/// Trilinear samples per second over at least `min_seconds` (after one untimed pass), all
+/// threads together.
+pub fn raw_trilinear_rate<T: Voxel>(volume: &Volume<'_, T>, min_seconds: f64) -> f64 {
+    let s = Sampler::new(volume, Filter::Trilinear);
+    let n = volume.dims();
+    let hi = [n[0] as f32 - 1.0, n[1] as f32 - 1.0, n[2] as f32 - 1.0];
+    let unit = |v: [f32; 3]| {
+        let l = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+        [v[0] / l, v[1] / l, v[2] / l]
+    };
+    let cross = |a: [f32; 3], b: [f32; 3]| {
+        [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+    };
+    // the view: oblique to every axis, through the grid's centre, a plane as wide as its
+    // diagonal
+    let d = unit([0.31, -0.52, 0.79]);
+    let u = unit(cross(d, [0.0, 0.0, 1.0]));
+    let v = cross(d, u);
+    let c = [hi[0] / 2.0, hi[1] / 2.0, hi[2] / 2.0];
+    let side = (hi[0] * hi[0] + hi[1] * hi[1] + hi[2] * hi[2]).sqrt().ceil() as usize;
+    const TILE: usize = 16;
+    let tiles = side.div_ceil(TILE);
+    // one ray: its entry into the grid's box and its length there, or None
+    let ray = |i: usize, j: usize| -> Option<([f32; 3], usize)> {
+        let (a, b) = (i as f32 - side as f32 / 2.0, j as f32 - side as f32 / 2.0);
+        let o = [0, 1, 2].map(|k| c[k] + a * u[k] + b * v[k]);
+        let (mut t0, mut t1) = (f32::NEG_INFINITY, f32::INFINITY);
+        for k in 0..3 {
+            let (p, q) = ((0.0 - o[k]) / d[k], (hi[k] - o[k]) / d[k]);
+            t0 = t0.max(p.min(q));
+            t1 = t1.min(p.max(q));
+        }
+        (t1 > t0).then(|| ([0, 1, 2].map(|k| o[k] + t0 * d[k]), (t1 - t0) as usize + 1))
+    };
+    let pass = || -> usize {
+        (0..tiles * tiles)
+            .into_par_iter()
+            .map(|tile| {
+                let (tx, ty) = (tile % tiles * TILE, tile / tiles * TILE);
+                let mut acc = 0.0f32;
+                let mut count = 0usize;
+                let mut out = [0.0f32; 8];
+                for j in ty..(ty + TILE).min(side) {
+                    for i in tx..(tx + TILE).min(side) {
+                        let Some((a, len)) = ray(i, j) else { continue };
+                        for i0 in (0..len).step_by(8) {
+                            let mut q = [[0.0f32; 8]; 3];
+                            for (k, qk) in q.iter_mut().enumerate() {
+                                for (l, x) in qk.iter_mut().enumerate() {
+                                    *x = a[k] + (i0 + l).min(len - 1) as f32 * d[k];
+                                }
+                            }
+                            s.sample8(&q, &mut out);
+                            acc += out[0] + out[7];
+                        }
+                        count += len;
+                    }
+                }
+                black_box(acc);
+                count
+            })
+            .sum()
+    };
+    pass();
+    let t = Instant::now();
+    let mut samples = 0usize;
+    while samples == 0 || t.elapsed().as_secs_f64() < min_seconds {
+        samples += pass();
+    }
+    samples as f64 / t.elapsed().as_secs_f64()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::volume::Geometry;
+
+    #[test]
+    fn the_rate_is_a_positive_finite_number() {
+        let v = Volume::from_fn(Geometry::unit([20, 16, 12]), |x, y, z| (x + y + z) as u8);
+        let r = raw_trilinear_rate(&v, 0.01);
+        assert!(r.is_finite() && r > 1e5, "{r}");
+    }
+}

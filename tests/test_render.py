@@ -360,7 +360,9 @@ def test_bench_cli_reports_times_samples_and_memory(tmp_path, capsys):
     assert {row["case"] for row in r["rows"]} == {"dvr", "dvr-shaded", "mip", "iso"}
     assert all(row["voxray_ms"] > 0 and row["samples_per_s"] > 0 for row in r["rows"])
     # the raw sampling floor, measured in the same run, and each case's rate against it
-    assert "raw trilinear sampling" in text and r["raw_trilinear_samples_per_s"]["phantom-40-u8"] > 0
+    assert (
+        "raw trilinear sampling" in text and r["raw_trilinear_samples_per_s"]["phantom-40-u8"] > 0
+    )
     assert all(row["ray_samples_per_s_over_raw"] > 0 for row in r["rows"])
     mem = r["memory"][0]
     assert mem["volume_bytes_per_voxel"] == 1 and 1.0 < mem["total_over_raw"] < 1.25

@@ -200,6 +200,7 @@ def run(args) -> dict:
         results["memory"].append(mem)
         print(
             f"  memory: volume {mem['volume_bytes_per_voxel']} B/voxel (native), macrocell grids "
+            "and leap ladders "
             f"{mem['accel_bytes_per_voxel']:.4f} B/voxel → {mem['total_over_raw']:.4f}× raw; "
             "optional gradient cache 6 B/voxel (not built by these scenes)"
         )

@@ -9,9 +9,11 @@
 //! steps per axis. Only the empty cells are jumped, so the runs of visible cells, and with
 //! them the image, are those of the plain walk.
 //!
-//! One byte per macrocell (distances saturate at 255), so 1/512 byte per voxel; recomputed on
-//! every transfer-function change with three separable passes, each linear in the cells times
-//! the distances found (milliseconds for the ankle CT's 78 000 cells).
+//! One byte per macrocell, so 1/512 byte per voxel; recomputed on every transfer-function
+//! change with three separable passes. Distances saturate at [`MAX_LEAP`] cells: a pass's
+//! search stops there, so its cost is the cells times at most 2·`MAX_LEAP` whatever the
+//! volume (milliseconds for the ankle CT's 78 000 cells, tens of them for a 1024³ volume's
+//! two million), and a longer stretch of air simply takes a few leaps.
 
 use rayon::prelude::*;
 
@@ -21,15 +23,15 @@ use super::{MacroGrid, Visit};
 const RUNGS: usize = 16;
 
 /// Per macrocell, 0 where a sample may be visible, else the L∞ distance in cells to the
-/// nearest such cell (saturating at 255; cells past the grid's faces count as empty).
+/// nearest such cell (saturating at [`MAX_LEAP`]; cells past the grid's faces count as empty).
 #[derive(Debug, Clone)]
 pub struct EmptySpace {
     cells: [usize; 3],
     dist: Vec<u8>,
 }
 
-/// Far enough that no grid has it: stands for "no visible cell on this line".
-const FAR: u16 = u16::MAX;
+/// Leap distances saturate here (cells): 128 voxels per leap at most.
+pub const MAX_LEAP: u16 = 16;
 
 impl EmptySpace {
     /// From one flag per cell (true: empty), laid out as the grid's cells.
@@ -37,16 +39,16 @@ impl EmptySpace {
         let [nx, ny, nz] = cells;
         assert_eq!(empty.len(), nx * ny * nz);
         // x: the 1D distance along each row, by a forward and a backward sweep
-        let mut d: Vec<u16> = vec![FAR; empty.len()];
+        let mut d: Vec<u16> = vec![MAX_LEAP; empty.len()];
         d.par_chunks_mut(nx).zip(empty.par_chunks(nx)).for_each(|(row, e)| {
-            let mut last = FAR;
+            let mut last = MAX_LEAP;
             for (x, v) in row.iter_mut().enumerate() {
-                last = if e[x] { last.saturating_add(1) } else { 0 };
+                last = if e[x] { (last + 1).min(MAX_LEAP) } else { 0 };
                 *v = last;
             }
-            last = FAR;
+            last = MAX_LEAP;
             for v in row.iter_mut().rev() {
-                last = if *v == 0 { 0 } else { last.saturating_add(1).min(*v) };
+                last = if *v == 0 { 0 } else { (last + 1).min(*v) };
                 *v = last;
             }
         });
@@ -70,7 +72,7 @@ impl EmptySpace {
         let g: Vec<u16> = (0..d.len()).into_par_iter().map(|i| pass(&d, nx, ny, i, (i / nx) % ny)).collect();
         let h: Vec<u16> =
             (0..g.len()).into_par_iter().map(|i| pass(&g, nx * ny, nz, i, i / (nx * ny))).collect();
-        EmptySpace { cells, dist: h.into_iter().map(|v| v.min(255) as u8).collect() }
+        EmptySpace { cells, dist: h.into_iter().map(|v| v as u8).collect() }
     }
 
     /// The distances, one per macrocell in the grid's order.
@@ -203,16 +205,30 @@ mod tests {
     #[test]
     fn distances_are_the_chebyshev_distance_to_the_nearest_visible_cell() {
         let mut seed = 3u32;
-        for &(cells, p) in
-            &[([7usize, 5, 6], 0.05f32), ([13, 4, 9], 0.01), ([9, 9, 9], 0.0), ([6, 7, 3], 0.5)]
-        {
-            let empty: Vec<bool> = (0..cells[0] * cells[1] * cells[2]).map(|_| lcg(&mut seed) >= p).collect();
+        // (the 41-long grids reach past MAX_LEAP, where distances saturate)
+        for &(cells, p) in &[
+            ([7usize, 5, 6], 0.05f32),
+            ([13, 4, 9], 0.01),
+            ([9, 9, 9], 0.0),
+            ([6, 7, 3], 0.5),
+            ([41, 3, 4], 0.0),
+            ([3, 41, 5], 0.002),
+            ([4, 3, 41], 0.0),
+        ] {
+            let mut empty: Vec<bool> =
+                (0..cells[0] * cells[1] * cells[2]).map(|_| lcg(&mut seed) >= p).collect();
+            if cells.contains(&41) {
+                empty[0] = false; // one visible corner, far from most cells
+            }
             let s = EmptySpace::new(cells, &empty);
+            if cells.contains(&41) {
+                assert!(s.dist().iter().any(|&d| d as u16 == MAX_LEAP), "{cells:?}: the cap is reached");
+            }
             let idx = |x: usize, y: usize, z: usize| (z * cells[1] + y) * cells[0] + x;
             for z in 0..cells[2] {
                 for y in 0..cells[1] {
                     for x in 0..cells[0] {
-                        let mut best = 255usize;
+                        let mut best = MAX_LEAP as usize;
                         for (i, &e) in empty.iter().enumerate() {
                             if !e {
                                 let (qx, qy, qz) =

@@ -80,19 +80,9 @@ impl EmptySpace {
         &self.dist
     }
 
-    /// Whether macrocell `i` is empty.
-    #[inline(always)]
-    pub fn is_empty(&self, i: usize) -> bool {
-        self.dist[i] > 0
-    }
-
     /// Bytes this structure holds.
     pub fn nbytes(&self) -> usize {
         self.dist.len()
-    }
-
-    pub fn cells(&self) -> [usize; 3] {
-        self.cells
     }
 }
 

@@ -129,7 +129,7 @@ impl MacroGrid {
     /// `visit(t_enter, t_exit, cell)` for each, and stops early when `visit` returns false.
     /// Cell borders match [`cell_of`](Self::cell_of) (border cells reach to infinity). Each
     /// crossing is computed from its plane directly, never accumulated, so the times are
-    /// exact to an ulp or so; callers widen them by a small margin.
+    /// exact to an ulp or so; callers widen them (by a segment or two: `Segments::span`).
     #[inline]
     pub fn walk(
         &self,

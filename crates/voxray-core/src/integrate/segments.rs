@@ -57,7 +57,8 @@ impl Segments {
         (ka, kb.max(ka))
     }
 
-    /// The first segment whose midpoint is ≥ `t` (`count()` if none).
+    /// The first segment whose midpoint is ≥ `t` (`count()` if none): the exact bound that
+    /// [`span`](Self::span) widens.
     pub fn lower(&self, t: f32) -> usize {
         self.search(t, |m, t| m >= t)
     }

@@ -177,14 +177,31 @@ fn clip_interval(ray: &Ray, planes: &[(V3, V3)], crop: Option<[f64; 6]>) -> (f64
 pub fn clipped_index_ray(geometry: &Geometry, ray: Ray, tmin: f64, tmax: f64) -> Option<IndexRay> {
     let local =
         Ray { origin: geometry.world_to_local(ray.origin), dir: geometry.world_dir_to_local(ray.dir) };
-    clipped_local_ray(geometry, local, tmin, tmax)
+    clipped_local_ray(&BoxFrame::new(geometry), local, tmin, tmax)
+}
+
+/// What clipping a local-frame ray to the box needs, computed once per image: the box and
+/// the reciprocal spacing (index = local mm × 1/spacing).
+#[derive(Debug, Clone, Copy)]
+struct BoxFrame {
+    lo: V3,
+    hi: V3,
+    inv_spacing: V3,
+}
+
+impl BoxFrame {
+    fn new(geometry: &Geometry) -> Self {
+        let (lo, hi) = geometry.local_box();
+        let s = geometry.spacing;
+        BoxFrame { lo, hi, inv_spacing: [1.0 / s[0], 1.0 / s[1], 1.0 / s[2]] }
+    }
 }
 
 /// [`clipped_index_ray`] for a ray already in the volume's local frame (mm, axis-aligned).
 #[inline]
-fn clipped_local_ray(geometry: &Geometry, local: Ray, tmin: f64, tmax: f64) -> Option<IndexRay> {
+fn clipped_local_ray(b: &BoxFrame, local: Ray, tmin: f64, tmax: f64) -> Option<IndexRay> {
     let (o, d) = (local.origin, local.dir);
-    let (lo, hi) = geometry.local_box();
+    let (lo, hi) = (b.lo, b.hi);
     let mut t0 = tmin.max(0.0); // nothing behind the eye (or the orthographic camera plane)
     let mut t1 = tmax;
     for k in 0..3 {
@@ -195,18 +212,18 @@ fn clipped_local_ray(geometry: &Geometry, local: Ray, tmin: f64, tmax: f64) -> O
         } else {
             let inv = 1.0 / d[k];
             let a = (lo[k] - o[k]) * inv;
-            let b = (hi[k] - o[k]) * inv;
-            t0 = t0.max(a.min(b));
-            t1 = t1.min(a.max(b));
+            let c = (hi[k] - o[k]) * inv;
+            t0 = t0.max(a.min(c));
+            t1 = t1.min(a.max(c));
         }
     }
     if !(t1 > t0) {
         return None;
     }
-    let s = geometry.spacing;
+    let r = b.inv_spacing;
     Some(IndexRay {
-        q0: [(o[0] / s[0]) as f32, (o[1] / s[1]) as f32, (o[2] / s[2]) as f32],
-        dq: [(d[0] / s[0]) as f32, (d[1] / s[1]) as f32, (d[2] / s[2]) as f32],
+        q0: [(o[0] * r[0]) as f32, (o[1] * r[1]) as f32, (o[2] * r[2]) as f32],
+        dq: [(d[0] * r[0]) as f32, (d[1] * r[1]) as f32, (d[2] * r[2]) as f32],
         t0: t0 as f32,
         t1: t1 as f32,
     })
@@ -411,6 +428,7 @@ pub fn render_prepared<T: Voxel>(
 
     // rays are made in the volume's frame; the world ray only where something needs it
     let local_frame = frame.transformed(|p| geom.world_to_local(p), |d| geom.world_dir_to_local(d));
+    let box_frame = BoxFrame::new(geom);
     let needs_world_ray =
         !st.clip_planes.is_empty() || st.crop.is_some() || st.shading.is_on() || st.mode == Mode::Iso;
     let shade_pixel = |px: usize, py: usize| -> ([f32; 4], f32) {
@@ -430,7 +448,7 @@ pub fn render_prepared<T: Voxel>(
             Some(r) => clip_interval(r, &st.clip_planes, st.crop),
             None => (0.0, f64::INFINITY),
         };
-        let Some(ray) = clipped_local_ray(geom, local_ray, c0, c1.min(geo_depth as f64)) else {
+        let Some(ray) = clipped_local_ray(&box_frame, local_ray, c0, c1.min(geo_depth as f64)) else {
             return (behind, geo_depth);
         };
         let view = match world_ray {

@@ -181,7 +181,10 @@ impl MacroGrid {
             let mut left = [0usize; 3];
             for k in 0..3 {
                 let q = q0[k] + t * dq[k];
-                c[k] = ((q.max(0.0) / m) as usize).min(cells[k] - 1);
+                // clamped as a float first (NaN becomes 0), so the conversion needs no checks
+                let x = (q * (1.0 / m)).max(0.0).min((cells[k] - 1) as f32);
+                // SAFETY: x is finite and in [0, cells[k] − 1], which fits an i32
+                c[k] = unsafe { x.to_int_unchecked::<i32>() } as usize;
                 if up[k] {
                     left[k] = cells[k] - 1 - c[k];
                     if left[k] > 0 {

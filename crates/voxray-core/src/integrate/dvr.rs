@@ -219,7 +219,19 @@ pub fn integrate_dvr<T: Voxel>(
                             e = tab.step8(&vs);
                         }
                     }
-                    for i in 0..m {
+                    // the lanes to composite, front to back: with the table, only those that
+                    // see something or are a partial segment (the rest add exactly nothing)
+                    let mut todo: u32 = (1u32 << m) - 1;
+                    if batched && !emission {
+                        let mut keep = 0u32;
+                        for i in 0..LANES {
+                            keep |= u32::from(e[0][i] > 0.0 || seg[i].1 != full) << i;
+                        }
+                        todo &= keep;
+                    }
+                    while todo != 0 {
+                        let i = todo.trailing_zeros() as usize;
+                        todo &= todo - 1;
                         let (alpha, rgb, t) = if batched && !emission && seg[i].1 == full {
                             let alpha = e[0][i];
                             if !(alpha > 0.0) {

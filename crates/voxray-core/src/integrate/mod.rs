@@ -55,7 +55,8 @@ pub(crate) fn for_each_batch(
         let mut seg = [(0.0f32, 0.0f32); LANES];
         let mut q = [[0.0f32; LANES]; 3];
         for i in 0..LANES {
-            let sg = segs.get(k0 + i.min(m - 1));
+            // (lane by lane without branches: `get_f` of an i32 index, which vectorises)
+            let sg = segs.get_f((k0 + i.min(m - 1)) as i32 as f32);
             seg[i] = sg;
             for (k, qk) in q.iter_mut().enumerate() {
                 // exactly `ray.at(t)`

@@ -32,8 +32,16 @@ impl Segments {
     /// `(midpoint, length)` of segment `k`; the length is 0 for a segment rounding left empty.
     #[inline(always)]
     pub fn get(&self, k: usize) -> (f32, f32) {
-        let kf = k as f32;
-        let a = if k == 0 { self.t0 } else { self.t0 + (self.jitter + kf - 1.0) * self.step };
+        self.get_f(k as f32)
+    }
+
+    /// [`get`](Self::get) of segment `kf` given as a float (exact: a ray has fewer than 2²⁴
+    /// segments). Free of branches, so that a batch's eight are computed side by side: the
+    /// first segment starts at `t0` because `t0 + (j − 1)·Δs ≤ t0` for `j ≤ 1`, and every later
+    /// one at `t0 + (j + k − 1)·Δs ≥ t0`, so one `max` gives each its start, bit for bit.
+    #[inline(always)]
+    pub fn get_f(&self, kf: f32) -> (f32, f32) {
+        let a = (self.t0 + (self.jitter + kf - 1.0) * self.step).max(self.t0);
         let b = (self.t0 + (self.jitter + kf) * self.step).min(self.t1);
         let a = a.min(b);
         (0.5 * (a + b), b - a)

@@ -4,7 +4,7 @@ use super::{for_each_batch, IndexRay, Segments, LANES};
 use crate::accel::{EmptySpace, MacroGrid};
 use crate::classify::OpticalTable;
 use crate::classify::{Classification, Classifier, Optical};
-use crate::gradient::GradientSource;
+use crate::gradient::{GradientScheme, GradientSource};
 use crate::sampler::Sampler;
 use crate::shade::{shade_terms, Shading};
 use crate::volume::Voxel;
@@ -109,7 +109,12 @@ fn classify_at<T: Voxel>(
 /// Affine in the colour, so it applies to premultiplied colours as `αc · mul + α · add`.
 #[inline(always)]
 fn shading_terms<T: Voxel>(s: &Sampler<'_, T>, p: &DvrParams<'_>, q: [f32; 3], view: [f32; 3]) -> (f32, f32) {
-    let g = p.gradient.world(s, q);
+    shading_terms_of(p, p.gradient.world(s, q), view)
+}
+
+/// [`shading_terms`] of a world gradient `g` computed already.
+#[inline(always)]
+fn shading_terms_of(p: &DvrParams<'_>, g: [f32; 3], view: [f32; 3]) -> (f32, f32) {
     let m = (g[0] * g[0] + g[1] * g[1] + g[2] * g[2]).sqrt();
     if !(m > 0.0) {
         return (1.0, 0.0);
@@ -149,11 +154,15 @@ pub fn integrate_dvr<T: Voxel>(
     let tabulated = p.table.filter(|_| p.classification == Classification::Post);
     // The colour of a contributing sample at `q` as the light sees it: none for absorption
     // only, shaded (affine in the colour, so premultiplied by `weight`) where shading is on.
-    let light = |q: [f32; 3], rgb: [f32; 3], weight: f32| -> [f32; 3] {
+    // (`grad`: the world gradient at `q` when the caller has it already)
+    let light = |q: [f32; 3], grad: Option<[f32; 3]>, rgb: [f32; 3], weight: f32| -> [f32; 3] {
         if p.optical == OpticalModel::Absorption {
             [0.0; 3]
         } else if shading {
-            let (mul, add) = shading_terms(s, p, q, view);
+            let (mul, add) = match grad {
+                Some(g) => shading_terms_of(p, g, view),
+                None => shading_terms(s, p, q, view),
+            };
             let add = add * weight;
             [rgb[0] * mul + add, rgb[1] * mul + add, rgb[2] * mul + add]
         } else {
@@ -187,7 +196,7 @@ pub fn integrate_dvr<T: Voxel>(
             }
             None => optical_terms(classify_at(s, cls, p, q)?, len, emission),
         };
-        Some((alpha, light(q, rgb, weight), t))
+        Some((alpha, light(q, None, rgb, weight), t))
     };
     let mut depth = f32::INFINITY;
     let mut c = [0.0f32; 3];
@@ -229,6 +238,16 @@ pub fn integrate_dvr<T: Voxel>(
                         }
                         todo &= keep;
                     }
+                    // Shaded, a batch where most lanes contribute takes their central
+                    // differences together: six kernel calls instead of one per lane.
+                    let grads = match p.gradient {
+                        GradientSource::OnTheFly(GradientScheme::Central, frame)
+                            if shading && p.optical != OpticalModel::Absorption && todo.count_ones() >= 4 =>
+                        {
+                            Some((s.central_difference8(q), frame))
+                        }
+                        _ => None,
+                    };
                     while todo != 0 {
                         let i = todo.trailing_zeros() as usize;
                         todo &= todo - 1;
@@ -239,7 +258,8 @@ pub fn integrate_dvr<T: Voxel>(
                             }
                             let t = seg[i].0;
                             let qi = [q[0][i], q[1][i], q[2][i]];
-                            (alpha, light(qi, [e[1][i], e[2][i], e[3][i]], alpha), t)
+                            let g = grads.map(|(g, frame)| frame.to_world([g[0][i], g[1][i], g[2][i]]));
+                            (alpha, light(qi, g, [e[1][i], e[2][i], e[3][i]], alpha), t)
                         } else {
                             let Some(x) = sample(seg[i], batched.then_some(vs[i])) else { continue };
                             x

@@ -202,6 +202,28 @@ impl<'a, T: Voxel> Sampler<'a, T> {
         }
     }
 
+    /// [`central_difference`](Self::central_difference) at eight positions laid out by axis,
+    /// bit for bit: six calls of [`sample8`](Self::sample8), one per shifted position, instead
+    /// of one call per position (worth it when most of a batch's lanes need a gradient).
+    #[inline]
+    pub fn central_difference8(&self, q: &[[f32; 8]; 3]) -> [[f32; 8]; 3] {
+        let mut g = [[0.0f32; 8]; 3];
+        for k in 0..3 {
+            let (mut plus, mut minus) = (*q, *q);
+            for l in 0..8 {
+                plus[k][l] += 1.0;
+                minus[k][l] -= 1.0;
+            }
+            let (mut a, mut b) = ([0.0f32; 8], [0.0f32; 8]);
+            self.sample8(&plus, &mut a);
+            self.sample8(&minus, &mut b);
+            for l in 0..8 {
+                g[k][l] = 0.5 * (a[l] - b[l]);
+            }
+        }
+        g
+    }
+
     /// Central differences of the reconstructed field, one voxel apart, per unit index: the
     /// caller divides by the spacing to get a local-frame gradient in value per mm.
     #[inline]

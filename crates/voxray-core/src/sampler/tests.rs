@@ -181,6 +181,17 @@ fn batches_equal_single_samples_bit_for_bit() {
         for (q, o) in qs.iter().zip(&out) {
             assert_eq!(o.to_bits(), s.sample(*q).to_bits(), "{} at {q:?}", T::NAME);
         }
+        // and eight central differences at once equal eight one at a time
+        for c in qs.chunks_exact(8) {
+            let soa = [0, 1, 2].map(|k| [0, 1, 2, 3, 4, 5, 6, 7].map(|l| c[l][k]));
+            let g8 = s.central_difference8(&soa);
+            for (l, q) in c.iter().enumerate() {
+                let g = s.central_difference(*q);
+                for k in 0..3 {
+                    assert_eq!(g8[k][l].to_bits(), g[k].to_bits(), "{} at {q:?}", T::NAME);
+                }
+            }
+        }
     }
     let g = Geometry::unit([13, 7, 5]);
     let f = |x: usize, y: usize, z: usize| ((x * 37 + y * 101 + z * 13) % 251) as f32;

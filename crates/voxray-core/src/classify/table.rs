@@ -102,7 +102,7 @@ impl OpticalTable {
 
     /// [`step`](Self::step) of eight values at once, laid out by channel: `[α, αr, αg, αb]`,
     /// each eight lanes; bit for bit `step(v[l])`, and all zero where `v[l]` is NaN. With AVX2
-    /// gathers where the CPU has them.
+    /// gathers where the CPU has them, the colours' only where some lane's α is above zero.
     #[inline]
     pub fn step8(&self, v: &[f32; 8]) -> [[f32; 8]; 4] {
         #[cfg(target_arch = "x86_64")]
@@ -144,8 +144,14 @@ impl OpticalTable {
             let ch = _mm256_set1_epi32(c as i32);
             let a = _mm256_i32gather_ps::<4>(base, _mm256_add_epi32(i4, ch));
             let b = _mm256_i32gather_ps::<4>(base, _mm256_add_epi32(j4, ch));
-            let r = _mm256_add_ps(a, _mm256_mul_ps(u, _mm256_sub_ps(b, a)));
-            _mm256_storeu_ps(o.as_mut_ptr(), _mm256_and_ps(r, valid));
+            let r = _mm256_and_ps(_mm256_add_ps(a, _mm256_mul_ps(u, _mm256_sub_ps(b, a))), valid);
+            _mm256_storeu_ps(o.as_mut_ptr(), r);
+            // Most batches see nothing. Where no lane's opacity is above zero, both entries of
+            // every lane have α = 0 and so colours α·c = +0, which is what the colours' lerps
+            // would give: skip their six gathers.
+            if c == 0 && _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_GT_OQ>(r, _mm256_setzero_ps())) == 0 {
+                break;
+            }
         }
         out
     }

@@ -124,6 +124,14 @@ impl MacroGrid {
         (c(q[2], 2) * self.cells[1] + c(q[1], 1)) * self.cells[0] + c(q[0], 0)
     }
 
+    /// The flat index of the macrocell holding voxel (or voxel cell) `c`, clamped into the
+    /// grid: [`cell_of`](Self::cell_of) of an integer position, without float conversions.
+    #[inline(always)]
+    pub fn cell_index(&self, c: [usize; 3]) -> usize {
+        let m = |k: usize| (c[k] / MACROCELL).min(self.cells[k] - 1);
+        (m(2) * self.cells[1] + m(1)) * self.cells[0] + m(0)
+    }
+
     /// Walks the macrocells that the ray `q0 + t·dq` (index space) crosses for `t` in
     /// `[t0, t1]`, front to back, by a 3D DDA (Amanatides & Woo 1987): calls
     /// `visit(t_enter, t_exit, cell)` for each, and stops early when `visit` returns false.
@@ -183,8 +191,8 @@ impl MacroGrid {
                 let q = q0[k] + t * dq[k];
                 // clamped as a float first (NaN becomes 0), so the conversion needs no checks
                 let x = (q * (1.0 / m)).max(0.0).min((cells[k] - 1) as f32);
-                // SAFETY: x is finite and in [0, cells[k] − 1], which fits an i32
-                c[k] = unsafe { x.to_int_unchecked::<i32>() } as usize;
+                // SAFETY: x is finite and in [0, cells[k] − 1], which fits an i64
+                c[k] = unsafe { x.to_int_unchecked::<i64>() } as usize;
                 if up[k] {
                     left[k] = cells[k] - 1 - c[k];
                     if left[k] > 0 {
@@ -306,6 +314,19 @@ mod tests {
                 let (lo, hi) = m.range(m.cell_of(q));
                 let x = s.sample(q);
                 assert!(x >= lo - 1e-4 && x <= hi + 1e-4, "{f:?} {q:?}: {x} outside {lo}..{hi}");
+            }
+        }
+    }
+
+    #[test]
+    fn cell_index_is_cell_of_an_integer_position() {
+        let v = Volume::from_fn(Geometry::unit([37, 21, 30]), |x, _, _| x as f32);
+        let m = MacroGrid::build(&v, Filter::Trilinear);
+        for z in 0..30 {
+            for y in 0..21 {
+                for x in 0..37 {
+                    assert_eq!(m.cell_index([x, y, z]), m.cell_of([x as f32, y as f32, z as f32]));
+                }
             }
         }
     }

@@ -158,7 +158,10 @@ pub fn integrate_iso<T: Voxel>(
         let start = ray.at(t + eps);
         for k in 0..3 {
             let last = n[k].saturating_sub(2);
-            cell[k] = (start[k].max(0.0) as usize).min(last);
+            // clamped as a float first (NaN becomes 0), so the conversion needs no checks
+            let x = start[k].max(0.0).min(last as f32);
+            // SAFETY: x is finite and in [0, last], which fits an i64
+            cell[k] = unsafe { x.to_int_unchecked::<i64>() } as usize;
             if ray.dq[k] > 0.0 {
                 step[k] = 1;
                 t_max[k] = (cell[k] as f32 + 1.0 - ray.q0[k]) / ray.dq[k];
@@ -196,9 +199,11 @@ pub fn integrate_iso<T: Voxel>(
     let mut hits: Vec<(f32, usize)> = Vec::new();
     let mut first_cell = true;
     loop {
-        let t_exit = t_max[0].min(t_max[1]).min(t_max[2]).min(ray.t1);
+        // (plain comparisons: the crossing times are never NaN)
+        let lesser = |a: f32, b: f32| if b < a { b } else { a };
+        let t_exit = lesser(lesser(lesser(t_max[0], t_max[1]), t_max[2]), ray.t1);
         let skip = p.grid.is_some_and(|g| {
-            let (a, b) = g.range(g.cell_of([cell[0] as f32, cell[1] as f32, cell[2] as f32]));
+            let (a, b) = g.range(g.cell_index(cell));
             b < lo_iso || a > hi_iso
         });
         if skip {
@@ -228,12 +233,14 @@ pub fn integrate_iso<T: Voxel>(
                 data_at(x, y1, z1),
                 data_at(x1, y1, z1),
             ];
+            // (plain comparisons, no NaN handling: a NaN corner is passed over here, and a
+            // NaN first corner fails the test below; either way, comparisons with NaN are
+            // false, so a NaN corner never yields a crossing)
             let (mut vmin, mut vmax) = (v[0], v[0]);
             for &w in &v[1..] {
-                vmin = vmin.min(w);
-                vmax = vmax.max(w);
+                vmin = if w < vmin { w } else { vmin };
+                vmax = if w > vmax { w } else { vmax };
             }
-            // (comparisons with NaN are false: a NaN corner never yields a crossing)
             if vmin <= hi_iso && vmax >= lo_iso {
                 let q_in = ray.at(t);
                 let u0 = [q_in[0] - x as f32, q_in[1] - y as f32, q_in[2] - z as f32];

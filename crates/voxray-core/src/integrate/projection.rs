@@ -64,9 +64,10 @@ pub fn integrate_projection<T: Voxel>(
         Some(g) if kind != ProjectionKind::Average => {
             // A macrocell whose bound cannot beat the running extreme changes nothing: the
             // DDA walks the cells and only the others' samples are taken. Consecutive useful
-            // cells are taken together, a batch or two at a time: a later cell of the pending
-            // run might have become useless meanwhile, but taking its samples anyway only
-            // costs time (they are samples of the ray), while fewer, fuller batches save more.
+            // cells are taken together, up to four batches at a time: a later cell of the
+            // pending run might have become useless meanwhile, but taking its samples anyway
+            // only costs time (they are samples of the ray), while fewer, fuller batches save
+            // more (measured: 1, 2, 4, 8 and 32 batches; 4 was fastest on both bench scenes).
             // Stretches of such cells are leapt over with the ladder's distances for the
             // running extreme.
             let ladder = g.ladder(kind == ProjectionKind::Max);
@@ -93,7 +94,7 @@ pub fn integrate_projection<T: Voxel>(
                     let kb = kb.max(ka);
                     next_k = kb;
                     let (pa, _) = *pending.get_or_insert((ka, kb));
-                    if kb - pa >= 2 * LANES {
+                    if kb - pa >= 4 * LANES {
                         take(pa, kb, &mut best, &mut weight);
                         pending = None;
                     } else {

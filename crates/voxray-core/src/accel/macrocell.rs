@@ -120,8 +120,19 @@ impl MacroGrid {
     /// The flat index of the macrocell holding sample position `q` (continuous voxel index).
     #[inline(always)]
     pub fn cell_of(&self, q: [f32; 3]) -> usize {
-        let c = |t: f32, k: usize| ((t.max(0.0) as usize) / MACROCELL).min(self.cells[k] - 1);
-        (c(q[2], 2) * self.cells[1] + c(q[1], 1)) * self.cells[0] + c(q[0], 0)
+        let c = |k: usize| self.axis_cell(q[k], k);
+        (c(2) * self.cells[1] + c(1)) * self.cells[0] + c(0)
+    }
+
+    /// The macrocell along axis `k` holding index coordinate `q`, clamped into the grid (border
+    /// cells reach to infinity; NaN counts as 0).
+    #[inline(always)]
+    fn axis_cell(&self, q: f32, k: usize) -> usize {
+        // clamped as a float first, so the conversion needs no checks; scaling by 1/8 is
+        // exact, so this is floor(q) / MACROCELL
+        let x = (q * (1.0 / MACROCELL as f32)).max(0.0).min((self.cells[k] - 1) as f32);
+        // SAFETY: x is finite and in [0, cells[k] − 1], which fits an i64
+        unsafe { x.to_int_unchecked::<i64>() as usize }
     }
 
     /// The flat index of the macrocell holding voxel (or voxel cell) `c`, clamped into the
@@ -170,7 +181,6 @@ impl MacroGrid {
         mut visit: impl FnMut(f32, f32, usize) -> Visit,
     ) {
         let cells = self.cells;
-        let m = MACROCELL as f32;
         // (a product with the reciprocal is within an ulp of the quotient; callers' margins
         // are far wider)
         let inv = [1.0 / dq[0], 1.0 / dq[1], 1.0 / dq[2]];
@@ -188,11 +198,7 @@ impl MacroGrid {
             let mut tn = [f32::INFINITY; 3];
             let mut left = [0usize; 3];
             for k in 0..3 {
-                let q = q0[k] + t * dq[k];
-                // clamped as a float first (NaN becomes 0), so the conversion needs no checks
-                let x = (q * (1.0 / m)).max(0.0).min((cells[k] - 1) as f32);
-                // SAFETY: x is finite and in [0, cells[k] − 1], which fits an i64
-                c[k] = unsafe { x.to_int_unchecked::<i64>() } as usize;
+                c[k] = self.axis_cell(q0[k] + t * dq[k], k);
                 if up[k] {
                     left[k] = cells[k] - 1 - c[k];
                     if left[k] > 0 {

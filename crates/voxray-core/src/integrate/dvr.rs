@@ -132,8 +132,9 @@ pub type Skip<'a> = Option<(&'a MacroGrid, &'a EmptySpace)>;
 /// `view` is the unit vector toward the viewer.
 ///
 /// With skipping, a 3D DDA over the macrocells, leaping over empty space, yields the runs of
-/// cells that are not empty, and only the samples inside those runs (widened by a hair, so rounding never drops one)
-/// are taken; everything else is known to be transparent, so the image is the same.
+/// cells that are not empty, and only the samples inside those runs (widened by a segment or
+/// two, `Segments::span`, so rounding never drops one) are taken; everything else is known to
+/// be transparent, so the image is the same.
 pub fn integrate_dvr<T: Voxel>(
     s: &Sampler<'_, T>,
     cls: &Classifier,
@@ -252,10 +253,8 @@ pub fn integrate_dvr<T: Voxel>(
                         let i = todo.trailing_zeros() as usize;
                         todo &= todo - 1;
                         let (alpha, rgb, t) = if batched && !emission && seg[i].1 == full {
+                            // (a full lane is in `todo` only where its α > 0)
                             let alpha = e[0][i];
-                            if !(alpha > 0.0) {
-                                continue;
-                            }
                             let t = seg[i].0;
                             let qi = [q[0][i], q[1][i], q[2][i]];
                             let g = grads.map(|(g, frame)| frame.to_world([g[0][i], g[1][i], g[2][i]]));

@@ -216,15 +216,31 @@ impl MacroGrid {
         };
         let (mut c, mut idx, mut tn, mut left) = enter(t0);
         let mut t = t0;
+        // Every index into the per-axis state below is a constant (the step is written out
+        // once per axis), so the compiler keeps that state in registers instead of on the
+        // stack, where a store and a reload would sit on every step's critical path.
+        macro_rules! step {
+            ($k:expr) => {{
+                idx = idx.wrapping_add(delta[$k]);
+                left[$k] -= 1;
+                if up[$k] {
+                    c[$k] += 1;
+                    tn[$k] = if left[$k] > 0 { plane($k, c[$k] + 1) } else { f32::INFINITY };
+                } else {
+                    c[$k] -= 1;
+                    tn[$k] = if left[$k] > 0 { plane($k, c[$k]) } else { f32::INFINITY };
+                }
+            }};
+        }
         loop {
-            let axis = if tn[0] <= tn[1] && tn[0] <= tn[2] {
-                0
+            let (axis, tnext) = if tn[0] <= tn[1] && tn[0] <= tn[2] {
+                (0, tn[0])
             } else if tn[1] <= tn[2] {
-                1
+                (1, tn[1])
             } else {
-                2
+                (2, tn[2])
             };
-            let texit = tn[axis].max(t);
+            let texit = tnext.max(t);
             match visit(t, texit.min(t1), idx) {
                 Visit::Stop => return,
                 Visit::Leap(r) if r > 0 => {
@@ -257,14 +273,10 @@ impl MacroGrid {
                 return;
             }
             t = texit;
-            idx = idx.wrapping_add(delta[axis]);
-            left[axis] -= 1;
-            if up[axis] {
-                c[axis] += 1;
-                tn[axis] = if left[axis] > 0 { plane(axis, c[axis] + 1) } else { f32::INFINITY };
-            } else {
-                c[axis] -= 1;
-                tn[axis] = if left[axis] > 0 { plane(axis, c[axis]) } else { f32::INFINITY };
+            match axis {
+                0 => step!(0),
+                1 => step!(1),
+                _ => step!(2),
             }
         }
     }

@@ -192,13 +192,24 @@ impl MacroGrid {
         let plane = |k: usize, i: usize| ((i * MACROCELL) as f32 - q0[k]) * inv[k];
         // From the cell holding the ray at time t: the cell, its flat index, each axis's next
         // crossing and how many crossings are left along it before the grid's face (whose
-        // cells reach to infinity).
-        let enter = |t: f32| {
+        // cells reach to infinity). (A function rather than a closure, so that it can be
+        // inlined at both of its calls: it runs again after every leap.)
+        #[inline(always)]
+        fn enter(
+            g: &MacroGrid,
+            q0: [f32; 3],
+            dq: [f32; 3],
+            inv: [f32; 3],
+            up: [bool; 3],
+            t: f32,
+        ) -> ([usize; 3], usize, [f32; 3], [usize; 3]) {
+            let cells = g.cells;
+            let plane = |k: usize, i: usize| ((i * MACROCELL) as f32 - q0[k]) * inv[k];
             let mut c = [0usize; 3];
             let mut tn = [f32::INFINITY; 3];
             let mut left = [0usize; 3];
             for k in 0..3 {
-                c[k] = self.axis_cell(q0[k] + t * dq[k], k);
+                c[k] = g.axis_cell(q0[k] + t * dq[k], k);
                 if up[k] {
                     left[k] = cells[k] - 1 - c[k];
                     if left[k] > 0 {
@@ -211,9 +222,10 @@ impl MacroGrid {
                     }
                 }
             }
-            let idx = c[0] + c[1] * stride[1] + c[2] * stride[2];
+            let idx = c[0] + c[1] * cells[0] + c[2] * (cells[0] * cells[1]);
             (c, idx, tn, left)
-        };
+        }
+        let enter = |t: f32| enter(self, q0, dq, inv, up, t);
         let (mut c, mut idx, mut tn, mut left) = enter(t0);
         let mut t = t0;
         // Every index into the per-axis state below is a constant (the step is written out

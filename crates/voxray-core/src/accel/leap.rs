@@ -15,6 +15,8 @@
 //! volume (milliseconds for the ankle CT's 78 000 cells, tens of them for a 1024³ volume's
 //! two million), and a longer stretch of air simply takes a few leaps.
 
+use std::sync::OnceLock;
+
 use rayon::prelude::*;
 
 use super::{MacroGrid, Visit};
@@ -28,6 +30,9 @@ const RUNGS: usize = 16;
 pub struct EmptySpace {
     cells: [usize; 3],
     dist: Vec<u8>,
+    /// One-sided distances per octant of ray directions, made on first use
+    /// ([`toward`](Self::toward)).
+    toward: [OnceLock<Vec<u8>>; 8],
 }
 
 /// Leap distances saturate here (cells): 128 voxels per leap at most.
@@ -72,7 +77,54 @@ impl EmptySpace {
         let g: Vec<u16> = (0..d.len()).into_par_iter().map(|i| pass(&d, nx, ny, i, (i / nx) % ny)).collect();
         let h: Vec<u16> =
             (0..g.len()).into_par_iter().map(|i| pass(&g, nx * ny, nz, i, i / (nx * ny))).collect();
-        EmptySpace { cells, dist: h.into_iter().map(|v| v as u8).collect() }
+        EmptySpace { cells, dist: h.into_iter().map(|v| v as u8).collect(), toward: Default::default() }
+    }
+
+    /// The distances that a ray going up (`up[k]`: `dq[k] > 0`) or down each axis can use:
+    /// per cell, 0 where visible, else the L∞ distance to the nearest visible cell *ahead*,
+    /// among the cells whose offset from this one has the ray's sign (or 0) on every axis,
+    /// which are the only cells such a ray can reach from here. Never less than
+    /// [`dist`](Self::dist), and far more behind a surface, where the symmetric distance
+    /// sees the surface just passed: the walk leaves the box of offsets `[0, d − 1]` toward
+    /// the ray through the same faces as the symmetric cube. (A ray with `dq[k] = 0` may
+    /// use either sign of axis k: it keeps offset 0 there.) Made on first use per octant, in
+    /// the same three separable passes, one-sided.
+    pub fn toward(&self, up: [bool; 3]) -> &[u8] {
+        let octant = usize::from(up[0]) | usize::from(up[1]) << 1 | usize::from(up[2]) << 2;
+        self.toward[octant].get_or_init(|| self.one_sided(up))
+    }
+
+    fn one_sided(&self, up: [bool; 3]) -> Vec<u8> {
+        let [nx, ny, nz] = self.cells;
+        // x: along each row, toward the ray's side (past the grid's face nothing is visible)
+        let mut d: Vec<u16> = vec![MAX_LEAP; self.dist.len()];
+        d.par_chunks_mut(nx).zip(self.dist.par_chunks(nx)).for_each(|(row, own)| {
+            let mut last = MAX_LEAP;
+            let mut sweep = |x: usize| {
+                last = if own[x] == 0 { 0 } else { (last + 1).min(MAX_LEAP) };
+                row[x] = last;
+            };
+            if up[0] {
+                (0..nx).rev().for_each(&mut sweep);
+            } else {
+                (0..nx).for_each(&mut sweep);
+            }
+        });
+        // y, then z: g(p) = min over q ahead of p on the line of max(|p − q|, f(q))
+        let pass = |f: &[u16], stride: usize, len: usize, p: usize, along: usize, up: bool| -> u16 {
+            let mut best = f[p];
+            let ahead = if up { len - 1 - along } else { along };
+            let mut r = 1usize;
+            while r < (best as usize).min(ahead + 1) {
+                let q = if up { p + r * stride } else { p - r * stride };
+                best = best.min(f[q].max(r as u16));
+                r += 1;
+            }
+            best
+        };
+        let g: Vec<u16> =
+            (0..d.len()).into_par_iter().map(|i| pass(&d, nx, ny, i, (i / nx) % ny, up[1])).collect();
+        (0..g.len()).into_par_iter().map(|i| pass(&g, nx * ny, nz, i, i / (nx * ny), up[2]) as u8).collect()
     }
 
     /// The distances, one per macrocell in the grid's order.
@@ -80,9 +132,9 @@ impl EmptySpace {
         &self.dist
     }
 
-    /// Bytes this structure holds.
+    /// Bytes this structure holds (with the octants made so far).
     pub fn nbytes(&self) -> usize {
-        self.dist.len()
+        self.dist.len() + self.toward.iter().filter_map(|t| t.get()).map(|t| t.len()).sum::<usize>()
     }
 }
 
@@ -161,8 +213,10 @@ impl MacroGrid {
         debug_assert_eq!(space.cells, self.cells());
         let mut start: Option<f32> = None;
         let mut going = true;
+        // (distances to what lies ahead of this ray: see `EmptySpace::toward`)
+        let dist = space.toward([dq[0] > 0.0, dq[1] > 0.0, dq[2] > 0.0]);
         self.walk_leaping(q0, dq, t0, t1, |ta, _, cell| {
-            let d = space.dist[cell] as usize;
+            let d = dist[cell] as usize;
             if d == 0 {
                 start.get_or_insert(ta);
                 return Visit::Next;
@@ -213,6 +267,24 @@ mod tests {
             let s = EmptySpace::new(cells, &empty);
             if cells.contains(&41) {
                 assert!(s.dist().iter().any(|&d| d as u16 == MAX_LEAP), "{cells:?}: the cap is reached");
+            }
+            // the one-sided distances of every octant, by brute force too
+            for octant in 0..8 {
+                let up = [octant & 1 != 0, octant & 2 != 0, octant & 4 != 0];
+                let toward = s.toward(up);
+                for (p, &d) in toward.iter().enumerate() {
+                    let pc = [p % cells[0], (p / cells[0]) % cells[1], p / (cells[0] * cells[1])];
+                    let mut best = MAX_LEAP as usize;
+                    for (i, &e) in empty.iter().enumerate() {
+                        let qc = [i % cells[0], (i / cells[0]) % cells[1], i / (cells[0] * cells[1])];
+                        let ahead = (0..3).all(|k| if up[k] { qc[k] >= pc[k] } else { qc[k] <= pc[k] });
+                        if !e && ahead {
+                            best = best.min((0..3).map(|k| pc[k].abs_diff(qc[k])).max().unwrap());
+                        }
+                    }
+                    assert_eq!(d as usize, best, "{cells:?} p {p} octant {up:?} at {pc:?}");
+                    assert!(d >= s.dist()[p], "one-sided is never nearer");
+                }
             }
             let idx = |x: usize, y: usize, z: usize| (z * cells[1] + y) * cells[0] + x;
             for z in 0..cells[2] {

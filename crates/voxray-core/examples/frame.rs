@@ -54,7 +54,8 @@ fn run<T: voxray_core::volume::Voxel>(vol: &Volume<'_, T>, a: &[String], hu: imp
     };
     let cam = Camera::orbit(vol.geometry(), 20.0, -60.0, 0.0, 1.5, true).unwrap();
     let step = a.get(7).map_or(0.5, |s| s.parse().unwrap());
-    let mut st = RenderSettings { width: 512, height: 512, step: Some(step), ..Default::default() };
+    let px: usize = std::env::var("FRAME_PX").ok().map_or(512, |s| s.parse().unwrap());
+    let mut st = RenderSettings { width: px, height: px, step: Some(step), ..Default::default() };
     match a[5].as_str() {
         "dvr" | "dvr-empty" => {}
         "dvr-shaded" => st.shading = Shading::phong(),

@@ -29,7 +29,10 @@ const RUNGS: usize = 16;
 #[derive(Debug, Clone)]
 pub struct EmptySpace {
     cells: [usize; 3],
-    dist: Vec<u8>,
+    /// One flag per cell: true where nothing can be seen.
+    empty: Vec<bool>,
+    /// The symmetric distances ([`dist`](Self::dist)), made on first use.
+    dist: OnceLock<Vec<u8>>,
     /// One-sided distances per octant of ray directions, made on first use
     /// ([`toward`](Self::toward)).
     toward: [OnceLock<Vec<u8>>; 8],
@@ -39,10 +42,16 @@ pub struct EmptySpace {
 pub const MAX_LEAP: u16 = 16;
 
 impl EmptySpace {
-    /// From one flag per cell (true: empty), laid out as the grid's cells.
+    /// From one flag per cell (true: empty), laid out as the grid's cells. The distances
+    /// are made when first asked for (the DVR only ever asks for one-sided ones).
     pub fn new(cells: [usize; 3], empty: &[bool]) -> Self {
-        let [nx, ny, nz] = cells;
-        assert_eq!(empty.len(), nx * ny * nz);
+        assert_eq!(empty.len(), cells[0] * cells[1] * cells[2]);
+        EmptySpace { cells, empty: empty.to_vec(), dist: OnceLock::new(), toward: Default::default() }
+    }
+
+    fn symmetric(&self) -> Vec<u8> {
+        let (cells, empty) = (self.cells, &self.empty[..]);
+        let nx = cells[0];
         // x: the 1D distance along each row, by a forward and a backward sweep
         let mut d: Vec<u16> = vec![MAX_LEAP; empty.len()];
         d.par_chunks_mut(nx).zip(empty.par_chunks(nx)).for_each(|(row, e)| {
@@ -57,27 +66,10 @@ impl EmptySpace {
                 *v = last;
             }
         });
-        // y, then z: g(p) = min over q on the line through p of max(|p − q|, f(q)). The search
-        // stops at the distance found so far, so the cost follows the distances.
-        let pass = |f: &[u16], stride: usize, len: usize, p: usize, along: usize| -> u16 {
-            let mut best = f[p];
-            let mut r = 1usize;
-            // (past both ends of the line nothing is left to find)
-            while r < (best as usize).min(len.max(along + 1)) {
-                if along >= r {
-                    best = best.min(f[p - r * stride].max(r as u16));
-                }
-                if along + r < len {
-                    best = best.min(f[p + r * stride].max(r as u16));
-                }
-                r += 1;
-            }
-            best
-        };
-        let g: Vec<u16> = (0..d.len()).into_par_iter().map(|i| pass(&d, nx, ny, i, (i / nx) % ny)).collect();
-        let h: Vec<u16> =
-            (0..g.len()).into_par_iter().map(|i| pass(&g, nx * ny, nz, i, i / (nx * ny))).collect();
-        EmptySpace { cells, dist: h.into_iter().map(|v| v as u8).collect(), toward: Default::default() }
+        // y, then z: g(p) = min over q on the line through p of max(|p − q|, f(q))
+        let g = line_pass(&d, cells, 1, [true, true]);
+        let h = line_pass(&g, cells, 2, [true, true]);
+        h.into_iter().map(|v| v as u8).collect()
     }
 
     /// The distances that a ray going up (`up[k]`: `dq[k] > 0`) or down each axis can use:
@@ -95,13 +87,13 @@ impl EmptySpace {
     }
 
     fn one_sided(&self, up: [bool; 3]) -> Vec<u8> {
-        let [nx, ny, nz] = self.cells;
+        let nx = self.cells[0];
         // x: along each row, toward the ray's side (past the grid's face nothing is visible)
-        let mut d: Vec<u16> = vec![MAX_LEAP; self.dist.len()];
-        d.par_chunks_mut(nx).zip(self.dist.par_chunks(nx)).for_each(|(row, own)| {
+        let mut d: Vec<u16> = vec![MAX_LEAP; self.empty.len()];
+        d.par_chunks_mut(nx).zip(self.empty.par_chunks(nx)).for_each(|(row, e)| {
             let mut last = MAX_LEAP;
             let mut sweep = |x: usize| {
-                last = if own[x] == 0 { 0 } else { (last + 1).min(MAX_LEAP) };
+                last = if e[x] { (last + 1).min(MAX_LEAP) } else { 0 };
                 row[x] = last;
             };
             if up[0] {
@@ -111,31 +103,52 @@ impl EmptySpace {
             }
         });
         // y, then z: g(p) = min over q ahead of p on the line of max(|p − q|, f(q))
-        let pass = |f: &[u16], stride: usize, len: usize, p: usize, along: usize, up: bool| -> u16 {
-            let mut best = f[p];
-            let ahead = if up { len - 1 - along } else { along };
-            let mut r = 1usize;
-            while r < (best as usize).min(ahead + 1) {
-                let q = if up { p + r * stride } else { p - r * stride };
-                best = best.min(f[q].max(r as u16));
-                r += 1;
-            }
-            best
-        };
-        let g: Vec<u16> =
-            (0..d.len()).into_par_iter().map(|i| pass(&d, nx, ny, i, (i / nx) % ny, up[1])).collect();
-        (0..g.len()).into_par_iter().map(|i| pass(&g, nx * ny, nz, i, i / (nx * ny), up[2]) as u8).collect()
+        let g = line_pass(&d, self.cells, 1, [!up[1], up[1]]);
+        line_pass(&g, self.cells, 2, [!up[2], up[2]]).into_iter().map(|v| v as u8).collect()
     }
 
     /// The distances, one per macrocell in the grid's order.
     pub fn dist(&self) -> &[u8] {
-        &self.dist
+        self.dist.get_or_init(|| self.symmetric())
     }
 
     /// Bytes this structure holds (with the octants made so far).
     pub fn nbytes(&self) -> usize {
-        self.dist.len() + self.toward.iter().filter_map(|t| t.get()).map(|t| t.len()).sum::<usize>()
+        let made = self.dist.get().into_iter().chain(self.toward.iter().filter_map(|t| t.get()));
+        self.empty.len() + made.map(|t| t.len()).sum::<usize>()
     }
+}
+
+/// One pass of the separable distance transform along axis 1 (y) or 2 (z):
+/// `g(p) = min over q = p ± r·e_axis of max(r, f(q))`, looking `[down, up]` the axis, for `r`
+/// up to [`MAX_LEAP`]. Whole rows along x at a time (contiguous, so the inner loop
+/// vectorises), each row stopping at the first `r` that no distance in it exceeds: any
+/// farther `q` gives `max(r, f(q)) ≥ r`, which changes nothing.
+fn line_pass(f: &[u16], cells: [usize; 3], axis: usize, look: [bool; 2]) -> Vec<u16> {
+    let [nx, ny, _] = cells;
+    let (stride, len) = if axis == 1 { (nx, cells[1]) } else { (nx * ny, cells[2]) };
+    let mut out = f.to_vec();
+    out.par_chunks_mut(nx).enumerate().for_each(|(row, g)| {
+        let along = if axis == 1 { row % ny } else { row / ny };
+        let p = row * nx;
+        for r in 1..MAX_LEAP as usize {
+            if g.iter().all(|&v| v as usize <= r) {
+                break;
+            }
+            let mut take = |q: usize| {
+                for (v, &w) in g.iter_mut().zip(&f[q..q + nx]) {
+                    *v = (*v).min(w.max(r as u16));
+                }
+            };
+            if look[0] && along >= r {
+                take(p - r * stride);
+            }
+            if look[1] && along + r < len {
+                take(p + r * stride);
+            }
+        }
+    });
+    out
 }
 
 /// Leap distances for the intensity projections, at a ladder of thresholds.

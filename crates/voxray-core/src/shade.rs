@@ -109,9 +109,20 @@ pub fn shade_terms(s: &Shading, n: [f32; 3], v: [f32; 3], l: [f32; 3]) -> (f32, 
         if hn > 0.0 {
             let c = (dot(n, h) / hn).max(0.0);
             // an integer exponent (the usual case) by repeated squaring: a few products
-            // instead of a logarithm and an exponential per sample
-            let p = if s.shininess.fract() == 0.0 && s.shininess <= 1024.0 {
-                c.powi(s.shininess as i32)
+            // instead of a logarithm and an exponential per sample (written out, the order
+            // of `powi`'s, so that no library call is left in the sample loop: neither the
+            // integer test's `fract` nor `powi` itself inlines on the baseline x86-64 target)
+            let k = s.shininess as u32;
+            let p = if s.shininess <= 1024.0 && k as f32 == s.shininess {
+                let (mut e, mut b, mut p) = (k, c, 1.0f32);
+                while e > 0 {
+                    if e & 1 == 1 {
+                        p *= b;
+                    }
+                    b *= b;
+                    e >>= 1;
+                }
+                p
             } else {
                 c.powf(s.shininess)
             };

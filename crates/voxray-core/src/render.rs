@@ -431,7 +431,9 @@ pub fn render_prepared<T: Voxel>(
     let box_frame = BoxFrame::new(geom);
     let needs_world_ray =
         !st.clip_planes.is_empty() || st.crop.is_some() || st.shading.is_on() || st.mode == Mode::Iso;
-    let shade_pixel = |px: usize, py: usize| -> ([f32; 4], f32) {
+    // (`guess`: a neighbour's projected value, which speeds up MIP and MinIP without changing
+    // them; the pixel's own projected value is returned beside its colour and depth)
+    let shade_pixel = |px: usize, py: usize, guess: Option<f32>| -> (([f32; 4], f32), Option<f32>) {
         let (wx, wy) = (px as f64 + 0.5, py as f64 + 0.5);
         let local_ray = local_frame.ray(wx, wy);
         // what lies behind the volume: the geometry layer over the background
@@ -449,7 +451,7 @@ pub fn render_prepared<T: Voxel>(
             None => (0.0, f64::INFINITY),
         };
         let Some(ray) = clipped_local_ray(&box_frame, local_ray, c0, c1.min(geo_depth as f64)) else {
-            return (behind, geo_depth);
+            return ((behind, geo_depth), None);
         };
         let view = match world_ray {
             Some(Ray { dir: d, .. }) => [-d[0] as f32, -d[1] as f32, -d[2] as f32],
@@ -464,28 +466,36 @@ pub fn render_prepared<T: Voxel>(
             Mode::Dvr => {
                 let cls = classifier.expect("validated above");
                 let (c, depth) = integrate_dvr(&sampler, cls, &ray, j, &params, skip, view);
-                (over(c), depth.min(geo_depth))
+                ((over(c), depth.min(geo_depth)), None)
             }
             Mode::Iso => {
                 let (c, depth) = integrate_iso(&sampler, &ray, &iso, view);
-                (over(c), depth.min(geo_depth))
+                ((over(c), depth.min(geo_depth)), None)
             }
             Mode::Projection(kind) => {
-                match integrate_projection(&sampler, &ray, j, step, kind, grid) {
-                    None => (behind, geo_depth),
+                match integrate_projection(&sampler, &ray, j, step, kind, grid, guess) {
+                    None => ((behind, geo_depth), None),
                     Some(v) => {
                         let c = match classifier {
                             Some(cls) => cls.color_map(v),
                             // a division, not a reciprocal product: exact where numpy's f32 division is
                             None => [((v - grey_lo) / window).clamp(0.0, 1.0); 3],
                         };
-                        ([c[0], c[1], c[2], 1.0], ray.t0)
+                        (([c[0], c[1], c[2], 1.0], ray.t0), Some(v))
                     }
                 }
             }
         }
     };
 
+    let lesser_guess = st.mode != Mode::Projection(ProjectionKind::Min);
+    let guess_margin = match st.mode {
+        Mode::Projection(ProjectionKind::Max | ProjectionKind::Min) if grid.is_some() => {
+            let (lo, hi) = prepared.value_range(volume).0.unwrap_or((0.0, 0.0));
+            (0.004 * (hi - lo)) as f32
+        }
+        _ => 0.0,
+    };
     let tiles: Vec<Vec<([f32; 4], f32)>> = (0..tiles_x * tiles_y)
         .into_par_iter()
         .map(|ti| {
@@ -496,9 +506,27 @@ pub fn render_prepared<T: Voxel>(
             let (x0, y0) = (tx * TILE, ty * TILE);
             let (x1, y1) = ((x0 + TILE).min(w), (y0 + TILE).min(h));
             let mut out = Vec::with_capacity((x1 - x0) * (y1 - y0));
+            // each pixel's guess is the lesser (MIP; MinIP: greater) of its left and upper
+            // neighbours' projected values, inside the tile, so it is the same whatever the
+            // threads do
+            let mut above = [None::<f32>; TILE];
             for py in y0..y1 {
+                let mut left: Option<f32> = None;
                 for px in x0..x1 {
-                    out.push(shade_pixel(px, py));
+                    let up = above[px - x0];
+                    let guess = match (left, up) {
+                        (Some(a), Some(b)) => Some(if lesser_guess { a.min(b) } else { a.max(b) }),
+                        (a, b) => a.or(b),
+                    };
+                    // a little short of the neighbours, so that a pixel whose extreme falls
+                    // just shy of theirs rarely needs the second pass: with no margin a third
+                    // of the phantom's pixels needed it and MIP got slower; margins of
+                    // 0.25-1.2 % of the value range were all faster, 0.4 % about the best
+                    let guess = guess.map(|x| if lesser_guess { x - guess_margin } else { x + guess_margin });
+                    let (pixel, v) = shade_pixel(px, py, guess);
+                    left = v;
+                    above[px - x0] = v;
+                    out.push(pixel);
                 }
             }
             if let Some(p) = progress {

@@ -14,6 +14,10 @@ pub enum ProjectionKind {
 }
 
 /// The projected value along one ray, or `None` when no sample was valid (all NaN).
+///
+/// `guess` (MIP and MinIP with a macrocell grid; ignored otherwise) is a value the ray's
+/// extreme is likely to reach, such as the neighbouring pixel's: it changes how fast the
+/// answer is found, never the answer. See [`take_extreme`].
 pub fn integrate_projection<T: Voxel>(
     s: &Sampler<'_, T>,
     ray: &IndexRay,
@@ -21,6 +25,7 @@ pub fn integrate_projection<T: Voxel>(
     step: f32,
     kind: ProjectionKind,
     grid: Option<&MacroGrid>,
+    guess: Option<f32>,
 ) -> Option<f32> {
     let segs = Segments::new(ray.t0, ray.t1, step, jitter);
     let mut best = match kind {
@@ -62,49 +67,19 @@ pub fn integrate_projection<T: Voxel>(
     };
     match grid {
         Some(g) if kind != ProjectionKind::Average => {
-            // A macrocell whose bound cannot beat the running extreme changes nothing: the
-            // DDA walks the cells and only the others' samples are taken. Consecutive useful
-            // cells are taken together, up to four batches at a time: a later cell of the
-            // pending run might have become useless meanwhile, but taking its samples anyway
-            // only costs time (they are samples of the ray), while fewer, fuller batches save
-            // more (measured: 1, 2, 4, 8 and 32 batches; 4 was fastest on both bench scenes).
-            // Stretches of such cells are leapt over with the ladder's distances for the
-            // running extreme.
-            let ladder = g.ladder(kind == ProjectionKind::Max);
-            let mut next_k = 0usize;
-            let mut pending: Option<(usize, usize)> = None;
-            g.walk_leaping(ray.q0, ray.dq, ray.t0, ray.t1, |ta, tb, cell| {
-                let (lo, hi) = g.range(cell);
-                let useless = weight > 0.0
-                    && ((kind == ProjectionKind::Max && hi <= best)
-                        || (kind == ProjectionKind::Min && lo >= best));
-                if useless {
-                    if let Some((ka, kb)) = pending.take() {
-                        take(ka, kb, &mut best, &mut weight);
-                    }
-                    if let Some(space) = ladder.at(best) {
-                        let d = space.dist()[cell] as usize;
-                        if d >= 2 {
-                            return Visit::Leap(d - 1);
-                        }
-                    }
-                } else {
-                    let (ka, kb) = segs.span(ta, tb);
-                    let ka = ka.max(next_k);
-                    let kb = kb.max(ka);
-                    next_k = kb;
-                    let (pa, _) = *pending.get_or_insert((ka, kb));
-                    if kb - pa >= 4 * LANES {
-                        take(pa, kb, &mut best, &mut weight);
-                        pending = None;
-                    } else {
-                        pending = Some((pa, kb));
+            let max = kind == ProjectionKind::Max;
+            // `a` would raise the running extreme past `b`
+            let beats = move |a: f32, b: f32| if max { a > b } else { a < b };
+            match guess.filter(|&x| beats(x, best)) {
+                Some(x) => {
+                    // first only the cells that could beat the guess; if the extreme found
+                    // does not reach it, the cells between the two (and only those) too
+                    take_extreme(g, &segs, ray, max, Some(x), None, &take, &mut best, &mut weight);
+                    if !(weight > 0.0) || beats(x, best) {
+                        take_extreme(g, &segs, ray, max, None, Some(x), &take, &mut best, &mut weight);
                     }
                 }
-                Visit::Next
-            });
-            if let Some((ka, kb)) = pending {
-                take(ka, kb, &mut best, &mut weight);
+                None => take_extreme(g, &segs, ray, max, None, None, &take, &mut best, &mut weight),
             }
         }
         _ => take(0, segs.count(), &mut best, &mut weight),
@@ -113,4 +88,130 @@ pub fn integrate_projection<T: Voxel>(
         return None;
     }
     Some(if kind == ProjectionKind::Average { best / weight } else { best })
+}
+
+/// Takes the samples of every macrocell along the ray that could still change its maximum
+/// (`max`) or minimum, `best`: the DDA walks the cells, and a cell whose bound cannot beat
+/// `best` changes nothing. Stretches of such cells are leapt over with the ladder's
+/// distances for the running extreme.
+///
+/// With `bar`, only cells whose bound beats `bar` too are taken (a first pass at a guessed
+/// extreme); with `taken`, cells whose bound beats `taken` are passed over (a second pass:
+/// a first one at that bar took them). Either way the extreme comes out exact: a cell that
+/// neither pass takes has a bound that the final extreme reaches, whatever the order in
+/// which the others were taken, since an extreme does not depend on it.
+///
+/// Consecutive useful cells are taken together, up to four batches at a time: a later cell
+/// of the pending run might have become useless meanwhile, but taking its samples anyway
+/// only costs time (they are samples of the ray), while fewer, fuller batches save more
+/// (measured: 1, 2, 4, 8 and 32 batches; 4 was fastest on both bench scenes).
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn take_extreme(
+    g: &MacroGrid,
+    segs: &Segments,
+    ray: &IndexRay,
+    max: bool,
+    bar: Option<f32>,
+    taken: Option<f32>,
+    take: &impl Fn(usize, usize, &mut f32, &mut f32),
+    best: &mut f32,
+    weight: &mut f32,
+) {
+    let beats = |a: f32, b: f32| if max { a > b } else { a < b };
+    let ladder = g.ladder(max);
+    let mut next_k = 0usize;
+    let mut pending: Option<(usize, usize)> = None;
+    g.walk_leaping(ray.q0, ray.dq, ray.t0, ray.t1, |ta, tb, cell| {
+        let (lo, hi) = g.range(cell);
+        let bound = if max { hi } else { lo };
+        // what a useful cell must beat: the running extreme (once there is one), and the bar
+        let need = match bar {
+            Some(b) if !(*weight > 0.0) || beats(b, *best) => Some(b),
+            _ => (*weight > 0.0).then_some(*best),
+        };
+        let useless = need.is_some_and(|n| !beats(bound, n)) || taken.is_some_and(|x| beats(bound, x));
+        if useless {
+            if let Some((ka, kb)) = pending.take() {
+                take(ka, kb, best, weight);
+            }
+            if let Some(space) = need.and_then(|n| ladder.at(n)) {
+                let d = space.dist()[cell] as usize;
+                if d >= 2 {
+                    return Visit::Leap(d - 1);
+                }
+            }
+        } else {
+            let (ka, kb) = segs.span(ta, tb);
+            let ka = ka.max(next_k);
+            let kb = kb.max(ka);
+            next_k = kb;
+            let (pa, _) = *pending.get_or_insert((ka, kb));
+            if kb - pa >= 4 * LANES {
+                take(pa, kb, best, weight);
+                pending = None;
+            } else {
+                pending = Some((pa, kb));
+            }
+        }
+        Visit::Next
+    });
+    if let Some((ka, kb)) = pending {
+        take(ka, kb, best, weight);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sampler::Filter;
+    use crate::volume::{Geometry, Volume};
+
+    fn lcg(seed: &mut u32) -> f32 {
+        *seed = seed.wrapping_mul(1664525).wrapping_add(1013904223);
+        (*seed >> 8) as f32 / (1u32 << 24) as f32
+    }
+
+    #[test]
+    fn a_guess_never_changes_the_extreme() {
+        // lumps of high and low values in noise, some NaN voxels: guesses far too high, too
+        // low, right, and NaN give the same MIP and MinIP as no guess and as no grid at all
+        let g = Geometry::unit([45, 38, 41]);
+        let mut seed = 5u32;
+        let v = Volume::from_fn(g, |x, y, z| {
+            let r = lcg(&mut seed);
+            if r < 0.002 {
+                f32::NAN
+            } else {
+                let lump = ((x / 9 + y / 7 + z / 11) % 3) as f32 * 40.0;
+                lump + 10.0 * r
+            }
+        });
+        let s = Sampler::new(&v, Filter::Trilinear);
+        let grid = MacroGrid::build(&v, Filter::Trilinear);
+        for _ in 0..400 {
+            let q0 = [lcg(&mut seed) * 44.0, lcg(&mut seed) * 37.0, -1.0];
+            let dq = [lcg(&mut seed) - 0.5, lcg(&mut seed) - 0.5, 0.3 + lcg(&mut seed)];
+            let ray = IndexRay { q0, dq, t0: 1.0, t1: 40.0 };
+            let j = lcg(&mut seed).max(0.01);
+            for kind in [ProjectionKind::Max, ProjectionKind::Min] {
+                let plain = integrate_projection(&s, &ray, j, 0.7, kind, None, None);
+                let skipped = integrate_projection(&s, &ray, j, 0.7, kind, Some(&grid), None);
+                assert_eq!(plain.map(f32::to_bits), skipped.map(f32::to_bits));
+                // (and guesses just past the answer, either side, where a cell that holds it
+                // has a bound the guess passes: the second pass must take it)
+                let near = (-40..=80).filter_map(|i| plain.map(|p| p + i as f32 * 0.25));
+                for guess in
+                    [-1e9f32, -5.0, 0.0, 25.0, 45.0, 61.0, 85.0, 1e9, f32::NAN].into_iter().chain(near)
+                {
+                    let r = integrate_projection(&s, &ray, j, 0.7, kind, Some(&grid), Some(guess));
+                    assert_eq!(
+                        plain.map(f32::to_bits),
+                        r.map(f32::to_bits),
+                        "{kind:?} guess {guess}: {plain:?} vs {r:?}"
+                    );
+                }
+            }
+        }
+    }
 }

@@ -22,7 +22,14 @@ pub struct OpticalTable {
     step: Vec<[f32; 4]>,
     /// `opaque[i]`: how many of the entries before `i` have κ > 0.
     opaque: Vec<u32>,
+    /// Open intervals of table position `x = (v − lo)·scale` outside which a full step's
+    /// opacity is exactly 0 (a lerp between two entries of α = 0), where there are at most
+    /// [`SEEN`] of them (`None`: more; `step8` then always gathers).
+    seen: Option<Vec<(f32, f32)>>,
 }
+
+/// Most intervals of visible values that [`OpticalTable::step8`] tests before its gathers.
+const SEEN: usize = 4;
 
 impl OpticalTable {
     /// Tabulates a classifier of 1D transfer functions over `[lo, hi]` for steps of `step` mm;
@@ -39,7 +46,7 @@ impl OpticalTable {
                 [o.kappa, o.color[0], o.color[1], o.color[2]]
             })
             .collect();
-        let step = optical
+        let step: Vec<[f32; 4]> = optical
             .iter()
             .map(|&[k, r, g, b]| {
                 let a = -(-k * step).exp_m1();
@@ -53,7 +60,20 @@ impl OpticalTable {
             count += u32::from(o[0] > 0.0);
             opaque.push(count);
         }
-        Some(OpticalTable { lo, scale: (1.0 / h) as f32, optical, step, opaque })
+        // where α > 0 can come out of `lerp`: between entries i and i + 1 for an entry i or
+        // i + 1 with α > 0, so within (i − 1, i + 1) of each such entry
+        let mut seen: Vec<(f32, f32)> = Vec::new();
+        for (i, e) in step.iter().enumerate() {
+            if e[0] > 0.0 {
+                let (a, b) = (i as f32 - 1.0, i as f32 + 1.0);
+                match seen.last_mut() {
+                    Some(last) if last.1 >= a => last.1 = b,
+                    _ => seen.push((a, b)),
+                }
+            }
+        }
+        let seen = (seen.len() <= SEEN).then_some(seen);
+        Some(OpticalTable { lo, scale: (1.0 / h) as f32, optical, step, opaque, seen })
     }
 
     /// Whether every value in `[lo, hi]` looks up κ = 0: then so does every sample there.
@@ -136,6 +156,22 @@ impl OpticalTable {
         let x = _mm256_min_ps(_mm256_max_ps(x, _mm256_setzero_ps()), _mm256_set1_ps(last as f32));
         let i = _mm256_min_epi32(_mm256_cvttps_epi32(x), _mm256_set1_epi32(last.saturating_sub(1) as i32));
         let u = _mm256_sub_ps(x, _mm256_cvtepi32_ps(i));
+        // Most batches see nothing: where no lane lies in an interval of values with
+        // anything to see, both entries of every lane have α = 0, so every lerp gives +0
+        // (and a NaN lane 0 anyway): skip all the gathers.
+        if let Some(seen) = &self.seen {
+            let mut any = _mm256_setzero_ps();
+            for &(a, b) in seen {
+                let inside = _mm256_and_ps(
+                    _mm256_cmp_ps::<_CMP_GT_OQ>(x, _mm256_set1_ps(a)),
+                    _mm256_cmp_ps::<_CMP_LT_OQ>(x, _mm256_set1_ps(b)),
+                );
+                any = _mm256_or_ps(any, inside);
+            }
+            if _mm256_movemask_ps(_mm256_and_ps(any, valid)) == 0 {
+                return [[0.0f32; 8]; 4];
+            }
+        }
         let j = _mm256_min_epi32(_mm256_add_epi32(i, _mm256_set1_epi32(1)), _mm256_set1_epi32(last as i32));
         let (i4, j4) = (_mm256_slli_epi32::<2>(i), _mm256_slli_epi32::<2>(j));
         let base = self.step.as_ptr() as *const f32;
@@ -218,5 +254,28 @@ mod tests {
         // a one-entry table (a constant volume) too
         let t = OpticalTable::new(&c, 5.0, 5.0, 0.25).unwrap();
         assert_eq!(t.step8(&[5.0, 1.0, 9.0, 5.0, 5.0, 5.0, 5.0, 5.0])[1], [t.step(5.0)[1]; 8]);
+        // tables with nothing to see, with as many visible intervals as `step8` tests before
+        // its gathers, and with more: bit for bit too
+        for spikes in [0usize, SEEN, SEEN + 3] {
+            let mut o = vec![(0.0f32, 0.0f32)];
+            for k in 0..spikes {
+                let x = 10.0 + 20.0 * k as f32;
+                o.extend([(x, 0.0), (x + 0.5, 0.4), (x + 1.0, 0.0)]);
+            }
+            o.push((200.0, 0.0));
+            let tf = TransferFunction::new(vec![(0.0, [0.2, 0.5, 0.9])], o).unwrap();
+            let t = OpticalTable::new(&Classifier::new(vec![tf], 1.0).unwrap(), 0.0, 200.0, 0.5).unwrap();
+            assert_eq!(t.seen.as_ref().map(|s| s.len()), (spikes <= SEEN).then_some(spikes));
+            for i in 0..4000 {
+                let v: [f32; 8] = std::array::from_fn(|l| -3.0 + (i * 8 + l) as f32 * 0.0067);
+                let e = t.step8(&v);
+                for l in 0..8 {
+                    let want = t.step(v[l]);
+                    for c in 0..4 {
+                        assert_eq!(e[c][l].to_bits(), want[c].to_bits(), "{spikes}: {} channel {c}", v[l]);
+                    }
+                }
+            }
+        }
     }
 }

@@ -155,22 +155,20 @@ pub fn integrate_dvr<T: Voxel>(
     let tabulated = p.table.filter(|_| p.classification == Classification::Post);
     // The colour of a contributing sample at `q` as the light sees it: none for absorption
     // only, shaded (affine in the colour, so premultiplied by `weight`) where shading is on.
-    // (`grad`: the world gradient at `q` when the caller has it already)
-    let light = |q: [f32; 3], grad: Option<[f32; 3]>, rgb: [f32; 3], weight: f32| -> [f32; 3] {
+    let light = |q: [f32; 3], rgb: [f32; 3], weight: f32| -> [f32; 3] {
         if p.optical == OpticalModel::Absorption {
             [0.0; 3]
         } else if shading {
-            let (mul, add) = match grad {
-                Some(g) => shading_terms_of(p, g, view),
-                None => shading_terms(s, p, q, view),
-            };
+            let (mul, add) = shading_terms(s, p, q, view);
             let add = add * weight;
             [rgb[0] * mul + add, rgb[1] * mul + add, rgb[2] * mul + add]
         } else {
             rgb
         }
     };
-    let sample = |(t, len): (f32, f32), value: Option<f32>| -> Option<(f32, [f32; 3], f32)> {
+    // (the colour unlit: `light(q, rgb, weight)` gives what the ray sees)
+    #[allow(clippy::type_complexity)]
+    let sample = |(t, len): (f32, f32), value: Option<f32>| -> Option<(f32, [f32; 3], f32, f32, [f32; 3])> {
         if !(len > 0.0) {
             return None;
         }
@@ -197,7 +195,7 @@ pub fn integrate_dvr<T: Voxel>(
             }
             None => optical_terms(classify_at(s, cls, p, q)?, len, emission),
         };
-        Some((alpha, light(q, None, rgb, weight), t))
+        Some((alpha, rgb, weight, t, q))
     };
     let mut depth = f32::INFINITY;
     let mut c = [0.0f32; 3];
@@ -219,6 +217,30 @@ pub fn integrate_dvr<T: Voxel>(
             // Tabulated, a full segment's opacity and colour are looked up eight at a time
             // too (`step8`, bit for bit `step`).
             let batched = tabulated.is_some();
+            // Shaded, the contributing samples wait in `lit` until eight have gathered: then
+            // their gradients are taken together (central differences: six kernel calls for
+            // the eight) and their shading is worked out side by side. The opacity, and so
+            // early termination, does not depend on shading, and the colours are added in
+            // the same order, so the image is the same to the bit.
+            let deferred = shading && p.optical != OpticalModel::Absorption;
+            let mut lit = Deferred::default();
+            let shade8 = |q: &[[f32; LANES]; 3], n: usize| -> [(f32, f32); LANES] {
+                let mut g = [[0.0f32; 3]; LANES];
+                match p.gradient {
+                    GradientSource::OnTheFly(GradientScheme::Central, frame) if n >= 6 => {
+                        let d = s.central_difference8(q);
+                        for (l, gl) in g.iter_mut().enumerate().take(n) {
+                            *gl = frame.to_world([d[0][l], d[1][l], d[2][l]]);
+                        }
+                    }
+                    _ => {
+                        for (l, gl) in g.iter_mut().enumerate().take(n) {
+                            *gl = p.gradient.world(s, [q[0][l], q[1][l], q[2][l]]);
+                        }
+                    }
+                }
+                std::array::from_fn(|l| if l < n { shading_terms_of(p, g[l], view) } else { (1.0, 0.0) })
+            };
             let mut run = |ka: usize, kb: usize| -> bool {
                 for_each_batch(&segs, ray, ka, kb, |m, seg, q| {
                     let mut vs = [0.0f32; LANES];
@@ -239,40 +261,42 @@ pub fn integrate_dvr<T: Voxel>(
                         }
                         todo &= keep;
                     }
-                    // Shaded, a batch where most lanes contribute takes their central
-                    // differences together: six kernel calls instead of one per lane.
-                    let grads = match p.gradient {
-                        GradientSource::OnTheFly(GradientScheme::Central, frame)
-                            if shading && p.optical != OpticalModel::Absorption && todo.count_ones() >= 4 =>
-                        {
-                            Some((s.central_difference8(q), frame))
-                        }
-                        _ => None,
-                    };
                     while todo != 0 {
                         let i = todo.trailing_zeros() as usize;
                         todo &= todo - 1;
-                        let (alpha, rgb, t) = if batched && !emission && seg[i].1 == full {
+                        let (alpha, rgb, weight, t, qi) = if batched && !emission && seg[i].1 == full {
                             // (a full lane is in `todo` only where its α > 0)
                             let alpha = e[0][i];
-                            let t = seg[i].0;
-                            let qi = [q[0][i], q[1][i], q[2][i]];
-                            let g = grads.map(|(g, frame)| frame.to_world([g[0][i], g[1][i], g[2][i]]));
-                            (alpha, light(qi, g, [e[1][i], e[2][i], e[3][i]], alpha), t)
+                            (alpha, [e[1][i], e[2][i], e[3][i]], alpha, seg[i].0, [q[0][i], q[1][i], q[2][i]])
                         } else {
                             let Some(x) = sample(seg[i], batched.then_some(vs[i])) else { continue };
                             x
                         };
                         depth = depth.min(t);
                         if emission {
-                            for (ci, x) in c.iter_mut().zip(rgb) {
+                            for (ci, x) in c.iter_mut().zip(light(qi, rgb, weight)) {
                                 *ci += x;
                             }
                             continue;
                         }
                         let w = 1.0 - a;
-                        for (ci, x) in c.iter_mut().zip(rgb) {
-                            *ci += w * x;
+                        if deferred {
+                            // shaded later, eight at a time; added to the colour in this order
+                            let n = lit.n;
+                            lit.q[0][n] = qi[0];
+                            lit.q[1][n] = qi[1];
+                            lit.q[2][n] = qi[2];
+                            lit.w[n] = w;
+                            lit.rgb[n] = rgb;
+                            lit.weight[n] = weight;
+                            lit.n += 1;
+                            if lit.n == LANES {
+                                lit.flush(&mut c, &shade8);
+                            }
+                        } else {
+                            for (ci, x) in c.iter_mut().zip(light(qi, rgb, weight)) {
+                                *ci += w * x;
+                            }
                         }
                         a += w * alpha;
                         if a >= p.early_termination {
@@ -293,6 +317,9 @@ pub fn integrate_dvr<T: Voxel>(
                     });
                 }
             }
+            if lit.n > 0 {
+                lit.flush(&mut c, &shade8);
+            }
         }
         Compositing::BackToFront => {
             let mut ranges: Vec<(usize, usize)> = Vec::new();
@@ -305,7 +332,8 @@ pub fn integrate_dvr<T: Voxel>(
             }
             for &(ka, kb) in ranges.iter().rev() {
                 for k in (ka..kb).rev() {
-                    let Some((alpha, rgb, t)) = sample(segs.get(k), None) else { continue };
+                    let Some((alpha, rgb, weight, t, q)) = sample(segs.get(k), None) else { continue };
+                    let rgb = light(q, rgb, weight);
                     depth = depth.min(t);
                     if emission {
                         for (ci, x) in c.iter_mut().zip(rgb) {
@@ -322,6 +350,46 @@ pub fn integrate_dvr<T: Voxel>(
         }
     }
     ([c[0], c[1], c[2], a], depth)
+}
+
+/// Contributing samples waiting for their shading: position (by axis), the transmittance
+/// `w` in front of each, its colour premultiplied by `weight` (α, or κ·len), and `weight`.
+#[derive(Default)]
+struct Deferred {
+    n: usize,
+    q: [[f32; LANES]; 3],
+    w: [f32; LANES],
+    rgb: [[f32; 3]; LANES],
+    weight: [f32; LANES],
+}
+
+impl Deferred {
+    /// Shades the waiting samples (`shade8(q, n)` gives each one's `(mul, add)`) and adds
+    /// them to `c` in order, exactly as they would have been added one by one.
+    #[inline(always)]
+    fn flush(
+        &mut self,
+        c: &mut [f32; 3],
+        shade8: &impl Fn(&[[f32; LANES]; 3], usize) -> [(f32, f32); LANES],
+    ) {
+        let n = self.n;
+        // (lanes past n repeat the last position, so the batch reads nothing new)
+        for k in 0..3 {
+            for l in n..LANES {
+                self.q[k][l] = self.q[k][n - 1];
+            }
+        }
+        let terms = shade8(&self.q, n);
+        for (l, &(mul, add)) in terms.iter().enumerate().take(n) {
+            let add = add * self.weight[l];
+            let rgb = self.rgb[l];
+            let x = [rgb[0] * mul + add, rgb[1] * mul + add, rgb[2] * mul + add];
+            for (ci, xi) in c.iter_mut().zip(x) {
+                *ci += self.w[l] * xi;
+            }
+        }
+        self.n = 0;
+    }
 }
 
 /// Opacity and colour of a segment of length `len` through a medium `o`: α = 1 − e^(−κ·len)

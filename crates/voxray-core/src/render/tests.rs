@@ -137,6 +137,45 @@ fn front_to_back_equals_back_to_front() {
         assert!(max_diff < 1e-4, "{max_diff}");
         assert!(f2b.rgba.iter().skip(3).step_by(4).any(|&a| a > 0.5), "the scene is not empty");
     }
+    // Shaded too: front to back shades its samples eight at a time after compositing their
+    // opacity, back to front one by one as it goes; every gradient source, with the table
+    // (post-classification) and without it (pre-classification), larger images so that rays
+    // gather many shaded samples.
+    for (shading, gradient, cache, classification) in [
+        (Shading::lambert(), GradientScheme::Central, false, Classification::Post),
+        (Shading::phong(), GradientScheme::Central, false, Classification::Post),
+        (Shading::phong(), GradientScheme::Central, true, Classification::Post),
+        (Shading::phong(), GradientScheme::Sobel, false, Classification::Post),
+        (Shading::phong(), GradientScheme::Central, false, Classification::Pre),
+    ] {
+        let base = RenderSettings {
+            width: 40,
+            height: 36,
+            early_termination: 1.0,
+            shading,
+            gradient,
+            gradient_cache: cache,
+            classification,
+            step: Some(0.4),
+            ..Default::default()
+        };
+        let f2b = render(&v, &cam, Some(&cls), &base, None).unwrap();
+        let b2f = render(
+            &v,
+            &cam,
+            Some(&cls),
+            &RenderSettings { compositing: Compositing::BackToFront, ..base.clone() },
+            None,
+        )
+        .unwrap();
+        let max_diff = f2b.rgba.iter().zip(&b2f.rgba).map(|(a, b)| (a - b).abs()).fold(0.0, f32::max);
+        assert!(max_diff < 1e-4, "{shading:?} {gradient:?} cache {cache} {classification:?}: {max_diff}");
+        let unshaded =
+            render(&v, &cam, Some(&cls), &RenderSettings { shading: Shading::NONE, ..base.clone() }, None)
+                .unwrap();
+        let shade_diff = f2b.rgba.iter().zip(&unshaded.rgba).map(|(a, b)| (a - b).abs()).fold(0.0, f32::max);
+        assert!(shade_diff > 0.05, "shading shows: {shade_diff}");
+    }
 }
 
 #[test]

@@ -132,9 +132,100 @@ pub fn shade_terms(s: &Shading, n: [f32; 3], v: [f32; 3], l: [f32; 3]) -> (f32, 
     (diff, spec)
 }
 
+/// [`shade_terms`] of eight unit normals laid out by axis, bit for bit: the same operations
+/// lane by lane, the branches on a normal turned into selects, so that they vectorise.
+#[inline(always)]
+pub fn shade_terms8(s: &Shading, n: &[[f32; 8]; 3], v: [f32; 3], l: [f32; 3]) -> ([f32; 8], [f32; 8]) {
+    if s.model == ShadingModel::None {
+        return ([1.0; 8], [0.0; 8]);
+    }
+    let mut nn = *n;
+    let mut diff = [0.0f32; 8];
+    for i in 0..8 {
+        let flip = n[0][i] * v[0] + n[1][i] * v[1] + n[2][i] * v[2] < 0.0;
+        for k in 0..3 {
+            nn[k][i] = if flip { -n[k][i] } else { n[k][i] };
+        }
+        let nl = nn[0][i] * l[0] + nn[1][i] * l[1] + nn[2][i] * l[2];
+        diff[i] = s.ambient + s.diffuse * nl.max(0.0);
+    }
+    let mut spec = [0.0f32; 8];
+    if s.model == ShadingModel::Phong && s.specular > 0.0 {
+        let h = [l[0] + v[0], l[1] + v[1], l[2] + v[2]];
+        let hn = dot(h, h).sqrt();
+        if hn > 0.0 {
+            let mut c = [0.0f32; 8];
+            for i in 0..8 {
+                c[i] = ((nn[0][i] * h[0] + nn[1][i] * h[1] + nn[2][i] * h[2]) / hn).max(0.0);
+            }
+            let k = s.shininess as u32;
+            let p = if s.shininess <= 1024.0 && k as f32 == s.shininess {
+                // (`shade_terms`'s squaring, bit by bit of the exponent, all lanes at once)
+                let (mut e, mut b, mut p) = (k, c, [1.0f32; 8]);
+                while e > 0 {
+                    if e & 1 == 1 {
+                        for i in 0..8 {
+                            p[i] *= b[i];
+                        }
+                    }
+                    for bi in b.iter_mut() {
+                        *bi *= *bi;
+                    }
+                    e >>= 1;
+                }
+                p
+            } else {
+                c.map(|x| x.powf(s.shininess))
+            };
+            for i in 0..8 {
+                spec[i] = s.specular * p[i];
+            }
+        }
+    }
+    (diff, spec)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    #[allow(clippy::needless_range_loop)] // (lanes laid out by axis)
+    fn eight_at_a_time_is_bit_for_bit_one_at_a_time() {
+        let mut seed = 7u32;
+        let mut r = || {
+            seed = seed.wrapping_mul(1664525).wrapping_add(1013904223);
+            (seed >> 8) as f32 / (1u32 << 24) as f32 * 2.0 - 1.0
+        };
+        let unit = |v: [f32; 3]| {
+            let l = dot(v, v).sqrt();
+            [v[0] / l, v[1] / l, v[2] / l]
+        };
+        for s in [
+            Shading::NONE,
+            Shading::lambert(),
+            Shading::phong(),
+            Shading { shininess: 7.5, ..Shading::phong() },
+            Shading { shininess: 1.0, specular: 0.8, ambient: 0.0, ..Shading::phong() },
+        ] {
+            for _ in 0..200 {
+                let v = unit([r(), r(), r()]);
+                let l = unit([r(), r(), r()]);
+                let mut n = [[0.0f32; 8]; 3];
+                for i in 0..8 {
+                    let ni = unit([r(), r(), r()]);
+                    for k in 0..3 {
+                        n[k][i] = ni[k];
+                    }
+                }
+                let (d8, s8) = shade_terms8(&s, &n, v, l);
+                for i in 0..8 {
+                    let (d, sp) = shade_terms(&s, [n[0][i], n[1][i], n[2][i]], v, l);
+                    assert_eq!((d8[i].to_bits(), s8[i].to_bits()), (d.to_bits(), sp.to_bits()), "{s:?}");
+                }
+            }
+        }
+    }
 
     #[test]
     fn lambert_is_cosine_and_two_sided() {

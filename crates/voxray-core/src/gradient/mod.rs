@@ -66,6 +66,26 @@ impl GradientFrame {
         }
     }
 
+    /// [`to_world`](Self::to_world) of eight gradients laid out by axis, bit for bit (the
+    /// same products and sums, lane by lane, so that they vectorise).
+    #[inline(always)]
+    pub fn to_world8(&self, g: &[[f32; 8]; 3]) -> [[f32; 8]; 3] {
+        let mut l = [[0.0f32; 8]; 3];
+        for k in 0..3 {
+            for i in 0..8 {
+                l[k][i] = g[k][i] * self.inv_spacing[k];
+            }
+        }
+        let d = &self.direction;
+        let mut w = [[0.0f32; 8]; 3];
+        for r in 0..3 {
+            for i in 0..8 {
+                w[r][i] = d[r][0] * l[0][i] + d[r][1] * l[1][i] + d[r][2] * l[2][i];
+            }
+        }
+        w
+    }
+
     /// World gradient from per-voxel index differences.
     #[inline(always)]
     pub fn to_world(&self, g: [f32; 3]) -> [f32; 3] {

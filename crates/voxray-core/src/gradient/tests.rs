@@ -113,3 +113,21 @@ fn sphere_distance_field_gradient_points_outward_with_unit_length() {
         assert!((g[0] - 1.0).abs() < 0.02 && g[1].abs() < 0.02 && g[2].abs() < 0.02, "{scheme:?} {g:?}");
     }
 }
+
+#[test]
+fn to_world8_is_bit_for_bit_to_world() {
+    let f = GradientFrame::new([0.7, 1.3, 2.1], &math::rotation([0.3, -1.0, 0.8], 0.9));
+    let mut g = [[0.0f32; 8]; 3];
+    for (k, gk) in g.iter_mut().enumerate() {
+        for (i, x) in gk.iter_mut().enumerate() {
+            *x = ((k * 8 + i) as f32 * 1.37).sin() * 50.0;
+        }
+    }
+    let w = f.to_world8(&g);
+    for i in 0..8 {
+        let one = f.to_world([g[0][i], g[1][i], g[2][i]]);
+        for k in 0..3 {
+            assert_eq!(w[k][i].to_bits(), one[k].to_bits());
+        }
+    }
+}

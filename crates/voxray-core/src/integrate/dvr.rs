@@ -6,7 +6,7 @@ use crate::classify::OpticalTable;
 use crate::classify::{Classification, Classifier, Optical};
 use crate::gradient::{GradientScheme, GradientSource};
 use crate::sampler::Sampler;
-use crate::shade::{shade_terms, Shading};
+use crate::shade::{shade_terms, shade_terms8, Shading};
 use crate::volume::Voxel;
 
 /// Which optical model the volume rendering integral uses (Max 1995).
@@ -124,6 +124,30 @@ fn shading_terms_of(p: &DvrParams<'_>, g: [f32; 3], view: [f32; 3]) -> (f32, f32
     (1.0 + w * (diff - 1.0), w * spec)
 }
 
+/// [`shading_terms_of`] of eight world gradients laid out by axis, bit for bit (lane by lane
+/// the same operations; a gradient too weak for a normal selects `(1, 0)`).
+#[inline(always)]
+fn shading_terms8(p: &DvrParams<'_>, g: &[[f32; LANES]; 3], view: [f32; 3]) -> [(f32, f32); LANES] {
+    let mut m = [0.0f32; LANES];
+    let mut n = [[0.0f32; LANES]; 3];
+    for i in 0..LANES {
+        m[i] = (g[0][i] * g[0][i] + g[1][i] * g[1][i] + g[2][i] * g[2][i]).sqrt();
+        for k in 0..3 {
+            n[k][i] = -g[k][i] / m[i];
+        }
+    }
+    let (diff, spec) = shade_terms8(&p.shading, &n, view, p.light);
+    std::array::from_fn(|i| {
+        let w = (m[i] / p.grad_threshold).min(1.0);
+        let t = (1.0 + w * (diff[i] - 1.0), w * spec[i]);
+        if m[i] > 0.0 {
+            t
+        } else {
+            (1.0, 0.0)
+        }
+    })
+}
+
 /// Empty-space skipping: a macrocell grid and its leap distances for the current TF.
 pub type Skip<'a> = Option<(&'a MacroGrid, &'a EmptySpace)>;
 
@@ -225,21 +249,23 @@ pub fn integrate_dvr<T: Voxel>(
             let deferred = shading && p.optical != OpticalModel::Absorption;
             let mut lit = Deferred::default();
             let shade8 = |q: &[[f32; LANES]; 3], n: usize| -> [(f32, f32); LANES] {
-                let mut g = [[0.0f32; 3]; LANES];
-                match p.gradient {
+                let g = match p.gradient {
                     GradientSource::OnTheFly(GradientScheme::Central, frame) if n >= 6 => {
-                        let d = s.central_difference8(q);
-                        for (l, gl) in g.iter_mut().enumerate().take(n) {
-                            *gl = frame.to_world([d[0][l], d[1][l], d[2][l]]);
-                        }
+                        frame.to_world8(&s.central_difference8(q))
                     }
                     _ => {
-                        for (l, gl) in g.iter_mut().enumerate().take(n) {
-                            *gl = p.gradient.world(s, [q[0][l], q[1][l], q[2][l]]);
+                        let mut g = [[0.0f32; LANES]; 3];
+                        for l in 0..n {
+                            let gl = p.gradient.world(s, [q[0][l], q[1][l], q[2][l]]);
+                            for k in 0..3 {
+                                g[k][l] = gl[k];
+                            }
                         }
+                        g
                     }
-                }
-                std::array::from_fn(|l| if l < n { shading_terms_of(p, g[l], view) } else { (1.0, 0.0) })
+                };
+                // (lanes past n: whatever they hold, unused)
+                shading_terms8(p, &g, view)
             };
             let mut run = |ka: usize, kb: usize| -> bool {
                 for_each_batch(&segs, ray, ka, kb, |m, seg, q| {

@@ -247,6 +247,7 @@ pub fn integrate_dvr<T: Voxel>(
             // early termination, does not depend on shading, and the colours are added in
             // the same order, so the image is the same to the bit.
             let deferred = shading && p.optical != OpticalModel::Absorption;
+            let unlit = !shading && p.optical != OpticalModel::Absorption;
             let mut lit = Deferred::default();
             let shade8 = |q: &[[f32; LANES]; 3], n: usize| -> [(f32, f32); LANES] {
                 let g = match p.gradient {
@@ -320,7 +321,10 @@ pub fn integrate_dvr<T: Voxel>(
                                 lit.flush(&mut c, &shade8);
                             }
                         } else {
-                            for (ci, x) in c.iter_mut().zip(light(qi, rgb, weight)) {
+                            // (unshaded emission–absorption, the common case, sees the colour
+                            // as it is: no call)
+                            let x = if unlit { rgb } else { light(qi, rgb, weight) };
+                            for (ci, x) in c.iter_mut().zip(x) {
                                 *ci += w * x;
                             }
                         }

@@ -41,9 +41,13 @@ impl Segments {
     /// one at `t0 + (j + k − 1)·Δs ≥ t0`, so one `max` gives each its start, bit for bit.
     #[inline(always)]
     pub fn get_f(&self, kf: f32) -> (f32, f32) {
-        let a = (self.t0 + (self.jitter + kf - 1.0) * self.step).max(self.t0);
-        let b = (self.t0 + (self.jitter + kf) * self.step).min(self.t1);
-        let a = a.min(b);
+        // (plain comparisons rather than `max`/`min`: nothing here is NaN, and on the
+        // baseline x86-64 target those take four instructions each for NaN's sake)
+        let larger = |x: f32, y: f32| if x > y { x } else { y };
+        let smaller = |x: f32, y: f32| if x < y { x } else { y };
+        let a = larger(self.t0 + (self.jitter + kf - 1.0) * self.step, self.t0);
+        let b = smaller(self.t0 + (self.jitter + kf) * self.step, self.t1);
+        let a = smaller(a, b);
         (0.5 * (a + b), b - a)
     }
 }

@@ -70,16 +70,17 @@ pub fn integrate_projection<T: Voxel>(
             let max = kind == ProjectionKind::Max;
             // `a` would raise the running extreme past `b`
             let beats = move |a: f32, b: f32| if max { a > b } else { a < b };
-            match guess.filter(|&x| beats(x, best)) {
-                Some(x) => {
-                    // first only the cells that could beat the guess; if the extreme found
-                    // does not reach it, the cells between the two (and only those) too
-                    take_extreme(g, &segs, ray, max, Some(x), None, &take, &mut best, &mut weight);
-                    if !(weight > 0.0) || beats(x, best) {
-                        take_extreme(g, &segs, ray, max, None, Some(x), &take, &mut best, &mut weight);
-                    }
+            // first only the cells that could beat the guess; if the extreme found does not
+            // reach it, the cells between the two (and only those) too (one call site, so
+            // that the walk's visit is inlined into it)
+            let guess = guess.filter(|&x| beats(x, best));
+            let (mut bar, mut taken) = (guess, None);
+            loop {
+                take_extreme(g, &segs, ray, max, bar, taken, &take, &mut best, &mut weight);
+                match (guess, bar) {
+                    (Some(x), Some(_)) if !(weight > 0.0) || beats(x, best) => (bar, taken) = (None, Some(x)),
+                    _ => break,
                 }
-                None => take_extreme(g, &segs, ray, max, None, None, &take, &mut best, &mut weight),
             }
         }
         _ => take(0, segs.count(), &mut best, &mut weight),

@@ -207,6 +207,15 @@ impl<'a, T: Voxel> Sampler<'a, T> {
     /// of one call per position (worth it when most of a batch's lanes need a gradient).
     #[inline]
     pub fn central_difference8(&self, q: &[[f32; 8]; 3]) -> [[f32; 8]; 3] {
+        #[cfg(target_arch = "x86_64")]
+        if self.simd && std::mem::size_of::<T>() <= 2 {
+            let (sy, sz) = (self.stride[1], self.stride[2]);
+            // SAFETY: AVX2 is present, T is an 8- or 16-bit type and the indices fit in i32;
+            // the kernel reads only where every lane is well inside the grid
+            if let Some(g) = unsafe { simd::central_difference8(self.data, self.n, sy, sz, q) } {
+                return g;
+            }
+        }
         let mut g = [[0.0f32; 8]; 3];
         for k in 0..3 {
             let (mut plus, mut minus) = (*q, *q);

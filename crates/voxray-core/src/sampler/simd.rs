@@ -100,3 +100,172 @@ pub(super) unsafe fn trilinear8<T: Voxel>(
     let c1 = lerp(c01, c11, ty);
     _mm256_storeu_ps(out.as_mut_ptr(), lerp(c0, c1, tz));
 }
+
+/// Central differences of the trilinear field at eight positions laid out by axis, bit for
+/// bit what six [`trilinear8`] calls at `q ± e_k` give (`0.5 · (f(q + e_k) − f(q − e_k))`),
+/// from the twelve rows of voxels those six samples share: the four rows around the cell are
+/// read four voxels wide (x − 1 … x + 2, which serve the x-shifted samples and, in the middle,
+/// the others), the eight rows beyond them two wide. Twelve gathers for byte types, sixteen
+/// for 16-bit ones, instead of twenty-four.
+///
+/// `None` where some lane is not well inside the grid (within two voxels of a face, where
+/// the shifted samples clamp) or where a shifted coordinate rounds into a cell other than the
+/// neighbouring one: the caller takes the six samples then.
+///
+/// # Safety
+/// As [`trilinear8`]; `T` must be one of the 8- or 16-bit types.
+#[target_feature(enable = "avx2")]
+pub(super) unsafe fn central_difference8<T: Voxel>(
+    data: &[T],
+    n: [usize; 3],
+    sy: usize,
+    sz: usize,
+    q: &[[f32; 8]; 3],
+) -> Option<[[f32; 8]; 3]> {
+    // exactly `trilinear8`'s cell and blend along axis k of position v
+    let axis = |v: __m256, k: usize| {
+        let m = _mm256_set1_ps((n[k] - 1) as f32);
+        let c = _mm256_min_ps(_mm256_max_ps(v, _mm256_setzero_ps()), m);
+        let i = _mm256_min_epi32(_mm256_cvttps_epi32(c), _mm256_set1_epi32(n[k] as i32 - 2));
+        (i, _mm256_sub_ps(c, _mm256_cvtepi32_ps(i)))
+    };
+    let one = _mm256_set1_ps(1.0);
+    let ione = _mm256_set1_epi32(1);
+    let mut cell = [_mm256_setzero_si256(); 3];
+    let mut t = [_mm256_setzero_ps(); 3];
+    let mut tp = [_mm256_setzero_ps(); 3];
+    let mut tm = [_mm256_setzero_ps(); 3];
+    let mut ok = _mm256_set1_epi32(-1);
+    for k in 0..3 {
+        let v = _mm256_loadu_ps(q[k].as_ptr());
+        let (i, u) = axis(v, k);
+        // (the shifts as `central_difference8` makes them: q + 1 and q − 1)
+        let (ip, up) = axis(_mm256_add_ps(v, one), k);
+        let (im, um) = axis(_mm256_sub_ps(v, one), k);
+        // well inside: 1 ≤ i and i + 2 ≤ n − 1, and the shifted cells the neighbours
+        let inside = _mm256_and_si256(
+            _mm256_cmpgt_epi32(i, _mm256_setzero_si256()),
+            _mm256_cmpgt_epi32(_mm256_set1_epi32(n[k] as i32 - 2), i),
+        );
+        let next = _mm256_and_si256(
+            _mm256_cmpeq_epi32(ip, _mm256_add_epi32(i, ione)),
+            _mm256_cmpeq_epi32(im, _mm256_sub_epi32(i, ione)),
+        );
+        ok = _mm256_and_si256(ok, _mm256_and_si256(inside, next));
+        (cell[k], t[k], tp[k], tm[k]) = (i, u, up, um);
+    }
+    if _mm256_movemask_epi8(ok) != -1 {
+        return None;
+    }
+    let (vy, vz) = (_mm256_set1_epi32(sy as i32), _mm256_set1_epi32(sz as i32));
+    let base = _mm256_add_epi32(
+        cell[0],
+        _mm256_add_epi32(_mm256_mullo_epi32(cell[1], vy), _mm256_mullo_epi32(cell[2], vz)),
+    );
+    // the flat index of voxel (x, y + dy, z + dz) of each lane's cell
+    let row = |dy: i32, dz: i32| {
+        _mm256_add_epi32(
+            base,
+            _mm256_add_epi32(
+                _mm256_mullo_epi32(_mm256_set1_epi32(dy), vy),
+                _mm256_mullo_epi32(_mm256_set1_epi32(dz), vz),
+            ),
+        )
+    };
+    let p = data.as_ptr() as *const i32;
+    let wide = std::mem::size_of::<T>() == 2;
+    // one 32-bit read at each index: its two voxels (bytes 0, 1 or the two 16-bit halves)
+    let two = |idx: __m256i| -> (__m256, __m256) {
+        match T::NAME {
+            "int16" => {
+                let v = _mm256_i32gather_epi32::<2>(p, idx);
+                let lo = _mm256_srai_epi32::<16>(_mm256_slli_epi32::<16>(v));
+                (_mm256_cvtepi32_ps(lo), _mm256_cvtepi32_ps(_mm256_srai_epi32::<16>(v)))
+            }
+            "uint16" => {
+                let v = _mm256_i32gather_epi32::<2>(p, idx);
+                let lo = _mm256_and_si256(v, _mm256_set1_epi32(0xffff));
+                (_mm256_cvtepi32_ps(lo), _mm256_cvtepi32_ps(_mm256_srli_epi32::<16>(v)))
+            }
+            "uint8" => {
+                let v = _mm256_i32gather_epi32::<1>(p, idx);
+                let m = _mm256_set1_epi32(0xff);
+                let lo = _mm256_and_si256(v, m);
+                let hi = _mm256_and_si256(_mm256_srli_epi32::<8>(v), m);
+                (_mm256_cvtepi32_ps(lo), _mm256_cvtepi32_ps(hi))
+            }
+            _ => {
+                // int8
+                let v = _mm256_i32gather_epi32::<1>(p, idx);
+                let lo = _mm256_srai_epi32::<24>(_mm256_slli_epi32::<24>(v));
+                let hi = _mm256_srai_epi32::<24>(_mm256_slli_epi32::<16>(v));
+                (_mm256_cvtepi32_ps(lo), _mm256_cvtepi32_ps(hi))
+            }
+        }
+    };
+    // voxels x − 1 … x + 2 of a row (index at x)
+    let four = |idx: __m256i| -> [__m256; 4] {
+        if wide {
+            let (a, b) = two(_mm256_sub_epi32(idx, ione));
+            let (c, d) = two(_mm256_add_epi32(idx, ione));
+            [a, b, c, d]
+        } else {
+            // one read of four bytes from x − 1
+            let v = _mm256_i32gather_epi32::<1>(p, _mm256_sub_epi32(idx, ione));
+            let byte = |s: i32| -> __m256 {
+                let b = match s {
+                    0 => v,
+                    1 => _mm256_srli_epi32::<8>(v),
+                    2 => _mm256_srli_epi32::<16>(v),
+                    _ => _mm256_srli_epi32::<24>(v),
+                };
+                if T::NAME == "int8" {
+                    _mm256_cvtepi32_ps(_mm256_srai_epi32::<24>(_mm256_slli_epi32::<24>(b)))
+                } else {
+                    _mm256_cvtepi32_ps(_mm256_and_si256(b, _mm256_set1_epi32(0xff)))
+                }
+            };
+            [byte(0), byte(1), byte(2), byte(3)]
+        }
+    };
+    let lerp = |a: __m256, b: __m256, t: __m256| _mm256_add_ps(a, _mm256_mul_ps(t, _mm256_sub_ps(b, a)));
+    // `trilinear8`'s blend of a cell's corners: rows (y, z), (y + 1, z), (y, z + 1),
+    // (y + 1, z + 1), each as (voxel x, voxel x + 1)
+    let blend = |r: [(__m256, __m256); 4], tx: __m256, ty: __m256, tz: __m256| {
+        let c00 = lerp(r[0].0, r[0].1, tx);
+        let c10 = lerp(r[1].0, r[1].1, tx);
+        let c01 = lerp(r[2].0, r[2].1, tx);
+        let c11 = lerp(r[3].0, r[3].1, tx);
+        let c0 = lerp(c00, c10, ty);
+        let c1 = lerp(c01, c11, ty);
+        lerp(c0, c1, tz)
+    };
+    // the four rows around the cell, four voxels wide
+    let r00 = four(row(0, 0));
+    let r10 = four(row(1, 0));
+    let r01 = four(row(0, 1));
+    let r11 = four(row(1, 1));
+    let mid = |r: &[__m256; 4]| (r[1], r[2]);
+    let half = _mm256_set1_ps(0.5);
+    let diff = |a: __m256, b: __m256| _mm256_mul_ps(half, _mm256_sub_ps(a, b));
+    let mut g = [[0.0f32; 8]; 3];
+    // x: the cell one voxel either side, the same rows
+    let xp =
+        blend([(r00[2], r00[3]), (r10[2], r10[3]), (r01[2], r01[3]), (r11[2], r11[3])], tp[0], t[1], t[2]);
+    let xm =
+        blend([(r00[0], r00[1]), (r10[0], r10[1]), (r01[0], r01[1]), (r11[0], r11[1])], tm[0], t[1], t[2]);
+    _mm256_storeu_ps(g[0].as_mut_ptr(), diff(xp, xm));
+    // y: rows y − 1 … y + 2
+    let (ym0, ym1) = (two(row(-1, 0)), two(row(-1, 1)));
+    let (yp0, yp1) = (two(row(2, 0)), two(row(2, 1)));
+    let yp = blend([mid(&r10), yp0, mid(&r11), yp1], t[0], tp[1], t[2]);
+    let ym = blend([ym0, mid(&r00), ym1, mid(&r01)], t[0], tm[1], t[2]);
+    _mm256_storeu_ps(g[1].as_mut_ptr(), diff(yp, ym));
+    // z: rows z − 1 … z + 2
+    let (zm0, zm1) = (two(row(0, -1)), two(row(1, -1)));
+    let (zp0, zp1) = (two(row(0, 2)), two(row(1, 2)));
+    let zp = blend([mid(&r01), mid(&r11), zp0, zp1], t[0], t[1], tp[2]);
+    let zm = blend([zm0, zm1, mid(&r00), mid(&r10)], t[0], t[1], tm[2]);
+    _mm256_storeu_ps(g[2].as_mut_ptr(), diff(zp, zm));
+    Some(g)
+}

@@ -202,3 +202,49 @@ fn batches_equal_single_samples_bit_for_bit() {
     check(&Volume::from_fn(g.clone(), |x, y, z| f(x, y, z) * 0.37 - 20.0));
     check(&Volume::from_fn(g, |x, y, z| f(x, y, z) as f64));
 }
+
+#[test]
+fn central_differences_eight_at_a_time_inside_the_grid_too() {
+    // whole batches well inside the grid (where the shared-row kernel runs), some lanes on
+    // or a hair off voxel centres (where a shifted coordinate may round into another cell),
+    // and batches with one lane near a face (where it must not run)
+    fn check<T: Voxel>(v: &Volume<'_, T>) {
+        let s = Sampler::new(v, Filter::Trilinear);
+        let n = v.dims();
+        let mut seed = 17u32;
+        let mut r = || {
+            seed = seed.wrapping_mul(1664525).wrapping_add(1013904223);
+            (seed >> 8) as f32 / (1u32 << 24) as f32
+        };
+        for b in 0..3000 {
+            let mut q = [[0.0f32; 8]; 3];
+            for (k, qk) in q.iter_mut().enumerate() {
+                for (l, x) in qk.iter_mut().enumerate() {
+                    let inner = 1.0 + r() * (n[k] as f32 - 4.0);
+                    *x = match (b + l) % 5 {
+                        0 => inner.floor(),
+                        1 => inner.floor() - f32::EPSILON * inner,
+                        2 => inner.floor() + 0.99999994,
+                        _ => inner,
+                    };
+                }
+            }
+            if b % 7 == 0 {
+                q[b % 3][b % 8] = if b % 2 == 0 { 0.4 } else { n[b % 3] as f32 - 1.6 };
+            }
+            let g8 = s.central_difference8(&q);
+            for l in 0..8 {
+                let g = s.central_difference([q[0][l], q[1][l], q[2][l]]);
+                for k in 0..3 {
+                    assert_eq!(g8[k][l].to_bits(), g[k].to_bits(), "{} lane {l} of {q:?}", T::NAME);
+                }
+            }
+        }
+    }
+    let g = Geometry::unit([23, 19, 17]);
+    let f = |x: usize, y: usize, z: usize| ((x * 37 + y * 101 + z * 13 + x * y * 7) % 251) as f32;
+    check(&Volume::from_fn(g.clone(), |x, y, z| f(x, y, z) as u8));
+    check(&Volume::from_fn(g.clone(), |x, y, z| (f(x, y, z) - 125.0) as i8));
+    check(&Volume::from_fn(g.clone(), |x, y, z| (f(x, y, z) * 250.0) as u16));
+    check(&Volume::from_fn(g, |x, y, z| (f(x, y, z) * 120.0 - 15000.0) as i16));
+}

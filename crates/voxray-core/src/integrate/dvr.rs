@@ -251,7 +251,9 @@ pub fn integrate_dvr<T: Voxel>(
             let mut lit = Deferred::default();
             let shade8 = |q: &[[f32; LANES]; 3], n: usize| -> [(f32, f32); LANES] {
                 let g = match p.gradient {
-                    GradientSource::OnTheFly(GradientScheme::Central, frame) if n >= 6 => {
+                    // (three or more take the batch: its shared-row kernel costs about
+                    // three single gradients; fastest of 3, 6 on both bench scenes)
+                    GradientSource::OnTheFly(GradientScheme::Central, frame) if n >= 3 => {
                         frame.to_world8(&s.central_difference8(q))
                     }
                     _ => {

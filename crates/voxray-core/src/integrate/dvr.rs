@@ -248,7 +248,9 @@ pub fn integrate_dvr<T: Voxel>(
             // the same order, so the image is the same to the bit.
             let deferred = shading && p.optical != OpticalModel::Absorption;
             let unlit = !shading && p.optical != OpticalModel::Absorption;
-            let mut lit = Deferred::default();
+            // (made on the first shaded sample: zeroing it for every ray cost more than the
+            // walk through empty space)
+            let mut lit: Option<Deferred> = None;
             let shade8 = |q: &[[f32; LANES]; 3], n: usize| -> [(f32, f32); LANES] {
                 let g = match p.gradient {
                     // (three or more take the batch: its shared-row kernel costs about
@@ -311,6 +313,7 @@ pub fn integrate_dvr<T: Voxel>(
                         let w = 1.0 - a;
                         if deferred {
                             // shaded later, eight at a time; added to the colour in this order
+                            let lit = lit.get_or_insert_with(Deferred::default);
                             let n = lit.n;
                             lit.q[0][n] = qi[0];
                             lit.q[1][n] = qi[1];
@@ -349,7 +352,7 @@ pub fn integrate_dvr<T: Voxel>(
                     });
                 }
             }
-            if lit.n > 0 {
+            if let Some(lit) = lit.as_mut().filter(|l| l.n > 0) {
                 lit.flush(&mut c, &shade8);
             }
         }

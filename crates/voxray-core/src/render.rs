@@ -213,8 +213,11 @@ fn clipped_local_ray(b: &BoxFrame, local: Ray, tmin: f64, tmax: f64) -> Option<I
             let inv = 1.0 / d[k];
             let a = (lo[k] - o[k]) * inv;
             let c = (hi[k] - o[k]) * inv;
-            t0 = t0.max(a.min(c));
-            t1 = t1.min(a.max(c));
+            // (plain comparisons: a camera ray is finite, and NaN-aware `min`/`max` take
+            // several instructions each on the baseline target)
+            let (near, far) = if a < c { (a, c) } else { (c, a) };
+            t0 = if near > t0 { near } else { t0 };
+            t1 = if far < t1 { far } else { t1 };
         }
     }
     if !(t1 > t0) {

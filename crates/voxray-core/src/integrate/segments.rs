@@ -17,9 +17,12 @@ impl Segments {
     /// `jitter` in (0, 1]; 1 means no jitter (full first segment).
     pub fn new(t0: f32, t1: f32, step: f32, jitter: f32) -> Self {
         let len = (t1 - t0).max(0.0);
-        // ceil without a libm call (the baseline x86-64 target has no rounding instruction)
+        // ceil without a libm call (the baseline x86-64 target has no rounding instruction,
+        // and `fract` is one): x ≥ 0 here, so truncation is floor, and x has a fraction where
+        // its floor is below it
         let x = (len / step) - jitter + 1.0;
-        let count = if len > 0.0 { (x as usize + (x.fract() > 0.0) as usize).max(1) } else { 0 };
+        let whole = x as usize;
+        let count = if len > 0.0 { (whole + ((whole as f32) < x) as usize).max(1) } else { 0 };
         Segments { t0, t1, step, jitter, count }
     }
 

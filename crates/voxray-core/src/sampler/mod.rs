@@ -182,7 +182,12 @@ impl<'a, T: Voxel> Sampler<'a, T> {
     #[cfg(target_arch = "x86_64")]
     fn near_end(&self, c: &[[f32; 8]; 3]) -> bool {
         let (last_y, last_z) = ((self.n[1] - 2) as f32, (self.n[2] - 2) as f32);
-        (0..8).any(|l| c[2][l] >= last_z && c[1][l] >= last_y)
+        // (all eight lanes without an early exit, so that it vectorises)
+        let mut near = false;
+        for l in 0..8 {
+            near |= (c[2][l] >= last_z) & (c[1][l] >= last_y);
+        }
+        near
     }
 
     /// Calls `f(value, weight)` for every voxel in the filter's stencil at `q`. The weights sum

@@ -184,8 +184,8 @@ impl<'a, T: Voxel> Sampler<'a, T> {
         let (last_y, last_z) = ((self.n[1] - 2) as f32, (self.n[2] - 2) as f32);
         // (all eight lanes without an early exit, so that it vectorises)
         let mut near = false;
-        for l in 0..8 {
-            near |= (c[2][l] >= last_z) & (c[1][l] >= last_y);
+        for (&z, &y) in c[2].iter().zip(&c[1]) {
+            near |= (z >= last_z) & (y >= last_y);
         }
         near
     }

@@ -48,3 +48,14 @@ pub mod slice;
 pub mod volume;
 
 pub use error::{Error, Result};
+
+/// What the unit tests share.
+#[cfg(test)]
+pub(crate) mod testutil {
+    /// A linear congruential generator: uniform numbers in [0, 1), the same for the same
+    /// seed on every machine (the tests' random positions, rays and grids).
+    pub fn lcg(seed: &mut u32) -> f32 {
+        *seed = seed.wrapping_mul(1664525).wrapping_add(1013904223);
+        (*seed >> 8) as f32 / (1u32 << 24) as f32
+    }
+}

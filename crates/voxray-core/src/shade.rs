@@ -193,10 +193,7 @@ mod tests {
     #[allow(clippy::needless_range_loop)] // (lanes laid out by axis)
     fn eight_at_a_time_is_bit_for_bit_one_at_a_time() {
         let mut seed = 7u32;
-        let mut r = || {
-            seed = seed.wrapping_mul(1664525).wrapping_add(1013904223);
-            (seed >> 8) as f32 / (1u32 << 24) as f32 * 2.0 - 1.0
-        };
+        let mut r = || crate::testutil::lcg(&mut seed) * 2.0 - 1.0;
         let unit = |v: [f32; 3]| {
             let l = dot(v, v).sqrt();
             [v[0] / l, v[1] / l, v[2] / l]

@@ -254,10 +254,7 @@ mod tests {
     use crate::sampler::Filter;
     use crate::volume::{Geometry, Volume};
 
-    fn lcg(seed: &mut u32) -> f32 {
-        *seed = seed.wrapping_mul(1664525).wrapping_add(1013904223);
-        (*seed >> 8) as f32 / (1u32 << 24) as f32
-    }
+    use crate::testutil::lcg;
 
     #[test]
     fn distances_are_the_chebyshev_distance_to_the_nearest_visible_cell() {

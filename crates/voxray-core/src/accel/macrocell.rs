@@ -336,10 +336,7 @@ mod tests {
             let s = Sampler::new(&v, f);
             let mut seed = 1u32;
             for _ in 0..5000 {
-                let mut r = || {
-                    seed = seed.wrapping_mul(1664525).wrapping_add(1013904223);
-                    (seed >> 8) as f32 / (1u32 << 24) as f32
-                };
+                let mut r = || crate::testutil::lcg(&mut seed);
                 let q = [r() * 18.0, r() * 12.0, r() * 9.0];
                 let (lo, hi) = m.range(m.cell_of(q));
                 let x = s.sample(q);
@@ -367,10 +364,7 @@ mod tests {
         let v = Volume::from_fn(g, |x, _, _| x as f32);
         let m = MacroGrid::build(&v, Filter::Trilinear);
         let mut seed = 7u32;
-        let mut r = || {
-            seed = seed.wrapping_mul(1664525).wrapping_add(1013904223);
-            (seed >> 8) as f32 / (1u32 << 24) as f32
-        };
+        let mut r = || crate::testutil::lcg(&mut seed);
         for _ in 0..2000 {
             let q0 = [r() * 36.0, r() * 20.0, r() * 29.0];
             let mut dq = [r() - 0.5, r() - 0.5, r() - 0.5];

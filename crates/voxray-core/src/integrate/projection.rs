@@ -168,10 +168,7 @@ mod tests {
     use crate::sampler::Filter;
     use crate::volume::{Geometry, Volume};
 
-    fn lcg(seed: &mut u32) -> f32 {
-        *seed = seed.wrapping_mul(1664525).wrapping_add(1013904223);
-        (*seed >> 8) as f32 / (1u32 << 24) as f32
-    }
+    use crate::testutil::lcg;
 
     #[test]
     fn a_guess_never_changes_the_extreme() {

@@ -223,7 +223,7 @@ fn gradient_cache_renders_like_on_the_fly_gradients() {
     for (st, cls) in [(iso, None), (dvr, Some(&cls))] {
         let a = render(&v, &cam, cls, &st, None).unwrap();
         let b = render(&v, &cam, cls, &RenderSettings { gradient_cache: true, ..st.clone() }, None).unwrap();
-        let d = a.rgba.iter().zip(&b.rgba).map(|(x, y)| (x - y).abs()).fold(0.0, f32::max);
+        let d = super::tests::max_abs_diff(&a, &b);
         assert!(d < 0.02, "{:?}: max difference {d}", st.mode);
         assert_ne!(a.rgba, b.rgba, "the cache was not used");
     }

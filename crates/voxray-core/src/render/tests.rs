@@ -25,6 +25,11 @@ fn flat_tf(rgb: [f32; 3], alpha: f32) -> TransferFunction {
     TransferFunction::new(vec![(0.0, rgb)], vec![(0.0, alpha)]).unwrap()
 }
 
+/// The largest difference between two images, over every channel of every pixel.
+pub(super) fn max_abs_diff(a: &Image, b: &Image) -> f32 {
+    a.rgba.iter().zip(&b.rgba).map(|(x, y)| (x - y).abs()).fold(0.0, f32::max)
+}
+
 fn settings(step: f64) -> RenderSettings {
     RenderSettings { width: 4, height: 4, step: Some(step), ..Default::default() }
 }
@@ -133,7 +138,7 @@ fn front_to_back_equals_back_to_front() {
             None,
         )
         .unwrap();
-        let max_diff = f2b.rgba.iter().zip(&b2f.rgba).map(|(a, b)| (a - b).abs()).fold(0.0, f32::max);
+        let max_diff = max_abs_diff(&f2b, &b2f);
         assert!(max_diff < 1e-4, "{max_diff}");
         assert!(f2b.rgba.iter().skip(3).step_by(4).any(|&a| a > 0.5), "the scene is not empty");
     }
@@ -168,12 +173,12 @@ fn front_to_back_equals_back_to_front() {
             None,
         )
         .unwrap();
-        let max_diff = f2b.rgba.iter().zip(&b2f.rgba).map(|(a, b)| (a - b).abs()).fold(0.0, f32::max);
+        let max_diff = max_abs_diff(&f2b, &b2f);
         assert!(max_diff < 1e-4, "{shading:?} {gradient:?} cache {cache} {classification:?}: {max_diff}");
         let unshaded =
             render(&v, &cam, Some(&cls), &RenderSettings { shading: Shading::NONE, ..base.clone() }, None)
                 .unwrap();
-        let shade_diff = f2b.rgba.iter().zip(&unshaded.rgba).map(|(a, b)| (a - b).abs()).fold(0.0, f32::max);
+        let shade_diff = max_abs_diff(&f2b, &unshaded);
         assert!(shade_diff > 0.05, "shading shows: {shade_diff}");
     }
 }
@@ -328,7 +333,7 @@ fn pre_and_post_classification_agree_on_a_linear_tf_of_a_smooth_field() {
         None,
     )
     .unwrap();
-    let d = post.rgba.iter().zip(&pre.rgba).map(|(a, b)| (a - b).abs()).fold(0.0, f32::max);
+    let d = max_abs_diff(&post, &pre);
     assert!(d < 1e-4, "{d}");
     // A step TF makes them differ: pre-classification smooths the step.
     let step = TransferFunction::new(vec![(0.0, [1.0; 3])], vec![(16.4, 0.0), (16.6, 0.8)]).unwrap();
@@ -344,7 +349,7 @@ fn pre_and_post_classification_agree_on_a_linear_tf_of_a_smooth_field() {
         None,
     )
     .unwrap();
-    let d = post.rgba.iter().zip(&pre.rgba).map(|(a, b)| (a - b).abs()).fold(0.0, f32::max);
+    let d = max_abs_diff(&post, &pre);
     assert!(d > 1e-3);
 }
 
@@ -376,7 +381,7 @@ fn rotated_volume_renders_like_its_axis_aligned_twin() {
     let st = RenderSettings { width: 20, height: 20, ..Default::default() };
     let i0 = render(&v0, &c0, Some(&cls), &st, None).unwrap();
     let i1 = render(&v1, &c1, Some(&cls), &st, None).unwrap();
-    let d = i0.rgba.iter().zip(&i1.rgba).map(|(a, b)| (a - b).abs()).fold(0.0, f32::max);
+    let d = max_abs_diff(&i0, &i1);
     assert!(d < 2e-3, "{d}");
 }
 
@@ -552,7 +557,7 @@ fn clip_plane_through_a_sphere_gives_the_half_sphere_thickness() {
         ..st.clone()
     };
     let cropped = render(&v, &cam, Some(&cls), &crop, None).unwrap();
-    let d = cropped.rgba.iter().zip(&img.rgba).map(|(a, b)| (a - b).abs()).fold(0.0, f32::max);
+    let d = max_abs_diff(&cropped, &img);
     assert!(d < 1e-5, "{d}");
 }
 

@@ -17,6 +17,51 @@ pub(super) fn supported<T: Voxel>() -> bool {
     matches!(T::NAME, "uint8" | "int8" | "uint16" | "int16" | "float32")
 }
 
+/// The voxel at each lane's flat index `idx` and its +x neighbour, widened to f32: one 32-bit
+/// gather for the 8- and 16-bit types (a 32-bit read at a voxel also holds its neighbour), two
+/// for float32.
+///
+/// # Safety
+/// The CPU must have AVX2; `T` must be one of the [`supported`] types; every read (4 bytes
+/// from each index, or both floats) must lie inside `data`.
+#[target_feature(enable = "avx2")]
+#[inline]
+unsafe fn pair<T: Voxel>(data: &[T], idx: __m256i) -> (__m256, __m256) {
+    let p = data.as_ptr() as *const i32;
+    match T::NAME {
+        "int16" => {
+            let v = _mm256_i32gather_epi32::<2>(p, idx);
+            let lo = _mm256_srai_epi32::<16>(_mm256_slli_epi32::<16>(v));
+            (_mm256_cvtepi32_ps(lo), _mm256_cvtepi32_ps(_mm256_srai_epi32::<16>(v)))
+        }
+        "uint16" => {
+            let v = _mm256_i32gather_epi32::<2>(p, idx);
+            let lo = _mm256_and_si256(v, _mm256_set1_epi32(0xffff));
+            (_mm256_cvtepi32_ps(lo), _mm256_cvtepi32_ps(_mm256_srli_epi32::<16>(v)))
+        }
+        "uint8" => {
+            let v = _mm256_i32gather_epi32::<1>(p, idx);
+            let m = _mm256_set1_epi32(0xff);
+            let lo = _mm256_and_si256(v, m);
+            let hi = _mm256_and_si256(_mm256_srli_epi32::<8>(v), m);
+            (_mm256_cvtepi32_ps(lo), _mm256_cvtepi32_ps(hi))
+        }
+        "int8" => {
+            let v = _mm256_i32gather_epi32::<1>(p, idx);
+            let lo = _mm256_srai_epi32::<24>(_mm256_slli_epi32::<24>(v));
+            let hi = _mm256_srai_epi32::<24>(_mm256_slli_epi32::<16>(v));
+            (_mm256_cvtepi32_ps(lo), _mm256_cvtepi32_ps(hi))
+        }
+        _ => {
+            // float32: two gathers per row
+            let f = data.as_ptr() as *const f32;
+            let lo = _mm256_i32gather_ps::<4>(f, idx);
+            let hi = _mm256_i32gather_ps::<4>(f, _mm256_add_epi32(idx, _mm256_set1_epi32(1)));
+            (lo, hi)
+        }
+    }
+}
+
 /// Eight trilinear samples at `(q[0][i], q[1][i], q[2][i])` (finite, in voxel index units) of the grid
 /// `data` with dims `n` (all ≥ 2) and y/z strides `sy`, `sz`. `data.len()` must fit in an i32
 /// index with room for a 4-byte read past the last cell's corner (the caller checks).
@@ -51,54 +96,26 @@ pub(super) unsafe fn trilinear8<T: Voxel>(
     let (vy, vz) = (_mm256_set1_epi32(sy as i32), _mm256_set1_epi32(sz as i32));
     let rows =
         [b, _mm256_add_epi32(b, vy), _mm256_add_epi32(b, vz), _mm256_add_epi32(b, _mm256_add_epi32(vy, vz))];
-    // (value at the row's voxel, value at its +x neighbour) for each of the four rows
-    let pair = |idx: __m256i| -> (__m256, __m256) {
-        let p = data.as_ptr() as *const i32;
-        match T::NAME {
-            "int16" => {
-                let v = _mm256_i32gather_epi32::<2>(p, idx);
-                let lo = _mm256_srai_epi32::<16>(_mm256_slli_epi32::<16>(v));
-                (_mm256_cvtepi32_ps(lo), _mm256_cvtepi32_ps(_mm256_srai_epi32::<16>(v)))
-            }
-            "uint16" => {
-                let v = _mm256_i32gather_epi32::<2>(p, idx);
-                let lo = _mm256_and_si256(v, _mm256_set1_epi32(0xffff));
-                (_mm256_cvtepi32_ps(lo), _mm256_cvtepi32_ps(_mm256_srli_epi32::<16>(v)))
-            }
-            "uint8" => {
-                let v = _mm256_i32gather_epi32::<1>(p, idx);
-                let m = _mm256_set1_epi32(0xff);
-                let lo = _mm256_and_si256(v, m);
-                let hi = _mm256_and_si256(_mm256_srli_epi32::<8>(v), m);
-                (_mm256_cvtepi32_ps(lo), _mm256_cvtepi32_ps(hi))
-            }
-            "int8" => {
-                let v = _mm256_i32gather_epi32::<1>(p, idx);
-                let lo = _mm256_srai_epi32::<24>(_mm256_slli_epi32::<24>(v));
-                let hi = _mm256_srai_epi32::<24>(_mm256_slli_epi32::<16>(v));
-                (_mm256_cvtepi32_ps(lo), _mm256_cvtepi32_ps(hi))
-            }
-            _ => {
-                // float32: two gathers per row
-                let f = data.as_ptr() as *const f32;
-                let lo = _mm256_i32gather_ps::<4>(f, idx);
-                let hi = _mm256_i32gather_ps::<4>(f, _mm256_add_epi32(idx, _mm256_set1_epi32(1)));
-                (lo, hi)
-            }
-        }
-    };
+    let rows = rows.map(|r| pair::<T>(data, r));
+    _mm256_storeu_ps(out.as_mut_ptr(), blend(rows, tx, ty, tz));
+}
+
+/// The trilinear blend of a cell's corners, given as rows (y, z), (y + 1, z), (y, z + 1),
+/// (y + 1, z + 1), each (voxel x, voxel x + 1): the scalar filter's seven lerps in its order.
+///
+/// # Safety
+/// The CPU must have AVX2.
+#[target_feature(enable = "avx2")]
+#[inline]
+unsafe fn blend(r: [(__m256, __m256); 4], tx: __m256, ty: __m256, tz: __m256) -> __m256 {
     let lerp = |a: __m256, b: __m256, t: __m256| _mm256_add_ps(a, _mm256_mul_ps(t, _mm256_sub_ps(b, a)));
-    let (c000, c100) = pair(rows[0]);
-    let (c010, c110) = pair(rows[1]);
-    let (c001, c101) = pair(rows[2]);
-    let (c011, c111) = pair(rows[3]);
-    let c00 = lerp(c000, c100, tx);
-    let c10 = lerp(c010, c110, tx);
-    let c01 = lerp(c001, c101, tx);
-    let c11 = lerp(c011, c111, tx);
+    let c00 = lerp(r[0].0, r[0].1, tx);
+    let c10 = lerp(r[1].0, r[1].1, tx);
+    let c01 = lerp(r[2].0, r[2].1, tx);
+    let c11 = lerp(r[3].0, r[3].1, tx);
     let c0 = lerp(c00, c10, ty);
     let c1 = lerp(c01, c11, ty);
-    _mm256_storeu_ps(out.as_mut_ptr(), lerp(c0, c1, tz));
+    lerp(c0, c1, tz)
 }
 
 /// Central differences of the trilinear field at eight positions laid out by axis, bit for
@@ -174,35 +191,7 @@ pub(super) unsafe fn central_difference8<T: Voxel>(
     };
     let p = data.as_ptr() as *const i32;
     let wide = std::mem::size_of::<T>() == 2;
-    // one 32-bit read at each index: its two voxels (bytes 0, 1 or the two 16-bit halves)
-    let two = |idx: __m256i| -> (__m256, __m256) {
-        match T::NAME {
-            "int16" => {
-                let v = _mm256_i32gather_epi32::<2>(p, idx);
-                let lo = _mm256_srai_epi32::<16>(_mm256_slli_epi32::<16>(v));
-                (_mm256_cvtepi32_ps(lo), _mm256_cvtepi32_ps(_mm256_srai_epi32::<16>(v)))
-            }
-            "uint16" => {
-                let v = _mm256_i32gather_epi32::<2>(p, idx);
-                let lo = _mm256_and_si256(v, _mm256_set1_epi32(0xffff));
-                (_mm256_cvtepi32_ps(lo), _mm256_cvtepi32_ps(_mm256_srli_epi32::<16>(v)))
-            }
-            "uint8" => {
-                let v = _mm256_i32gather_epi32::<1>(p, idx);
-                let m = _mm256_set1_epi32(0xff);
-                let lo = _mm256_and_si256(v, m);
-                let hi = _mm256_and_si256(_mm256_srli_epi32::<8>(v), m);
-                (_mm256_cvtepi32_ps(lo), _mm256_cvtepi32_ps(hi))
-            }
-            _ => {
-                // int8
-                let v = _mm256_i32gather_epi32::<1>(p, idx);
-                let lo = _mm256_srai_epi32::<24>(_mm256_slli_epi32::<24>(v));
-                let hi = _mm256_srai_epi32::<24>(_mm256_slli_epi32::<16>(v));
-                (_mm256_cvtepi32_ps(lo), _mm256_cvtepi32_ps(hi))
-            }
-        }
-    };
+    let two = |idx: __m256i| pair::<T>(data, idx);
     // voxels x − 1 … x + 2 of a row (index at x)
     let four = |idx: __m256i| -> [__m256; 4] {
         if wide {
@@ -227,18 +216,6 @@ pub(super) unsafe fn central_difference8<T: Voxel>(
             };
             [byte(0), byte(1), byte(2), byte(3)]
         }
-    };
-    let lerp = |a: __m256, b: __m256, t: __m256| _mm256_add_ps(a, _mm256_mul_ps(t, _mm256_sub_ps(b, a)));
-    // `trilinear8`'s blend of a cell's corners: rows (y, z), (y + 1, z), (y, z + 1),
-    // (y + 1, z + 1), each as (voxel x, voxel x + 1)
-    let blend = |r: [(__m256, __m256); 4], tx: __m256, ty: __m256, tz: __m256| {
-        let c00 = lerp(r[0].0, r[0].1, tx);
-        let c10 = lerp(r[1].0, r[1].1, tx);
-        let c01 = lerp(r[2].0, r[2].1, tx);
-        let c11 = lerp(r[3].0, r[3].1, tx);
-        let c0 = lerp(c00, c10, ty);
-        let c1 = lerp(c01, c11, ty);
-        lerp(c0, c1, tz)
     };
     // the four rows around the cell, four voxels wide
     let r00 = four(row(0, 0));

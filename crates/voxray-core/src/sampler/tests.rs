@@ -163,10 +163,7 @@ fn batches_equal_single_samples_bit_for_bit() {
         let s = Sampler::new(v, Filter::Trilinear);
         let n = v.dims();
         let mut seed = 99u32;
-        let mut r = || {
-            seed = seed.wrapping_mul(1664525).wrapping_add(1013904223);
-            (seed >> 8) as f32 / (1u32 << 24) as f32
-        };
+        let mut r = || crate::testutil::lcg(&mut seed);
         // inside, on the border, outside (clamped), and the very last cells
         let mut qs: Vec<[f32; 3]> = (0..997)
             .map(|_| {
@@ -212,10 +209,7 @@ fn central_differences_eight_at_a_time_inside_the_grid_too() {
         let s = Sampler::new(v, Filter::Trilinear);
         let n = v.dims();
         let mut seed = 17u32;
-        let mut r = || {
-            seed = seed.wrapping_mul(1664525).wrapping_add(1013904223);
-            (seed >> 8) as f32 / (1u32 << 24) as f32
-        };
+        let mut r = || crate::testutil::lcg(&mut seed);
         for b in 0..3000 {
             let mut q = [[0.0f32; 8]; 3];
             for (k, qk) in q.iter_mut().enumerate() {

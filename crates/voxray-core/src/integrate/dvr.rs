@@ -242,8 +242,8 @@ pub fn integrate_dvr<T: Voxel>(
             // too (`step8`, bit for bit `step`).
             let batched = tabulated.is_some();
             // Shaded, the contributing samples wait in `lit` until eight have gathered: then
-            // their gradients are taken together (central differences: six kernel calls for
-            // the eight) and their shading is worked out side by side. The opacity, and so
+            // their gradients are taken together (`Sampler::central_difference8`, from the
+            // voxel rows the eight share) and their shading is worked out side by side. The opacity, and so
             // early termination, does not depend on shading, and the colours are added in
             // the same order, so the image is the same to the bit.
             let deferred = shading && p.optical != OpticalModel::Absorption;

@@ -49,6 +49,23 @@ impl EmptySpace {
         EmptySpace { cells, empty: empty.to_vec(), dist: OnceLock::new(), toward: Default::default() }
     }
 
+    /// With the symmetric distances made at once and the flags not kept (they are the cells
+    /// at distance 0): what a projection ladder's rung, built once per volume, holds.
+    pub fn symmetric_only(cells: [usize; 3], empty: &[bool]) -> Self {
+        let dist = EmptySpace::new(cells, empty).symmetric();
+        EmptySpace { cells, empty: Vec::new(), dist: OnceLock::from(dist), toward: Default::default() }
+    }
+
+    /// Whether cell `i` is empty (from the flags, or where they are not kept, the distances).
+    #[inline]
+    fn is_empty(&self, i: usize) -> bool {
+        if self.empty.is_empty() {
+            self.dist()[i] > 0
+        } else {
+            self.empty[i]
+        }
+    }
+
     fn symmetric(&self) -> Vec<u8> {
         let (cells, empty) = (self.cells, &self.empty[..]);
         let nx = cells[0];
@@ -89,11 +106,12 @@ impl EmptySpace {
     fn one_sided(&self, up: [bool; 3]) -> Vec<u8> {
         let nx = self.cells[0];
         // x: along each row, toward the ray's side (past the grid's face nothing is visible)
-        let mut d: Vec<u16> = vec![MAX_LEAP; self.empty.len()];
-        d.par_chunks_mut(nx).zip(self.empty.par_chunks(nx)).for_each(|(row, e)| {
+        let n = self.cells[0] * self.cells[1] * self.cells[2];
+        let mut d: Vec<u16> = vec![MAX_LEAP; n];
+        d.par_chunks_mut(nx).enumerate().for_each(|(r, row)| {
             let mut last = MAX_LEAP;
             let mut sweep = |x: usize| {
-                last = if e[x] { (last + 1).min(MAX_LEAP) } else { 0 };
+                last = if self.is_empty(r * nx + x) { (last + 1).min(MAX_LEAP) } else { 0 };
                 row[x] = last;
             };
             if up[0] {
@@ -183,7 +201,7 @@ impl Ladder {
                 // of no interest: every sample ≤ θ (MIP) or ≥ θ (MinIP); NaN-only cells too
                 let empty: Vec<bool> =
                     (0..n).map(|i| if max { !(bound(i) > th) } else { !(bound(i) < th) }).collect();
-                EmptySpace::new(grid.cells(), &empty)
+                EmptySpace::symmetric_only(grid.cells(), &empty)
             })
             .collect();
         Ladder { thresholds, rungs, max }
@@ -278,10 +296,15 @@ mod tests {
             if cells.contains(&41) {
                 assert!(s.dist().iter().any(|&d| d as u16 == MAX_LEAP), "{cells:?}: the cap is reached");
             }
+            // (a ladder's rung keeps no flags: the same distances)
+            let rung = EmptySpace::symmetric_only(cells, &empty);
+            assert_eq!(rung.dist(), s.dist());
+            assert_eq!(rung.nbytes(), s.dist().len(), "one byte per cell");
             // the one-sided distances of every octant, by brute force too
             for octant in 0..8 {
                 let up = [octant & 1 != 0, octant & 2 != 0, octant & 4 != 0];
                 let toward = s.toward(up);
+                assert_eq!(rung.toward(up), toward);
                 for (p, &d) in toward.iter().enumerate() {
                     let pc = [p % cells[0], (p / cells[0]) % cells[1], p / (cells[0] * cells[1])];
                     let mut best = MAX_LEAP as usize;

@@ -126,19 +126,18 @@ fn front_to_back_equals_back_to_front() {
     .unwrap();
     let cls = Classifier::new(vec![tf], 1.0).unwrap();
     let cam = Camera::orbit(v.geometry(), 30.0, 20.0, 0.0, 1.0, true).unwrap();
+    // the front-to-back image, and how far back to front differs from it
+    let both_ways = |base: &RenderSettings| {
+        let f2b = render(&v, &cam, Some(&cls), base, None).unwrap();
+        let b2f = RenderSettings { compositing: Compositing::BackToFront, ..base.clone() };
+        let b2f = render(&v, &cam, Some(&cls), &b2f, None).unwrap();
+        let d = max_abs_diff(&f2b, &b2f);
+        (f2b, d)
+    };
     for filter in [Filter::Trilinear, Filter::CatmullRom] {
         let base =
             RenderSettings { width: 24, height: 20, filter, early_termination: 1.0, ..Default::default() };
-        let f2b = render(&v, &cam, Some(&cls), &base, None).unwrap();
-        let b2f = render(
-            &v,
-            &cam,
-            Some(&cls),
-            &RenderSettings { compositing: Compositing::BackToFront, ..base.clone() },
-            None,
-        )
-        .unwrap();
-        let max_diff = max_abs_diff(&f2b, &b2f);
+        let (f2b, max_diff) = both_ways(&base);
         assert!(max_diff < 1e-4, "{max_diff}");
         assert!(f2b.rgba.iter().skip(3).step_by(4).any(|&a| a > 0.5), "the scene is not empty");
     }
@@ -164,16 +163,7 @@ fn front_to_back_equals_back_to_front() {
             step: Some(0.4),
             ..Default::default()
         };
-        let f2b = render(&v, &cam, Some(&cls), &base, None).unwrap();
-        let b2f = render(
-            &v,
-            &cam,
-            Some(&cls),
-            &RenderSettings { compositing: Compositing::BackToFront, ..base.clone() },
-            None,
-        )
-        .unwrap();
-        let max_diff = max_abs_diff(&f2b, &b2f);
+        let (f2b, max_diff) = both_ways(&base);
         assert!(max_diff < 1e-4, "{shading:?} {gradient:?} cache {cache} {classification:?}: {max_diff}");
         let unshaded =
             render(&v, &cam, Some(&cls), &RenderSettings { shading: Shading::NONE, ..base.clone() }, None)

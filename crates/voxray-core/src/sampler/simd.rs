@@ -62,6 +62,20 @@ unsafe fn pair<T: Voxel>(data: &[T], idx: __m256i) -> (__m256, __m256) {
     }
 }
 
+/// The cell and blend along one axis of `len` voxels (≥ 2) at positions `v`: clamped into
+/// the grid, truncated (floor, for v ≥ 0), the cell kept one short of the last voxel; the
+/// scalar filter's `cell`, lane by lane.
+///
+/// # Safety
+/// The CPU must have AVX2.
+#[target_feature(enable = "avx2")]
+#[inline]
+unsafe fn axis(v: __m256, len: usize) -> (__m256i, __m256) {
+    let c = _mm256_min_ps(_mm256_max_ps(v, _mm256_setzero_ps()), _mm256_set1_ps((len - 1) as f32));
+    let i = _mm256_min_epi32(_mm256_cvttps_epi32(c), _mm256_set1_epi32(len as i32 - 2));
+    (i, _mm256_sub_ps(c, _mm256_cvtepi32_ps(i)))
+}
+
 /// Eight trilinear samples at `(q[0][i], q[1][i], q[2][i])` (finite, in voxel index units) of the grid
 /// `data` with dims `n` (all ≥ 2) and y/z strides `sy`, `sz`. `data.len()` must fit in an i32
 /// index with room for a 4-byte read past the last cell's corner (the caller checks).
@@ -77,15 +91,9 @@ pub(super) unsafe fn trilinear8<T: Voxel>(
     q: &[[f32; 8]; 3],
     out: &mut [f32; 8],
 ) {
-    let axis = |v: &[f32; 8], k: usize| {
-        let m = _mm256_set1_ps((n[k] - 1) as f32);
-        let c = _mm256_min_ps(_mm256_max_ps(_mm256_loadu_ps(v.as_ptr()), _mm256_setzero_ps()), m);
-        let i = _mm256_min_epi32(_mm256_cvttps_epi32(c), _mm256_set1_epi32(n[k] as i32 - 2));
-        (i, _mm256_sub_ps(c, _mm256_cvtepi32_ps(i)))
-    };
-    let (ix, tx) = axis(&q[0], 0);
-    let (iy, ty) = axis(&q[1], 1);
-    let (iz, tz) = axis(&q[2], 2);
+    let (ix, tx) = axis(_mm256_loadu_ps(q[0].as_ptr()), n[0]);
+    let (iy, ty) = axis(_mm256_loadu_ps(q[1].as_ptr()), n[1]);
+    let (iz, tz) = axis(_mm256_loadu_ps(q[2].as_ptr()), n[2]);
     let b = _mm256_add_epi32(
         ix,
         _mm256_add_epi32(
@@ -139,13 +147,6 @@ pub(super) unsafe fn central_difference8<T: Voxel>(
     sz: usize,
     q: &[[f32; 8]; 3],
 ) -> Option<[[f32; 8]; 3]> {
-    // exactly `trilinear8`'s cell and blend along axis k of position v
-    let axis = |v: __m256, k: usize| {
-        let m = _mm256_set1_ps((n[k] - 1) as f32);
-        let c = _mm256_min_ps(_mm256_max_ps(v, _mm256_setzero_ps()), m);
-        let i = _mm256_min_epi32(_mm256_cvttps_epi32(c), _mm256_set1_epi32(n[k] as i32 - 2));
-        (i, _mm256_sub_ps(c, _mm256_cvtepi32_ps(i)))
-    };
     let one = _mm256_set1_ps(1.0);
     let ione = _mm256_set1_epi32(1);
     let mut cell = [_mm256_setzero_si256(); 3];
@@ -155,10 +156,10 @@ pub(super) unsafe fn central_difference8<T: Voxel>(
     let mut ok = _mm256_set1_epi32(-1);
     for k in 0..3 {
         let v = _mm256_loadu_ps(q[k].as_ptr());
-        let (i, u) = axis(v, k);
+        let (i, u) = axis(v, n[k]);
         // (the shifts as `central_difference8` makes them: q + 1 and q − 1)
-        let (ip, up) = axis(_mm256_add_ps(v, one), k);
-        let (im, um) = axis(_mm256_sub_ps(v, one), k);
+        let (ip, up) = axis(_mm256_add_ps(v, one), n[k]);
+        let (im, um) = axis(_mm256_sub_ps(v, one), n[k]);
         // well inside: 1 ≤ i and i + 2 ≤ n − 1, and the shifted cells the neighbours
         let inside = _mm256_and_si256(
             _mm256_cmpgt_epi32(i, _mm256_setzero_si256()),

@@ -139,6 +139,29 @@ def test_average_projection_and_window_level():
     assert np.allclose(img[..., 0], 0.0)
 
 
+def test_render_stats_count_the_samples_and_change_nothing():
+    vol = voxray.datasets.phantom("ct", 40)
+    kw = dict(tf="ct-bone-skin", camera=Camera.orbit(vol, 10, 20), size=(33, 29))
+    img = voxray.render(vol, **kw)
+    again, stats = voxray.render(vol, return_stats=True, **kw)
+    assert np.array_equal(img, again)
+    # skipping and early termination take far fewer samples than the rays hold
+    every = voxray.render(
+        vol, return_stats=True, empty_space_skipping=False, early_termination=1.0, **kw
+    )[1]
+    assert 0 < stats["samples"] < every["samples"] / 2
+    rgba, depth, s = voxray.render(vol, mode="mip", return_depth=True, return_stats=True, **kw)
+    assert rgba.shape == (29, 33, 4) and depth.shape == (29, 33) and s["samples"] > 0
+    iso = voxray.render(vol, mode="iso", iso=-400, return_stats=True, **kw)[1]
+    assert iso == {"samples": None}  # found by exact cell traversal, not by samples
+
+
+def test_a_volume_of_one_value_projects_mid_grey():
+    # (it drew NaN when the default window rounded to zero)
+    img = voxray.render(np.full((6, 5, 4), 7, np.float32), mode="mip", size=(8, 8))
+    assert np.all(img[img[..., 3] > 0][:, :3] == 0.5)
+
+
 def test_threads_do_not_change_the_image():
     vol = voxray.datasets.phantom("ct", 40)
     kw = dict(tf="ct-bone-skin", camera=Camera.orbit(vol, 10, 20), size=(33, 29), seed=5)
@@ -364,6 +387,14 @@ def test_bench_cli_reports_times_samples_and_memory(tmp_path, capsys):
         "raw trilinear sampling" in text and r["raw_trilinear_samples_per_s"]["phantom-40-u8"] > 0
     )
     assert all(row["ray_samples_per_s_over_raw"] > 0 for row in r["rows"])
+    # the samples actually reconstructed, counted in a frame of their own (none for iso)
+    sampled = {row["case"]: row for row in r["rows"] if row["case"] != "iso"}
+    assert all(
+        0 < row["samples_taken"] and row["taken_samples_per_s_over_raw"] > 0
+        for row in sampled.values()
+    )
+    assert "samples_taken" not in next(row for row in r["rows"] if row["case"] == "iso")
+    assert "M taken" in text
     mem = r["memory"][0]
     assert mem["volume_bytes_per_voxel"] == 1 and 1.0 < mem["total_over_raw"] < 1.25
     assert main(["bench", "--against", "paraview"]) == 2

@@ -89,8 +89,8 @@ def _median_ms(fn, repeat: int) -> tuple[float, object]:
     return 1000 * statistics.median(ts), out
 
 
-def _voxray(scene, case, size, step, camera):
-    kw = dict(CASES[case])
+def _voxray(scene, case, size, step, camera, **extra):
+    kw = dict(CASES[case], **extra)
     if kw["mode"] == "iso":
         kw["iso"] = scene["iso"]
     if kw["mode"] == "dvr":
@@ -164,10 +164,22 @@ def run(args) -> dict:
                 scene=scene["name"], case=case, voxray_ms=ms, samples_per_s=nsamp / (ms / 1e3)
             )
             row["ray_samples_per_s_over_raw"] = row["samples_per_s"] / raw
+            # the samples actually reconstructed, counted in one more frame (a counting
+            # instance of the integrators: the timed ones carry no counter)
+            taken = _voxray(scene, case, size, step, cam, return_stats=True)()[1]["samples"]
             line = (
                 f"  {case:11s} voxray {ms:8.1f} ms  ({row['samples_per_s'] / 1e9:.2f} G ray "
-                f"samples/s, {row['ray_samples_per_s_over_raw']:.2f}× raw)"
+                f"samples/s, {row['ray_samples_per_s_over_raw']:.2f}× raw"
             )
+            if taken is not None:
+                row["samples_taken"] = taken
+                row["taken_samples_per_s"] = taken / (ms / 1e3)
+                row["taken_samples_per_s_over_raw"] = row["taken_samples_per_s"] / raw
+                line += (
+                    f"; {taken / 1e6:.2f} M taken, {row['taken_samples_per_s'] / 1e9:.2f} G/s, "
+                    f"{row['taken_samples_per_s_over_raw']:.2f}× raw"
+                )
+            line += ")"
             if vtk is not None:
                 ref = _voxray(scene, case, size, step / 4, cam)()
                 mine = to_u8(img)

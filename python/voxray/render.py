@@ -205,6 +205,7 @@ def render(
     clip_planes=None,
     crop=None,
     geometry=None,
+    return_stats: bool = False,
 ):
     """Renders `volume`; returns float32 ``(h, w, 4)`` premultiplied linear RGBA in [0, 1].
 
@@ -237,6 +238,10 @@ def render(
       rays stop at them and what lies in front is composited over them.
     * ``return_depth``: also return the per-pixel depth (world mm along the ray from the eye,
       or from the camera plane for orthographic views; ``inf`` where nothing was hit).
+    * ``return_stats``: also return a dict of what the render did: ``samples``, the samples
+      reconstructed along all rays after skipping and early termination (DVR and projections;
+      ``None`` for iso), as ``voxray bench`` reports them. The same image, from a counting
+      instance of the integrators, so it is for measuring, not for timing.
 
     RGB is the accumulated colour plus (1 − A)·background; alpha is the accumulated opacity A
     (projections: 1 where the ray crosses the volume, 0 where it misses). NaN voxels are
@@ -337,11 +342,15 @@ def render(
             camera._engine(),
             progress=p,
             prepared=volume._accel(),
+            count_samples=bool(return_stats),
             **kwargs,
         )
 
-    rgba, depth = run_with_progress(call, progress, label=f"render {mode} {w}×{h}")
-    return (rgba, depth) if return_depth else rgba
+    rgba, depth, samples = run_with_progress(call, progress, label=f"render {mode} {w}×{h}")
+    out = (rgba, depth) if return_depth else (rgba,)
+    if return_stats:
+        out += ({"samples": samples},)
+    return out if len(out) > 1 else rgba
 
 
 def run_with_progress(call, progress: bool | None, label: str):

@@ -11,8 +11,9 @@ use crate::classify::{Classification, Classifier, OpticalTable};
 use crate::error::{invalid, Error, Result};
 use crate::gradient::{GradientFrame, GradientScheme, GradientSource};
 use crate::integrate::{
-    integrate_dvr, integrate_iso, integrate_projection, Compositing, DvrParams, IndexRay, IsoParams,
-    IsoSurface, OpticalModel, ProjectionKind,
+    integrate_dvr, integrate_dvr_counting, integrate_iso, integrate_projection,
+    integrate_projection_counting, Compositing, DvrParams, IndexRay, IsoParams, IsoSurface, OpticalModel,
+    ProjectionKind,
 };
 use crate::math::{self, V3};
 use crate::progress::Progress;
@@ -74,6 +75,10 @@ pub struct RenderSettings {
     /// Opaque (or translucent) geometry already drawn for this camera: per pixel premultiplied
     /// RGBA and depth. Rays stop at its depth and what lies in front is composited over it.
     pub geometry: Option<GeometryLayer>,
+    /// Count the samples reconstructed ([`Image::samples`]): DVR and the projections. The
+    /// same image, from a separate instance of the integrators (the uncounted one carries no
+    /// counter), for benchmarks.
+    pub count_samples: bool,
 }
 
 /// Geometry rendered elsewhere (slice planes, rasterised meshes) for the same camera and size.
@@ -109,6 +114,7 @@ impl Default for RenderSettings {
             clip_planes: Vec::new(),
             crop: None,
             geometry: None,
+            count_samples: false,
         }
     }
 }
@@ -124,6 +130,9 @@ pub struct Image {
     /// (orthographic) to the first surface (iso) or first contributing sample (DVR); `inf`
     /// where there is none. Projections give the entry into the volume.
     pub depth: Vec<f32>,
+    /// With [`RenderSettings::count_samples`] (DVR, projections): the samples reconstructed
+    /// along all rays, the gradients' reads not included.
+    pub samples: Option<u64>,
 }
 
 impl Image {
@@ -360,7 +369,10 @@ pub fn render_prepared<T: Voxel>(
     let range = if needs_range { prepared.value_range(volume).0.unwrap_or((0.0, 1.0)) } else { (0.0, 1.0) };
     let (window, level) = match st.window_level {
         Some(wl) => wl,
-        None => ((range.1 - range.0).max(f64::MIN_POSITIVE), 0.5 * (range.0 + range.1)),
+        None if ((range.1 - range.0) as f32) > 0.0 => (range.1 - range.0, 0.5 * (range.0 + range.1)),
+        // a volume of one value (or a range below what f32 resolves) has no window to span:
+        // any window centred on it draws it mid-grey (one that rounded to 0 in f32 drew NaN)
+        None => (1.0, 0.5 * (range.0 + range.1)),
     };
     let grad_threshold = st
         .gradient_threshold
@@ -381,7 +393,8 @@ pub fn render_prepared<T: Voxel>(
         st.shading.light_dir(right, up, fwd)
     };
     let grey_lo = (level - window / 2.0) as f32;
-    let window = window as f32;
+    // (a window too narrow for f32 is a step at the level, not a division by zero)
+    let window = (window as f32).max(f32::MIN_POSITIVE);
     let params = DvrParams {
         step,
         optical: st.optical,
@@ -436,7 +449,10 @@ pub fn render_prepared<T: Voxel>(
         !st.clip_planes.is_empty() || st.crop.is_some() || st.shading.is_on() || st.mode == Mode::Iso;
     // (`guess`: a neighbour's projected value, which speeds up MIP and MinIP without changing
     // them; the pixel's own projected value is returned beside its colour and depth)
-    let shade_pixel = |px: usize, py: usize, guess: Option<f32>| -> (([f32; 4], f32), Option<f32>) {
+    let count = st.count_samples;
+    // (the pixel, its projected value, and with `count` the samples it reconstructed)
+    #[allow(clippy::type_complexity)]
+    let shade_pixel = |px: usize, py: usize, guess: Option<f32>| -> (([f32; 4], f32), Option<f32>, u64) {
         let (wx, wy) = (px as f64 + 0.5, py as f64 + 0.5);
         let local_ray = local_frame.ray(wx, wy);
         // what lies behind the volume: the geometry layer over the background
@@ -454,7 +470,7 @@ pub fn render_prepared<T: Voxel>(
             None => (0.0, f64::INFINITY),
         };
         let Some(ray) = clipped_local_ray(&box_frame, local_ray, c0, c1.min(geo_depth as f64)) else {
-            return ((behind, geo_depth), None);
+            return ((behind, geo_depth), None, 0);
         };
         let view = match world_ray {
             Some(Ray { dir: d, .. }) => [-d[0] as f32, -d[1] as f32, -d[2] as f32],
@@ -468,23 +484,33 @@ pub fn render_prepared<T: Voxel>(
         match st.mode {
             Mode::Dvr => {
                 let cls = classifier.expect("validated above");
-                let (c, depth) = integrate_dvr(&sampler, cls, &ray, j, &params, skip, view);
-                ((over(c), depth.min(geo_depth)), None)
+                let (c, depth, n) = if count {
+                    integrate_dvr_counting::<T, true>(&sampler, cls, &ray, j, &params, skip, view)
+                } else {
+                    let (c, depth) = integrate_dvr(&sampler, cls, &ray, j, &params, skip, view);
+                    (c, depth, 0)
+                };
+                ((over(c), depth.min(geo_depth)), None, n)
             }
             Mode::Iso => {
                 let (c, depth) = integrate_iso(&sampler, &ray, &iso, view);
-                ((over(c), depth.min(geo_depth)), None)
+                ((over(c), depth.min(geo_depth)), None, 0)
             }
             Mode::Projection(kind) => {
-                match integrate_projection(&sampler, &ray, j, step, kind, grid, guess) {
-                    None => ((behind, geo_depth), None),
+                let (v, n) = if count {
+                    integrate_projection_counting::<T, true>(&sampler, &ray, j, step, kind, grid, guess)
+                } else {
+                    (integrate_projection(&sampler, &ray, j, step, kind, grid, guess), 0)
+                };
+                match v {
+                    None => ((behind, geo_depth), None, n),
                     Some(v) => {
                         let c = match classifier {
                             Some(cls) => cls.color_map(v),
                             // a division, not a reciprocal product: exact where numpy's f32 division is
                             None => [((v - grey_lo) / window).clamp(0.0, 1.0); 3],
                         };
-                        (([c[0], c[1], c[2], 1.0], ray.t0), Some(v))
+                        (([c[0], c[1], c[2], 1.0], ray.t0), Some(v), n)
                     }
                 }
             }
@@ -499,6 +525,7 @@ pub fn render_prepared<T: Voxel>(
         }
         _ => 0.0,
     };
+    let samples = std::sync::atomic::AtomicU64::new(0);
     let tiles: Vec<Vec<([f32; 4], f32)>> = (0..tiles_x * tiles_y)
         .into_par_iter()
         .map(|ti| {
@@ -513,6 +540,7 @@ pub fn render_prepared<T: Voxel>(
             // neighbours' projected values, inside the tile, so it is the same whatever the
             // threads do
             let mut above = [None::<f32>; TILE];
+            let mut taken = 0u64;
             for py in y0..y1 {
                 let mut left: Option<f32> = None;
                 for px in x0..x1 {
@@ -526,11 +554,15 @@ pub fn render_prepared<T: Voxel>(
                     // of the phantom's pixels needed it and MIP got slower; margins of
                     // 0.25-1.2 % of the value range were all faster, 0.4 % about the best
                     let guess = guess.map(|x| if lesser_guess { x - guess_margin } else { x + guess_margin });
-                    let (pixel, v) = shade_pixel(px, py, guess);
+                    let (pixel, v, n) = shade_pixel(px, py, guess);
+                    taken += n;
                     left = v;
                     above[px - x0] = v;
                     out.push(pixel);
                 }
+            }
+            if count {
+                samples.fetch_add(taken, std::sync::atomic::Ordering::Relaxed);
             }
             if let Some(p) = progress {
                 p.advance();
@@ -551,7 +583,9 @@ pub fn render_prepared<T: Voxel>(
             depth[y * w + x] = *d;
         }
     }
-    Ok(Image { width: w, height: h, rgba, depth })
+    let counted = count && matches!(st.mode, Mode::Dvr | Mode::Projection(_));
+    let samples = counted.then(|| samples.into_inner());
+    Ok(Image { width: w, height: h, rgba, depth, samples })
 }
 
 #[cfg(test)]

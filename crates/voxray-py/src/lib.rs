@@ -39,8 +39,11 @@ type OrbitResult = ([f64; 3], [f64; 3], [f64; 3], f64);
 /// Shading as Python passes it: (model, (ambient, diffuse, specular, shininess), light kind,
 /// light vector, gradient scheme, gradient threshold, precomputed gradient cache?).
 type ShadingArgs<'a> = (&'a str, (f64, f64, f64, f64), &'a str, [f64; 3], &'a str, Option<f64>, bool);
-/// `render_volume`'s result: the (h, w, 4) RGBA image and the (h, w) depth.
+/// A rasteriser's result: the (h, w, 4) RGBA image and the (h, w) depth.
 type RenderResult<'py> = (Bound<'py, PyArray3<f32>>, Bound<'py, PyArray2<f32>>);
+/// `render_volume`'s result: the image, the depth, and the samples reconstructed where asked
+/// to count them.
+type VolumeRenderResult<'py> = (Bound<'py, PyArray3<f32>>, Bound<'py, PyArray2<f32>>, Option<u64>);
 /// Scene parts besides the volume: clip planes (point, normal), crop box, and a geometry layer
 /// ((h, w, 4) premultiplied RGBA, (h, w) depth).
 type SceneArgs<'py> = (
@@ -464,6 +467,7 @@ fn options(
         clip_planes,
         crop,
         geometry,
+        count_samples: false,
     };
     Ok(Options { settings, camera, classifier })
 }
@@ -475,7 +479,7 @@ fn options(
     step, interpolation, classification, optical_model, compositing, early_termination, jitter, seed,
     background, window_level, empty_space_skipping=true, surfaces=Vec::new(),
     shading=("none", (0.0, 1.0, 0.0, 1.0), "headlight", [0.0, 0.0, 1.0], "central", None, false),
-    scene=(Vec::new(), None, None), progress=None, prepared=None))]
+    scene=(Vec::new(), None, None), progress=None, prepared=None, count_samples=false))]
 fn render_volume<'py>(
     py: Python<'py>,
     array: &Bound<'py, PyAny>,
@@ -504,9 +508,10 @@ fn render_volume<'py>(
     scene: SceneArgs<'py>,
     progress: Option<PyRef<'py, Progress>>,
     prepared: Option<PyRef<'py, Prepared>>,
-) -> PyResult<RenderResult<'py>> {
+    count_samples: bool,
+) -> PyResult<VolumeRenderResult<'py>> {
     let (_, g) = array_geometry(array, spacing, origin, direction)?;
-    let o = options(
+    let mut o = options(
         g.dims,
         camera,
         mode,
@@ -529,6 +534,7 @@ fn render_volume<'py>(
         shading,
         scene,
     )?;
+    o.settings.count_samples = count_samples;
     let prog = progress.as_deref().map(|p| p.inner.clone());
     let once = CorePrepared::new();
     let prep = prepared.as_deref().map_or(&once, |p| &p.inner);
@@ -540,11 +546,11 @@ fn render_volume<'py>(
         prog.as_deref(),
         prep
     ));
-    let (rgba, depth) = (img.rgba, img.depth);
+    let (rgba, depth, samples) = (img.rgba, img.depth, img.samples);
     let (w, h) = size;
     let img = Array3::from_shape_vec((h, w, 4), rgba).map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
     let depth = Array2::from_shape_vec((h, w), depth).map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
-    Ok((img.into_pyarray(py), depth.into_pyarray(py)))
+    Ok((img.into_pyarray(py), depth.into_pyarray(py), samples))
 }
 
 /// World-space gradient at every voxel: float32 `(3, nz, ny, nx)`, components (x, y, z).

@@ -1,5 +1,7 @@
 //! Direct volume rendering: the emission–absorption integral, absorption-only and emission-only.
 
+use std::cell::Cell;
+
 use super::{for_each_batch, IndexRay, Segments, LANES};
 use crate::accel::{EmptySpace, MacroGrid};
 use crate::classify::OpticalTable;
@@ -168,6 +170,24 @@ pub fn integrate_dvr<T: Voxel>(
     skip: Skip<'_>,
     view: [f32; 3],
 ) -> ([f32; 4], f32) {
+    let (c, depth, _) = integrate_dvr_counting::<T, false>(s, cls, ray, jitter, p, skip, view);
+    (c, depth)
+}
+
+/// [`integrate_dvr`], and with `COUNT` how many samples it reconstructed (those the skipping
+/// left, up to early termination and the rest of the batch it ended in; the gradients' reads
+/// not included): what `voxray bench` divides by the time. A separate instance, so that the
+/// renderer's own loop carries no counter.
+pub fn integrate_dvr_counting<T: Voxel, const COUNT: bool>(
+    s: &Sampler<'_, T>,
+    cls: &Classifier,
+    ray: &IndexRay,
+    jitter: f32,
+    p: &DvrParams<'_>,
+    skip: Skip<'_>,
+    view: [f32; 3],
+) -> ([f32; 4], f32, u64) {
+    let taken = Cell::new(0u64);
     let shading = p.shading.is_on();
     let segs = Segments::new(ray.t0, ray.t1, p.step, jitter);
     let emission = p.optical == OpticalModel::Emission;
@@ -274,6 +294,9 @@ pub fn integrate_dvr<T: Voxel>(
             };
             let mut run = |ka: usize, kb: usize| -> bool {
                 for_each_batch(&segs, ray, ka, kb, |m, seg, q| {
+                    if COUNT {
+                        taken.set(taken.get() + m as u64);
+                    }
                     let mut vs = [0.0f32; LANES];
                     let mut e = [[0.0f32; LANES]; 4];
                     if let Some(tab) = tabulated {
@@ -367,6 +390,9 @@ pub fn integrate_dvr<T: Voxel>(
             }
             for &(ka, kb) in ranges.iter().rev() {
                 for k in (ka..kb).rev() {
+                    if COUNT {
+                        taken.set(taken.get() + 1);
+                    }
                     let Some((alpha, rgb, weight, t, q)) = sample(segs.get(k), None) else { continue };
                     let rgb = light(q, rgb, weight);
                     depth = depth.min(t);
@@ -384,7 +410,7 @@ pub fn integrate_dvr<T: Voxel>(
             }
         }
     }
-    ([c[0], c[1], c[2], a], depth)
+    ([c[0], c[1], c[2], a], depth, taken.get())
 }
 
 /// Contributing samples waiting for their shading: position (by axis), the transmittance

@@ -1,5 +1,7 @@
 //! Intensity projections: maximum (MIP), minimum (MinIP) and average along the ray.
 
+use std::cell::Cell;
+
 use super::{for_each_batch, IndexRay, Segments, LANES};
 use crate::accel::{MacroGrid, Visit};
 use crate::sampler::Sampler;
@@ -27,6 +29,21 @@ pub fn integrate_projection<T: Voxel>(
     grid: Option<&MacroGrid>,
     guess: Option<f32>,
 ) -> Option<f32> {
+    integrate_projection_counting::<T, false>(s, ray, jitter, step, kind, grid, guess).0
+}
+
+/// [`integrate_projection`], and with `COUNT` how many samples it reconstructed (see
+/// `integrate_dvr_counting`).
+pub fn integrate_projection_counting<T: Voxel, const COUNT: bool>(
+    s: &Sampler<'_, T>,
+    ray: &IndexRay,
+    jitter: f32,
+    step: f32,
+    kind: ProjectionKind,
+    grid: Option<&MacroGrid>,
+    guess: Option<f32>,
+) -> (Option<f32>, u64) {
+    let taken = Cell::new(0u64);
     let segs = Segments::new(ray.t0, ray.t1, step, jitter);
     let mut best = match kind {
         ProjectionKind::Max => f32::NEG_INFINITY,
@@ -38,6 +55,9 @@ pub fn integrate_projection<T: Voxel>(
         // The extremes of a ray often sit where it enters or leaves the box (a ramp, a cut
         // object), which segment midpoints never reach: look there too.
         for t in [ray.t0, ray.t1] {
+            if COUNT {
+                taken.set(taken.get() + 1);
+            }
             let v = s.sample(ray.at(t));
             if !v.is_nan() {
                 best = if kind == ProjectionKind::Max { best.max(v) } else { best.min(v) };
@@ -48,6 +68,9 @@ pub fn integrate_projection<T: Voxel>(
     let take = |ka: usize, kb: usize, best: &mut f32, weight: &mut f32| {
         // reconstruct a batch of samples at a time (vectorised), then reduce in order
         for_each_batch(&segs, ray, ka, kb, |m, seg, q| {
+            if COUNT {
+                taken.set(taken.get() + m as u64);
+            }
             let mut vs = [0.0f32; LANES];
             s.sample8(q, &mut vs);
             for i in 0..m {
@@ -86,9 +109,9 @@ pub fn integrate_projection<T: Voxel>(
         _ => take(0, segs.count(), &mut best, &mut weight),
     }
     if weight <= 0.0 {
-        return None;
+        return (None, taken.get());
     }
-    Some(if kind == ProjectionKind::Average { best / weight } else { best })
+    (Some(if kind == ProjectionKind::Average { best / weight } else { best }), taken.get())
 }
 
 /// Takes the samples of every macrocell along the ray that could still change its maximum

@@ -483,12 +483,106 @@ fn leaping_over_wide_empty_space_never_changes_the_image() {
             // (projections in grey, so that every value shows)
             let cls = (mode == Mode::Dvr).then_some(&cls);
             let with = render(&v, &cam, cls, &st, None).unwrap();
-            let off = RenderSettings { empty_space_skipping: false, ..st };
+            let off = RenderSettings { empty_space_skipping: false, ..st.clone() };
             let without = render(&v, &cam, cls, &off, None).unwrap();
             assert_eq!(with.rgba, without.rgba, "{az} {el} {mode:?} {compositing:?}");
             assert!(with.rgba.iter().skip(3).step_by(4).any(|&a| a > 0.1));
+            // the counting instance: the same image, and far fewer samples with skipping
+            let count = |st: &RenderSettings| {
+                let st = RenderSettings { count_samples: true, ..st.clone() };
+                let img = render(&v, &cam, cls, &st, None).unwrap();
+                assert_eq!(img.rgba, with.rgba, "{az} {el} {mode:?} {compositing:?} counted");
+                img.samples.unwrap()
+            };
+            let (skipping, all) = (count(&st), count(&off));
+            assert!(skipping * 3 < all, "{az} {el} {mode:?}: {skipping} of {all} samples taken");
         }
     }
+}
+
+#[test]
+fn a_volume_of_one_value_projects_mid_grey() {
+    // no value range to span: the default window is centred on the one value (it drew NaN
+    // when the window rounded to zero in f32)
+    let v = constant([6, 5, 4], [1.0; 3], 7.0);
+    let cam = axis_camera(v.geometry(), 2);
+    for kind in [ProjectionKind::Max, ProjectionKind::Min, ProjectionKind::Average] {
+        let st = RenderSettings { mode: Mode::Projection(kind), ..settings(0.5) };
+        let img = render(&v, &cam, None, &st, None).unwrap();
+        for y in 0..4 {
+            for x in 0..4 {
+                assert_eq!(img.pixel(x, y), [0.5, 0.5, 0.5, 1.0], "{kind:?} at {x},{y}");
+            }
+        }
+    }
+    // a window narrower than f32 resolves is a step at the level: black or white, never NaN
+    for level in [6.0, 7.0, 8.0] {
+        let st = RenderSettings {
+            mode: Mode::Projection(ProjectionKind::Max),
+            window_level: Some((1e-300, level)),
+            ..settings(0.5)
+        };
+        let img = render(&v, &cam, None, &st, None).unwrap();
+        let want = if level < 7.0 { 1.0 } else { 0.0 };
+        assert!(img.rgba.chunks(4).all(|p| p[0] == want), "level {level}: {:?}", img.pixel(0, 0));
+    }
+}
+
+#[test]
+fn counted_renders_count_every_sample_they_take() {
+    // without skipping or early termination a ray takes each of its segments once (the
+    // projections also sample its two ends): the count is known from the rays alone
+    let v = constant([9, 7, 11], [1.0, 1.2, 0.8], 1.0);
+    let cls = Classifier::new(vec![flat_tf([0.5; 3], 0.01)], 1.0).unwrap();
+    let cam = Camera::orbit(v.geometry(), 30.0, 20.0, 0.0, 1.8, true).unwrap();
+    let (w, h, step) = (12, 10, 0.6);
+    let frame = cam.frame(w, h).unwrap();
+    let modes = [
+        (Mode::Dvr, Compositing::FrontToBack),
+        (Mode::Dvr, Compositing::BackToFront),
+        (Mode::Projection(ProjectionKind::Max), Compositing::FrontToBack),
+        (Mode::Projection(ProjectionKind::Average), Compositing::FrontToBack),
+    ];
+    for (mode, compositing) in modes {
+        let st = RenderSettings {
+            width: w,
+            height: h,
+            step: Some(step),
+            mode,
+            compositing,
+            early_termination: 1.0,
+            empty_space_skipping: false,
+            ..Default::default()
+        };
+        let cls = (mode == Mode::Dvr).then_some(&cls);
+        let plain = render(&v, &cam, cls, &st, None).unwrap();
+        let counted = render(&v, &cam, cls, &RenderSettings { count_samples: true, ..st }, None).unwrap();
+        assert_eq!(plain.samples, None);
+        assert_eq!(plain.rgba, counted.rgba, "{mode:?} {compositing:?}");
+        let mut want = 0u64;
+        let mut rays = 0;
+        for py in 0..h {
+            for px in 0..w {
+                let Some(r) = index_ray(v.geometry(), &frame, px as f64 + 0.5, py as f64 + 0.5) else {
+                    continue;
+                };
+                let segs = crate::integrate::Segments::new(r.t0, r.t1, step as f32, pixel_jitter(0, px, py));
+                let ends = if mode == Mode::Projection(ProjectionKind::Max) { 2 } else { 0 };
+                want += segs.count() as u64 + ends;
+                rays += 1;
+            }
+        }
+        assert!(rays > w * h / 2, "{rays} rays hit the volume");
+        assert_eq!(counted.samples, Some(want), "{mode:?} {compositing:?}");
+    }
+    // iso surfaces are found by exact traversal, not by samples: nothing to count
+    let st = RenderSettings {
+        mode: Mode::Iso,
+        surfaces: vec![IsoSurface { value: 0.5, color: [1.0; 3], alpha: 1.0 }],
+        count_samples: true,
+        ..settings(0.5)
+    };
+    assert_eq!(render(&v, &cam, None, &st, None).unwrap().samples, None);
 }
 
 #[test]

@@ -64,7 +64,9 @@ pub fn raw_trilinear_rate<T: Voxel>(volume: &Volume<'_, T>, min_seconds: f64) ->
                             let mut q = [[0.0f32; 8]; 3];
                             for (k, qk) in q.iter_mut().enumerate() {
                                 for (l, x) in qk.iter_mut().enumerate() {
-                                    *x = a[k] + (i0 + l).min(len - 1) as f32 * d[k];
+                                    // (an i32 converts to f32 in one instruction; a usize, on the
+                                    // baseline target, in a branch and five)
+                                    *x = a[k] + ((i0 + l).min(len - 1) as i32) as f32 * d[k];
                                 }
                             }
                             s.sample8(&q, &mut out);

@@ -255,9 +255,18 @@ fn validate(volume_geom: &Geometry, st: &RenderSettings, classifier: Option<&Cla
     let b = volume_geom.world_bounds();
     let diag = ((b[1] - b[0]).powi(2) + (b[3] - b[2]).powi(2) + (b[5] - b[4]).powi(2)).sqrt();
     if diag / step > MAX_SAMPLES_PER_RAY {
+        // (the default step, half the smallest spacing, gets here only for extreme spacings:
+        // say what to pass instead)
+        let given = if st.step.is_some() { "" } else { " (half the smallest spacing, the default)" };
+        // the least step that will do, rounded up to three digits
+        let least = diag / MAX_SAMPLES_PER_RAY;
+        let e = least.log10().floor();
+        let digits = (2.0 - e).max(0.0) as usize;
         return invalid(format!(
-            "step {step} mm would take {:.0} samples per ray across this volume (limit {MAX_SAMPLES_PER_RAY:.0})",
-            diag / step
+            "step {step} mm{given} would take {:.0} samples per ray across this volume (limit \
+             {MAX_SAMPLES_PER_RAY:.0}); pass a step of at least {:.digits$} mm",
+            diag / step,
+            (least / 10f64.powf(e - 2.0)).ceil() * 10f64.powf(e - 2.0)
         ));
     }
     if !(st.early_termination > 0.0 && st.early_termination <= 1.0) {

@@ -390,6 +390,18 @@ fn bad_settings_are_rejected() {
         assert!(matches!(render(&v, &cam, Some(&cls), &st, None), Err(Error::InvalidArgument(_))));
     }
     assert!(render(&v, &cam, None, &settings(1.0), None).is_err());
+    // the default step of a volume whose spacings differ a millionfold: the error says so,
+    // and which step would do (and that step does)
+    let thin = constant([9, 9, 9], [1e-3, 1e3, 1e3], 0.0);
+    let cam = axis_camera(thin.geometry(), 2);
+    let st = RenderSettings { step: None, ..settings(1.0) };
+    let Err(Error::InvalidArgument(msg)) = render(&thin, &cam, Some(&cls), &st, None) else {
+        panic!("a default step of 0.5 µm across 11 m was accepted");
+    };
+    assert!(msg.contains("the default") && msg.contains("pass a step of at least"), "{msg}");
+    let at_least: f64 = msg.rsplit("at least ").next().unwrap().trim_end_matches(" mm").parse().unwrap();
+    let st = RenderSettings { step: Some(at_least * 1.01), ..st };
+    assert!(render(&thin, &cam, Some(&cls), &st, None).is_ok());
 }
 
 #[test]

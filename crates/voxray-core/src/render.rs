@@ -11,9 +11,8 @@ use crate::classify::{Classification, Classifier, OpticalTable};
 use crate::error::{invalid, Error, Result};
 use crate::gradient::{GradientFrame, GradientScheme, GradientSource};
 use crate::integrate::{
-    integrate_dvr, integrate_dvr_counting, integrate_iso, integrate_projection,
-    integrate_projection_counting, Compositing, DvrParams, IndexRay, IsoParams, IsoSurface, OpticalModel,
-    ProjectionKind,
+    integrate_dvr, integrate_iso, integrate_projection, Compositing, DvrParams, IndexRay, IsoParams,
+    IsoSurface, OpticalModel, ProjectionKind,
 };
 use crate::math::{self, V3};
 use crate::progress::Progress;
@@ -494,10 +493,9 @@ pub fn render_prepared<T: Voxel>(
             Mode::Dvr => {
                 let cls = classifier.expect("validated above");
                 let (c, depth, n) = if count {
-                    integrate_dvr_counting::<T, true>(&sampler, cls, &ray, j, &params, skip, view)
+                    integrate_dvr::<T, true>(&sampler, cls, &ray, j, &params, skip, view)
                 } else {
-                    let (c, depth) = integrate_dvr(&sampler, cls, &ray, j, &params, skip, view);
-                    (c, depth, 0)
+                    integrate_dvr::<T, false>(&sampler, cls, &ray, j, &params, skip, view)
                 };
                 ((over(c), depth.min(geo_depth)), None, n)
             }
@@ -507,9 +505,9 @@ pub fn render_prepared<T: Voxel>(
             }
             Mode::Projection(kind) => {
                 let (v, n) = if count {
-                    integrate_projection_counting::<T, true>(&sampler, &ray, j, step, kind, grid, guess)
+                    integrate_projection::<T, true>(&sampler, &ray, j, step, kind, grid, guess)
                 } else {
-                    (integrate_projection(&sampler, &ray, j, step, kind, grid, guess), 0)
+                    integrate_projection::<T, false>(&sampler, &ray, j, step, kind, grid, guess)
                 };
                 match v {
                     None => ((behind, geo_depth), None, n),

@@ -161,24 +161,12 @@ pub type Skip<'a> = Option<(&'a MacroGrid, &'a EmptySpace)>;
 /// cells that are not empty, and only the samples inside those runs (widened by a segment or
 /// two, `Segments::span`, so rounding never drops one) are taken; everything else is known to
 /// be transparent, so the image is the same.
-pub fn integrate_dvr<T: Voxel>(
-    s: &Sampler<'_, T>,
-    cls: &Classifier,
-    ray: &IndexRay,
-    jitter: f32,
-    p: &DvrParams<'_>,
-    skip: Skip<'_>,
-    view: [f32; 3],
-) -> ([f32; 4], f32) {
-    let (c, depth, _) = integrate_dvr_counting::<T, false>(s, cls, ray, jitter, p, skip, view);
-    (c, depth)
-}
-
-/// [`integrate_dvr`], and with `COUNT` how many samples it reconstructed (those the skipping
-/// left, up to early termination and the rest of the batch it ended in; the gradients' reads
-/// not included): what `voxray bench` divides by the time. A separate instance, so that the
-/// renderer's own loop carries no counter.
-pub fn integrate_dvr_counting<T: Voxel, const COUNT: bool>(
+///
+/// With `COUNT` it also returns how many samples it reconstructed (those the skipping left, up
+/// to early termination and the rest of the batch it ended in; the gradients' reads not
+/// included), what `voxray bench` divides by the time; without, 0. Two instances, so that
+/// the renderer's own loop carries no counter.
+pub fn integrate_dvr<T: Voxel, const COUNT: bool>(
     s: &Sampler<'_, T>,
     cls: &Classifier,
     ray: &IndexRay,

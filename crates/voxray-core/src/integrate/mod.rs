@@ -11,9 +11,9 @@ mod iso;
 mod projection;
 mod segments;
 
-pub use dvr::{integrate_dvr, integrate_dvr_counting, Compositing, DvrParams, OpticalModel, Skip};
+pub use dvr::{integrate_dvr, Compositing, DvrParams, OpticalModel, Skip};
 pub use iso::{integrate_iso, IsoParams, IsoSurface};
-pub use projection::{integrate_projection, integrate_projection_counting, ProjectionKind};
+pub use projection::{integrate_projection, ProjectionKind};
 pub use segments::Segments;
 
 /// A ray expressed in continuous index space: the sample at world distance `t` is

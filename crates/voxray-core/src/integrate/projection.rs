@@ -20,21 +20,10 @@ pub enum ProjectionKind {
 /// `guess` (MIP and MinIP with a macrocell grid; ignored otherwise) is a value the ray's
 /// extreme is likely to reach, such as the neighbouring pixel's: it changes how fast the
 /// answer is found, never the answer. See [`take_extreme`].
-pub fn integrate_projection<T: Voxel>(
-    s: &Sampler<'_, T>,
-    ray: &IndexRay,
-    jitter: f32,
-    step: f32,
-    kind: ProjectionKind,
-    grid: Option<&MacroGrid>,
-    guess: Option<f32>,
-) -> Option<f32> {
-    integrate_projection_counting::<T, false>(s, ray, jitter, step, kind, grid, guess).0
-}
-
-/// [`integrate_projection`], and with `COUNT` how many samples it reconstructed (see
-/// `integrate_dvr_counting`).
-pub fn integrate_projection_counting<T: Voxel, const COUNT: bool>(
+///
+/// With `COUNT` it also returns how many samples it reconstructed (see
+/// [`integrate_dvr`](super::integrate_dvr)).
+pub fn integrate_projection<T: Voxel, const COUNT: bool>(
     s: &Sampler<'_, T>,
     ray: &IndexRay,
     jitter: f32,
@@ -216,8 +205,8 @@ mod tests {
             let ray = IndexRay { q0, dq, t0: 1.0, t1: 40.0 };
             let j = lcg(&mut seed).max(0.01);
             for kind in [ProjectionKind::Max, ProjectionKind::Min] {
-                let plain = integrate_projection(&s, &ray, j, 0.7, kind, None, None);
-                let skipped = integrate_projection(&s, &ray, j, 0.7, kind, Some(&grid), None);
+                let plain = integrate_projection::<_, false>(&s, &ray, j, 0.7, kind, None, None).0;
+                let skipped = integrate_projection::<_, false>(&s, &ray, j, 0.7, kind, Some(&grid), None).0;
                 assert_eq!(plain.map(f32::to_bits), skipped.map(f32::to_bits));
                 // (and guesses just past the answer, either side, where a cell that holds it
                 // has a bound the guess passes: the second pass must take it)
@@ -225,7 +214,8 @@ mod tests {
                 for guess in
                     [-1e9f32, -5.0, 0.0, 25.0, 45.0, 61.0, 85.0, 1e9, f32::NAN].into_iter().chain(near)
                 {
-                    let r = integrate_projection(&s, &ray, j, 0.7, kind, Some(&grid), Some(guess));
+                    let r =
+                        integrate_projection::<_, false>(&s, &ray, j, 0.7, kind, Some(&grid), Some(guess)).0;
                     assert_eq!(
                         plain.map(f32::to_bits),
                         r.map(f32::to_bits),

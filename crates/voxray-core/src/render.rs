@@ -260,12 +260,12 @@ fn validate(volume_geom: &Geometry, st: &RenderSettings, classifier: Option<&Cla
         // the least step that will do, rounded up to three digits
         let least = diag / MAX_SAMPLES_PER_RAY;
         let e = least.log10().floor();
-        let digits = (2.0 - e).max(0.0) as usize;
+        let (digits, unit) = ((2.0 - e).max(0.0) as usize, 10f64.powf(e - 2.0));
         return invalid(format!(
             "step {step} mm{given} would take {:.0} samples per ray across this volume (limit \
              {MAX_SAMPLES_PER_RAY:.0}); pass a step of at least {:.digits$} mm",
             diag / step,
-            (least / 10f64.powf(e - 2.0)).ceil() * 10f64.powf(e - 2.0)
+            (least / unit).ceil() * unit
         ));
     }
     if !(st.early_termination > 0.0 && st.early_termination <= 1.0) {

@@ -176,11 +176,72 @@ impl CameraFrame {
     pub fn forward(&self) -> V3 {
         self.fwd
     }
+
+    /// The image point `(px, py)` whose ray passes through `p`: the inverse of
+    /// [`ray`](Self::ray). `None` in perspective for a point not in front of the eye (on or
+    /// behind the plane through it facing forward), which no ray reaches at a positive time
+    /// or whose image is unbounded. Orthographic points behind the camera plane project too.
+    pub fn project(&self, p: V3) -> Option<(f64, f64)> {
+        let rel = math::sub(p, self.position);
+        // right and up are orthogonal to fwd and to each other, so the offset's coordinates
+        // along them are the projections scaled by their squared lengths
+        let mut sx = math::dot(rel, self.right) / math::dot(self.right, self.right);
+        let mut sy = math::dot(rel, self.up) / math::dot(self.up, self.up);
+        if self.perspective {
+            let z = math::dot(rel, self.fwd);
+            if !(z > 0.0) {
+                return None;
+            }
+            sx /= z;
+            sy /= z;
+        }
+        Some(((sx + 1.0) * 0.5 * self.width, (1.0 - sy) * 0.5 * self.height))
+    }
+
+    /// How far `p` lies in front of the eye (perspective) or of the camera plane
+    /// (orthographic), along the view direction. A ray reaches depth z at time `z / cos θ`,
+    /// θ its angle to the view direction ([`ray_time`](Self::ray_time)).
+    pub fn depth(&self, p: V3) -> f64 {
+        math::dot(math::sub(p, self.position), self.fwd)
+    }
+
+    /// The time at which `ray` (one of this frame's) reaches `depth`.
+    #[inline]
+    pub fn ray_time(&self, ray: &Ray, depth: f64) -> f64 {
+        depth / math::dot(ray.dir, self.fwd)
+    }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn project_inverts_ray() {
+        for perspective in [false, true] {
+            let projection = if perspective {
+                Projection::Perspective { view_angle: 40.0 }
+            } else {
+                Projection::Orthographic { parallel_scale: 3.0 }
+            };
+            let c = Camera::look_at([1.0, -2.0, 9.0], [0.5, 0.2, -0.3], [0.1, 1.0, 0.2], projection).unwrap();
+            let f = c.frame(64, 48).unwrap();
+            for &(px, py, t) in &[(0.5, 0.5, 1.0), (31.7, 12.25, 7.0), (63.5, 47.5, 20.0), (-5.0, 60.0, 3.0)]
+            {
+                let r = f.ray(px, py);
+                let (x, y) = f.project(math::add(r.origin, math::scale(r.dir, t))).unwrap();
+                assert!(
+                    (x - px).abs() < 1e-9 && (y - py).abs() < 1e-9,
+                    "{perspective}: {x} {y} vs {px} {py}"
+                );
+                let p = math::add(r.origin, math::scale(r.dir, t));
+                assert!((f.ray_time(&r, f.depth(p)) - t).abs() < 1e-9);
+            }
+            // behind the eye: no image in perspective
+            let r = f.ray(10.0, 10.0);
+            assert_eq!(f.project(math::add(r.origin, math::scale(r.dir, -1.0))).is_none(), perspective);
+        }
+    }
 
     #[test]
     fn right_handed_and_centred() {

@@ -106,9 +106,47 @@ pub fn orthonormality_error(m: &M3) -> f64 {
     e
 }
 
+/// The next f32 toward +∞ (`f32::next_up`, stable only since Rust 1.86); NaN and +∞ stay.
+pub fn next_up(x: f32) -> f32 {
+    if x.is_nan() || x == f32::INFINITY {
+        return x;
+    }
+    let b = x.to_bits();
+    let b = if x == 0.0 {
+        1
+    } else if x > 0.0 {
+        b + 1
+    } else {
+        b - 1
+    };
+    f32::from_bits(b)
+}
+
+/// The next f32 toward −∞; NaN and −∞ stay.
+pub fn next_down(x: f32) -> f32 {
+    -next_up(-x)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn next_up_and_down_are_the_neighbouring_floats() {
+        for x in [0.0f32, -0.0, 1.0, -1.0, 3.5e-38, -7.25e12, f32::MAX, f32::MIN_POSITIVE, 1e-45] {
+            let (u, d) = (next_up(x), next_down(x));
+            assert!(u > x && d < x, "{x}: {d} {u}");
+            // nothing lies between: the midpoints round to an end
+            for (a, b) in [(x, u), (d, x)] {
+                let m = ((f64::from(a) + f64::from(b)) / 2.0) as f32;
+                assert!(m == a || m == b, "{a} {b}");
+            }
+            assert_eq!(next_down(u), if x == 0.0 { 0.0 } else { x });
+        }
+        assert_eq!(next_up(f32::INFINITY), f32::INFINITY);
+        assert_eq!(next_down(f32::NEG_INFINITY), f32::NEG_INFINITY);
+        assert!(next_up(f32::NAN).is_nan());
+    }
 
     #[test]
     fn rotation_is_right_handed() {

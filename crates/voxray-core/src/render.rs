@@ -5,7 +5,7 @@
 
 use rayon::prelude::*;
 
-use crate::accel::{EmptySpace, Prepared};
+use crate::accel::{EmptySpace, Footprint, Prepared};
 use crate::camera::{Camera, CameraFrame, Ray};
 use crate::classify::{Classification, Classifier, OpticalTable};
 use crate::error::{invalid, Error, Result};
@@ -430,17 +430,22 @@ pub fn render_prepared<T: Voxel>(
         _ => None,
     };
     let params = DvrParams { table: table.as_ref(), ..params };
-    let empty = match (grid, classifier, st.mode) {
-        (Some(g), Some(c), Mode::Dvr) => Some(EmptySpace::new(
-            g.cells(),
-            &match &table {
-                Some(t) => g.classify_with(|a, b| t.is_transparent(a, b)),
-                None => g.classify(c),
-            },
-        )),
+    // one flag per macrocell: nothing in it can be seen with this transfer function
+    let flags = match (grid, classifier, st.mode) {
+        (Some(g), Some(c), Mode::Dvr) => Some(match &table {
+            Some(t) => g.classify_with(|a, b| t.is_transparent(a, b)),
+            None => g.classify(c),
+        }),
         _ => None,
     };
+    let empty = grid.zip(flags.as_ref()).map(|(g, f)| EmptySpace::new(g.cells(), f));
     let skip = grid.zip(empty.as_ref());
+    // rays are made in the volume's frame; the world ray only where something needs it
+    let local_frame = frame.transformed(|p| geom.world_to_local(p), |d| geom.world_dir_to_local(d));
+    // the pixels whose rays can meet a visible cell: the others see the background only
+    let footprint = grid
+        .zip(flags.as_ref())
+        .and_then(|(g, f)| Footprint::new(&local_frame, geom.spacing, g.cells(), f, w, h));
     let iso = IsoParams {
         surfaces: &st.surfaces,
         shading: st.shading,
@@ -450,8 +455,6 @@ pub fn render_prepared<T: Voxel>(
         grid,
     };
 
-    // rays are made in the volume's frame; the world ray only where something needs it
-    let local_frame = frame.transformed(|p| geom.world_to_local(p), |d| geom.world_dir_to_local(d));
     let box_frame = BoxFrame::new(geom);
     let needs_world_ray =
         !st.clip_planes.is_empty() || st.crop.is_some() || st.shading.is_on() || st.mode == Mode::Iso;
@@ -462,7 +465,6 @@ pub fn render_prepared<T: Voxel>(
     #[allow(clippy::type_complexity)]
     let shade_pixel = |px: usize, py: usize, guess: Option<f32>| -> (([f32; 4], f32), Option<f32>, u64) {
         let (wx, wy) = (px as f64 + 0.5, py as f64 + 0.5);
-        let local_ray = local_frame.ray(wx, wy);
         // what lies behind the volume: the geometry layer over the background
         let (behind, geo_depth) = match &st.geometry {
             Some(gl) => {
@@ -472,6 +474,17 @@ pub fn render_prepared<T: Voxel>(
             }
             None => ([bg[0], bg[1], bg[2], 0.0], f32::INFINITY),
         };
+        // the depths within which this pixel's ray may meet a visible cell
+        let depths = match &footprint {
+            Some(f) => match f.depths(px, py) {
+                Some(d) => Some(d),
+                // (what the integrator gives a ray that meets no visible cell: nothing, and
+                // the background and geometry behind it)
+                None => return ((behind, geo_depth), None, 0),
+            },
+            None => None,
+        };
+        let local_ray = local_frame.ray(wx, wy);
         let world_ray = needs_world_ray.then(|| frame.ray(wx, wy));
         let (c0, c1) = match &world_ray {
             Some(r) => clip_interval(r, &st.clip_planes, st.crop),
@@ -480,6 +493,15 @@ pub fn render_prepared<T: Voxel>(
         let Some(ray) = clipped_local_ray(&box_frame, local_ray, c0, c1.min(geo_depth as f64)) else {
             return ((behind, geo_depth), None, 0);
         };
+        // the times of those depths along the ray, rounded outward: where its walk begins and ends
+        let walk = match depths {
+            Some([z0, z1]) => {
+                let t = |z: f32| local_frame.ray_time(&local_ray, z as f64) as f32;
+                (math::next_down(t(z0)), math::next_up(t(z1)))
+            }
+            None => (f32::NEG_INFINITY, f32::INFINITY),
+        };
+        let skip = skip.map(|(g, e)| (g, e, walk));
         let view = match world_ray {
             Some(Ray { dir: d, .. }) => [-d[0] as f32, -d[1] as f32, -d[2] as f32],
             None => [0.0; 3], // (unshaded DVR and the projections: unused)

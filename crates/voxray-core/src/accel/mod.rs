@@ -10,12 +10,17 @@
 //! [`EmptySpace`] turns that classification into leap distances, so that a ray crosses a
 //! stretch of empty cells in one step instead of one DDA step per cell.
 //!
+//! [`Footprint`] projects the cells that are not empty onto the image, so that the rays of
+//! pixels outside that footprint, which can meet none of them, are never cast.
+//!
 //! [`Prepared`] keeps a volume's structures across renders (built on first use).
 
+mod footprint;
 mod leap;
 mod macrocell;
 mod prepared;
 
+pub use footprint::{Footprint, BLOCK as FOOTPRINT_BLOCK};
 pub use leap::{EmptySpace, Ladder};
 pub use macrocell::{MacroGrid, Visit, MACROCELL};
 pub use prepared::Prepared;

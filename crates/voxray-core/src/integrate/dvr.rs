@@ -150,8 +150,12 @@ fn shading_terms8(p: &DvrParams<'_>, g: &[[f32; LANES]; 3], view: [f32; 3]) -> [
     })
 }
 
-/// Empty-space skipping: a macrocell grid and its leap distances for the current TF.
-pub type Skip<'a> = Option<(&'a MacroGrid, &'a EmptySpace)>;
+/// Empty-space skipping: a macrocell grid, its leap distances for the current TF, and the
+/// times `(from, to)` outside which the ray meets no visible cell (from the image's
+/// [`Footprint`](crate::accel::Footprint); `(−∞, ∞)` without one): the walk over the
+/// macrocells starts and ends there, while the samples keep their places along the whole
+/// ray, so the image does not depend on them.
+pub type Skip<'a> = Option<(&'a MacroGrid, &'a EmptySpace, (f32, f32))>;
 
 /// Integrates one ray; returns premultiplied RGB and the accumulated opacity A (no
 /// background), and the depth (world mm) of the first sample that contributes (`inf` if none).
@@ -175,6 +179,11 @@ pub fn integrate_dvr<T: Voxel, const COUNT: bool>(
     skip: Skip<'_>,
     view: [f32; 3],
 ) -> ([f32; 4], f32, u64) {
+    // where the walk begins and ends (plain comparisons: the times are never NaN)
+    let (w0, w1) = match skip {
+        Some((_, _, (a, b))) => (if a > ray.t0 { a } else { ray.t0 }, if b < ray.t1 { b } else { ray.t1 }),
+        None => (ray.t0, ray.t1),
+    };
     let taken = Cell::new(0u64);
     let shading = p.shading.is_on();
     let segs = Segments::new(ray.t0, ray.t1, p.step, jitter);
@@ -356,12 +365,13 @@ pub fn integrate_dvr<T: Voxel, const COUNT: bool>(
                 None => {
                     run(0, segs.count());
                 }
-                Some((g, space)) => {
-                    g.runs(ray.q0, ray.dq, ray.t0, ray.t1, space, |ta, tb| {
+                Some((g, space, _)) if w0 < w1 => {
+                    g.runs(ray.q0, ray.dq, w0, w1, space, |ta, tb| {
                         let (ka, kb) = range_of(ta, tb);
                         run(ka, kb)
                     });
                 }
+                Some(_) => {}
             }
             if let Some(lit) = lit.as_mut().filter(|l| l.n > 0) {
                 lit.flush(&mut c, &shade8);
@@ -371,10 +381,11 @@ pub fn integrate_dvr<T: Voxel, const COUNT: bool>(
             let mut ranges: Vec<(usize, usize)> = Vec::new();
             match skip {
                 None => ranges.push((0, segs.count())),
-                Some((g, space)) => g.runs(ray.q0, ray.dq, ray.t0, ray.t1, space, |ta, tb| {
+                Some((g, space, _)) if w0 < w1 => g.runs(ray.q0, ray.dq, w0, w1, space, |ta, tb| {
                     ranges.push(range_of(ta, tb));
                     true
                 }),
+                Some(_) => {}
             }
             for &(ka, kb) in ranges.iter().rev() {
                 for k in (ka..kb).rev() {

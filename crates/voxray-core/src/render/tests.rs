@@ -455,6 +455,75 @@ fn empty_space_skipping_never_changes_the_image() {
 }
 
 #[test]
+fn casting_only_the_footprints_rays_never_changes_the_image() {
+    // two blobs and a block in a wide box of air, seen from outside (most rays meet only empty cells and
+    // are not cast), from close by and from inside (a visible cell behind the eye: every ray
+    // cast), with clip planes, a crop box and a geometry layer: colour and depth as without
+    // skipping, where every ray is cast and sampled everywhere
+    let g = Geometry::new([70, 60, 50], [0.8, 1.0, 1.3], [-5.0, 3.0, 1.0], math::IDENTITY).unwrap();
+    let v = Volume::from_fn(g.clone(), |x, y, z| {
+        let (x, y, z) = (x as f32, y as f32, z as f32);
+        let a = ((x - 20.0).powi(2) + (y - 30.0).powi(2) + (z - 25.0).powi(2)).sqrt();
+        let b = ((x - 52.0).powi(2) + (y - 18.0).powi(2) + (z - 30.0).powi(2)).sqrt();
+        // and a block of macrocells filled to their faces, seen right up to them
+        let block = (40.0..56.0).contains(&x) && (40.0..56.0).contains(&y) && (8.0..16.0).contains(&z);
+        if block {
+            200
+        } else {
+            (220.0 * (1.0 - a.min(b) / 9.0).max(0.0)) as u8
+        }
+    });
+    let tf = TransferFunction::new(vec![(0.0, [1.0, 0.8, 0.6])], vec![(60.0, 0.0), (200.0, 0.6)]).unwrap();
+    let cls = Classifier::new(vec![tf], 1.0).unwrap();
+    let (w, h) = (44, 36);
+    let centre = [23.0, 32.5, 33.5];
+    let cams = [
+        Camera::orbit(&g, 30.0, -50.0, 0.0, 1.4, true).unwrap(),
+        Camera::orbit(&g, -120.0, 20.0, 0.0, 0.8, false).unwrap(),
+        Camera::orbit(&g, 75.0, 10.0, 0.0, 6.0, true).unwrap(),
+        // inside the box, in the first blob
+        Camera::look_at(
+            [11.0, 33.0, 33.0],
+            [60.0, 20.0, 40.0],
+            [0.0, 0.0, 1.0],
+            Projection::Perspective { view_angle: 70.0 },
+        )
+        .unwrap(),
+    ];
+    // a geometry layer: an opaque square in front of part of the image, at 60 mm
+    let layer = GeometryLayer {
+        rgba: (0..w * h)
+            .map(|i| if i % w < 15 && i / w < 20 { [0.2, 0.4, 0.9, 1.0] } else { [0.0; 4] })
+            .collect(),
+        depth: (0..w * h).map(|i| if i % w < 15 && i / w < 20 { 60.0 } else { f32::INFINITY }).collect(),
+    };
+    for (c, cam) in cams.iter().enumerate() {
+        for variant in 0..4 {
+            for (compositing, shading) in [
+                (Compositing::FrontToBack, Shading::NONE),
+                (Compositing::BackToFront, Shading::NONE),
+                (Compositing::FrontToBack, Shading::phong()),
+            ] {
+                let mut st =
+                    RenderSettings { width: w, height: h, compositing, shading, ..Default::default() };
+                match variant {
+                    1 => st.clip_planes = vec![(centre, [0.3, -0.2, 1.0])],
+                    2 => st.crop = Some([0.0, 40.0, 5.0, 50.0, 10.0, 55.0]),
+                    3 => st.geometry = Some(layer.clone()),
+                    _ => {}
+                }
+                let with = render(&v, cam, Some(&cls), &st, None).unwrap();
+                let off = RenderSettings { empty_space_skipping: false, ..st.clone() };
+                let without = render(&v, cam, Some(&cls), &off, None).unwrap();
+                assert_eq!(with.rgba, without.rgba, "camera {c}, variant {variant}, {compositing:?}");
+                assert_eq!(with.depth, without.depth, "camera {c}, variant {variant}, {compositing:?}");
+                assert!(with.rgba.iter().skip(3).step_by(4).any(|&a| a > 0.1), "camera {c} sees something");
+            }
+        }
+    }
+}
+
+#[test]
 fn leaping_over_wide_empty_space_never_changes_the_image() {
     // a few small blobs and a faint haze in a volume of many macrocells, so that rays leap
     // over long stretches (DVR) and over cells below the running extreme (MIP, MinIP)

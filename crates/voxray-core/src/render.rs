@@ -430,15 +430,25 @@ pub fn render_prepared<T: Voxel>(
         _ => None,
     };
     let params = DvrParams { table: table.as_ref(), ..params };
-    // one flag per macrocell: nothing in it can be seen with this transfer function
+    // one flag per macrocell: nothing in it can be seen (with this transfer function; or
+    // for iso-surfaces, no iso-value lies in its range, so no surface crosses it: the cells
+    // the iso walk skips)
     let flags = match (grid, classifier, st.mode) {
         (Some(g), Some(c), Mode::Dvr) => Some(match &table {
             Some(t) => g.classify_with(|a, b| t.is_transparent(a, b)),
             None => g.classify(c),
         }),
+        (Some(g), _, Mode::Iso) => {
+            let lo = st.surfaces.iter().map(|s| s.value).fold(f32::INFINITY, f32::min);
+            let hi = st.surfaces.iter().map(|s| s.value).fold(f32::NEG_INFINITY, f32::max);
+            Some(g.classify_with(|a, b| b < lo || a > hi))
+        }
         _ => None,
     };
-    let empty = grid.zip(flags.as_ref()).map(|(g, f)| EmptySpace::new(g.cells(), f));
+    let empty = match st.mode {
+        Mode::Dvr => grid.zip(flags.as_ref()).map(|(g, f)| EmptySpace::new(g.cells(), f)),
+        _ => None,
+    };
     let skip = grid.zip(empty.as_ref());
     // rays are made in the volume's frame; the world ray only where something needs it
     let local_frame = frame.transformed(|p| geom.world_to_local(p), |d| geom.world_dir_to_local(d));

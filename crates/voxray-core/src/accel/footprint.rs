@@ -6,7 +6,9 @@
 //! phantom's 512², 57 % of the ankle's): they hit the volume's box but only its air, and each
 //! still paid for its camera ray, its clipping, its jitter and a leaping walk out of the box.
 //! So once per frame the visible cells are projected onto the image, and the pixels outside
-//! every projection are given the background without a ray.
+//! every projection are given the background without a ray. Iso-surfaces use it the same
+//! way, with the cells whose value range holds an iso-value (the only ones a surface can
+//! cross) as the visible ones.
 //!
 //! Exact, not approximate: a cell's projection is bounded by its eight projected corners (a
 //! box is convex, and so is its perspective image in front of the eye), and each cell is

@@ -519,6 +519,35 @@ fn casting_only_the_footprints_rays_never_changes_the_image() {
                 assert_eq!(with.depth, without.depth, "camera {c}, variant {variant}, {compositing:?}");
                 assert!(with.rgba.iter().skip(3).step_by(4).any(|&a| a > 0.1), "camera {c} sees something");
             }
+            // iso-surfaces: the footprint of the cells whose range holds the iso-value (the
+            // walk with skipping starts a hair differently in each cell it reenters, so the
+            // hits agree to 1e-3, as in the iso tests; every pixel without one exactly)
+            let st = RenderSettings {
+                width: w,
+                height: h,
+                mode: Mode::Iso,
+                shading: Shading::lambert(),
+                surfaces: vec![IsoSurface { value: 100.0, color: [0.9, 0.8, 0.7], alpha: 1.0 }],
+                geometry: (variant == 3).then(|| layer.clone()),
+                crop: (variant == 2).then_some([0.0, 40.0, 5.0, 50.0, 10.0, 55.0]),
+                clip_planes: if variant == 1 { vec![(centre, [0.3, -0.2, 1.0])] } else { vec![] },
+                ..Default::default()
+            };
+            let with = render(&v, cam, None, &st, None).unwrap();
+            let without =
+                render(&v, cam, None, &RenderSettings { empty_space_skipping: false, ..st }, None).unwrap();
+            assert!(with.depth.iter().any(|d| d.is_finite() && *d != 60.0), "camera {c}: a surface is seen");
+            for (i, (a, b)) in with.depth.iter().zip(&without.depth).enumerate() {
+                assert!(
+                    a == b || (a - b).abs() < 1e-3,
+                    "camera {c}, variant {variant}, iso depth {i}: {a} vs {b}"
+                );
+                let (pa, pb) = (&with.rgba[4 * i..4 * i + 4], &without.rgba[4 * i..4 * i + 4]);
+                if b.is_infinite() {
+                    assert_eq!(pa, pb, "camera {c}, variant {variant}, iso pixel {i}");
+                }
+                assert!(pa.iter().zip(pb).all(|(x, y)| (x - y).abs() < 1e-3), "camera {c}, iso pixel {i}");
+            }
         }
     }
 }

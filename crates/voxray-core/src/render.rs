@@ -532,7 +532,12 @@ pub fn render_prepared<T: Voxel>(
                 ((over(c), depth.min(geo_depth)), None, n)
             }
             Mode::Iso => {
-                let (c, depth) = integrate_iso(&sampler, &ray, &iso, view);
+                // (the voxel walk only where a cell holds an iso-value: the hits keep their times)
+                let (t0, t1) = (ray.t0.max(walk.0), ray.t1.min(walk.1));
+                if !(t0 < t1) {
+                    return ((behind, geo_depth), None, 0);
+                }
+                let (c, depth) = integrate_iso(&sampler, &IndexRay { t0, t1, ..ray }, &iso, view);
                 ((over(c), depth.min(geo_depth)), None, 0)
             }
             Mode::Projection(kind) => {

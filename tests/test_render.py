@@ -398,3 +398,35 @@ def test_bench_cli_reports_times_samples_and_memory(tmp_path, capsys):
     mem = r["memory"][0]
     assert mem["volume_bytes_per_voxel"] == 1 and 1.0 < mem["total_over_raw"] < 1.25
     assert main(["bench", "--against", "paraview"]) == 2
+
+
+def test_ankle_ct_skipping_and_the_footprint_never_change_the_picture():
+    """On the real CT, with the bench's bone+skin view: DVR (plain and shaded, perspective and
+    orthographic) is bit-identical with empty-space skipping and the image footprint on or
+    off, and iso-surfaces agree to 1e-3 (their walk restarts inside each cell it reenters);
+    pixels whose rays see nothing are exactly the background either way."""
+    from voxray.transfer import presets
+
+    vol = voxray.load(shared("vhp-female-ankle-ct"))
+    tf = presets["ct-bone-skin"]
+    for cam in (
+        Camera.orbit(vol, azimuth=20, elevation=-60, zoom=1.5),
+        Camera.orbit(vol, azimuth=-110, elevation=25, zoom=1.1, projection="orthographic"),
+    ):
+        kw = dict(camera=cam, size=(96, 96), step=0.5, progress=False, return_depth=True)
+        for extra in ({}, {"shading": "phong"}):
+            on = voxray.render(vol, tf=tf, **kw, **extra)
+            off = voxray.render(vol, tf=tf, empty_space_skipping=False, **kw, **extra)
+            assert np.array_equal(on[0], off[0]) and np.array_equal(on[1], off[1]), extra
+            seen = on[0][..., 3] > 0
+            assert 0.05 < seen.mean() < 0.9, seen.mean()  # the ankle, and air around it
+        on = voxray.render(vol, mode="iso", iso=-400.0, shading="lambert", **kw)
+        off = voxray.render(
+            vol, mode="iso", iso=-400.0, shading="lambert", empty_space_skipping=False, **kw
+        )
+        hit = np.isfinite(off[1])
+        assert 0.05 < hit.mean() < 0.9
+        assert np.array_equal(np.isfinite(on[1]), hit)
+        assert np.allclose(on[1][hit], off[1][hit], atol=1e-3)
+        assert np.allclose(on[0], off[0], atol=1e-3)
+        assert np.array_equal(on[0][~hit], off[0][~hit])

@@ -149,31 +149,32 @@ pub fn integrate_iso<T: Voxel>(
     let mut cell = [0usize; 3];
     let mut step = [0isize; 3];
     let mut t_max = [f32::INFINITY; 3];
-    let mut t_delta = [f32::INFINITY; 3];
-    let init = |t: f32,
-                cell: &mut [usize; 3],
-                step: &mut [isize; 3],
-                t_max: &mut [f32; 3],
-                t_delta: &mut [f32; 3]| {
-        let start = ray.at(t + eps);
-        for k in 0..3 {
-            let last = n[k].saturating_sub(2);
-            // clamped as a float first (NaN becomes 0), so the conversion needs no checks
-            let x = start[k].max(0.0).min(last as f32);
-            // SAFETY: x is finite and in [0, last], which fits an i64
-            cell[k] = unsafe { x.to_int_unchecked::<i64>() } as usize;
-            if ray.dq[k] > 0.0 {
-                step[k] = 1;
-                t_max[k] = (cell[k] as f32 + 1.0 - ray.q0[k]) / ray.dq[k];
-                t_delta[k] = 1.0 / ray.dq[k];
-            } else if ray.dq[k] < 0.0 {
-                step[k] = -1;
-                t_max[k] = (cell[k] as f32 - ray.q0[k]) / ray.dq[k];
-                t_delta[k] = -1.0 / ray.dq[k];
+    // every crossing time is (plane − q0) · inv, in one form everywhere (the walk's steps,
+    // its restarts, the macrocells' exits), so that the same plane always gives the same time
+    let inv = ray.dq.map(|d| 1.0 / d);
+    // the coordinate of the next voxel plane the ray crosses along each axis
+    let mut plane = [0.0f32; 3];
+    let init =
+        |t: f32, cell: &mut [usize; 3], step: &mut [isize; 3], t_max: &mut [f32; 3], plane: &mut [f32; 3]| {
+            let start = ray.at(t + eps);
+            for k in 0..3 {
+                let last = n[k].saturating_sub(2);
+                // clamped as a float first (NaN becomes 0), so the conversion needs no checks
+                let x = start[k].max(0.0).min(last as f32);
+                // SAFETY: x is finite and in [0, last], which fits an i64
+                cell[k] = unsafe { x.to_int_unchecked::<i64>() } as usize;
+                if ray.dq[k] > 0.0 {
+                    step[k] = 1;
+                    plane[k] = cell[k] as f32 + 1.0;
+                    t_max[k] = (plane[k] - ray.q0[k]) * inv[k];
+                } else if ray.dq[k] < 0.0 {
+                    step[k] = -1;
+                    plane[k] = cell[k] as f32;
+                    t_max[k] = (plane[k] - ray.q0[k]) * inv[k];
+                }
             }
-        }
-    };
-    init(t, &mut cell, &mut step, &mut t_max, &mut t_delta);
+        };
+    init(t, &mut cell, &mut step, &mut t_max, &mut plane);
     // where the ray leaves the macrocell holding voxel cell `c` (border cells reach the box)
     let macro_exit = |c: &[usize; 3], g: &MacroGrid| -> f32 {
         let cells = g.cells();
@@ -187,7 +188,7 @@ pub fn integrate_iso<T: Voxel>(
             } else {
                 continue;
             };
-            te = te.min((b - ray.q0[k]) / ray.dq[k]);
+            te = te.min((b - ray.q0[k]) * inv[k]);
         }
         te
     };
@@ -216,7 +217,7 @@ pub fn integrate_iso<T: Voxel>(
             if te > t_exit {
                 first_cell = false;
                 t = te;
-                init(t, &mut cell, &mut step, &mut t_max, &mut t_delta);
+                init(t, &mut cell, &mut step, &mut t_max, &mut plane);
                 continue;
             }
         }
@@ -302,7 +303,14 @@ pub fn integrate_iso<T: Voxel>(
         }
         cell[k] = next as usize;
         t = t_exit;
-        t_max[k] += t_delta[k];
+        // from the crossing's plane, never accumulated: the same time as a walk restarted
+        // here (after a skipped macrocell, `init`) computes, so the cells' intervals, and the
+        // roots found in them, do not depend on where the walk began (a sum of steps drifted
+        // by up to 0.15 mm over the ankle CT's rays, enough to miss a grazing hit)
+        // (the plane kept as a float and moved by whole voxels, exact below 2²⁴: no
+        // conversion on this loop's critical path)
+        plane[k] += step[k] as f32;
+        t_max[k] = (plane[k] - ray.q0[k]) * inv[k];
     }
     ([color[0], color[1], color[2], alpha], depth)
 }

@@ -1,8 +1,10 @@
 //! The macrocell grid × its queries: building it, classifying it for a transfer function (what
-//! a transfer-function edit costs), and walking it along rays (the DDA).
+//! a transfer-function edit costs), walking it along rays (the DDA), and projecting its visible
+//! cells onto the image (the footprint, once per frame).
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
 use std::hint::black_box;
-use voxray_core::accel::{EmptySpace, MacroGrid};
+use voxray_core::accel::{EmptySpace, Footprint, MacroGrid};
+use voxray_core::camera::Camera;
 use voxray_core::sampler::Filter;
 
 mod common;
@@ -52,6 +54,12 @@ fn macrocells(c: &mut Criterion) {
             }
             runs
         })
+    });
+    // (the bench's view: the volume's local frame is its world frame here)
+    let frame = Camera::orbit(v.geometry(), 20.0, -60.0, 0.0, 1.3, true).unwrap().frame(512, 512).unwrap();
+    g.throughput(Throughput::Elements(empty.iter().filter(|e| !**e).count() as u64));
+    g.bench_function("footprint at 512² (per visible cell)", |b| {
+        b.iter(|| Footprint::new(&frame, v.geometry().spacing, grid.cells(), black_box(&empty), 512, 512))
     });
     g.finish();
 }

@@ -11,8 +11,8 @@ use crate::classify::{Classification, Classifier, OpticalTable};
 use crate::error::{invalid, Error, Result};
 use crate::gradient::{GradientFrame, GradientScheme, GradientSource};
 use crate::integrate::{
-    integrate_dvr, integrate_iso, integrate_projection, Compositing, DvrParams, IndexRay, IsoParams,
-    IsoSurface, OpticalModel, ProjectionKind,
+    integrate_dvr, integrate_iso, integrate_projection, iso_span, misses_span, Compositing, DvrParams,
+    IndexRay, IsoParams, IsoSurface, OpticalModel, ProjectionKind,
 };
 use crate::math::{self, V3};
 use crate::progress::Progress;
@@ -439,9 +439,8 @@ pub fn render_prepared<T: Voxel>(
             None => g.classify(c),
         }),
         (Some(g), _, Mode::Iso) => {
-            let lo = st.surfaces.iter().map(|s| s.value).fold(f32::INFINITY, f32::min);
-            let hi = st.surfaces.iter().map(|s| s.value).fold(f32::NEG_INFINITY, f32::max);
-            Some(g.classify_with(|a, b| b < lo || a > hi))
+            let span = iso_span(&st.surfaces);
+            Some(g.classify_with(|a, b| misses_span(a, b, span)))
         }
         _ => None,
     };

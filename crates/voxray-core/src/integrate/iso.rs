@@ -126,6 +126,18 @@ fn bisect(c: &[f32; 4], level: f32, mut a: f32, mut b: f32, tol: f32, include_st
     Some(0.5 * (a + b))
 }
 
+/// The least and greatest iso-value of `surfaces` (`(∞, −∞)` for none).
+pub fn iso_span(surfaces: &[IsoSurface]) -> (f32, f32) {
+    surfaces.iter().fold((f32::INFINITY, f32::NEG_INFINITY), |(lo, hi), s| (lo.min(s.value), hi.max(s.value)))
+}
+
+/// Whether a macrocell whose samples lie in `[a, b]` holds no iso-value of `span` (no surface
+/// crosses it): the cells the iso walk jumps, and those the image's footprint leaves out.
+#[inline(always)]
+pub fn misses_span(a: f32, b: f32, span: (f32, f32)) -> bool {
+    b < span.0 || a > span.1
+}
+
 /// Result of one iso ray: premultiplied colour and opacity, and the depth (world mm along
 /// the ray) of the first surface, `inf` where there is none.
 pub fn integrate_iso<T: Voxel>(
@@ -138,11 +150,7 @@ pub fn integrate_iso<T: Voxel>(
     let mut color = [0.0f32; 3];
     let mut alpha = 0.0f32;
     let mut depth = f32::INFINITY;
-    let (mut lo_iso, mut hi_iso) = (f32::INFINITY, f32::NEG_INFINITY);
-    for sf in p.surfaces {
-        lo_iso = lo_iso.min(sf.value);
-        hi_iso = hi_iso.max(sf.value);
-    }
+    let (lo_iso, hi_iso) = iso_span(p.surfaces);
     // Start a hair inside the box (or a skipped macrocell) so the first cell is well defined.
     let eps = 1e-5 * (ray.t1 - ray.t0).max(1.0);
     let mut t = ray.t0;
@@ -205,7 +213,7 @@ pub fn integrate_iso<T: Voxel>(
         let t_exit = lesser(lesser(lesser(t_max[0], t_max[1]), t_max[2]), ray.t1);
         let skip = p.grid.is_some_and(|g| {
             let (a, b) = g.range(g.cell_index(cell));
-            b < lo_iso || a > hi_iso
+            misses_span(a, b, (lo_iso, hi_iso))
         });
         if skip {
             // no cell of this macrocell holds the iso-value: jump past all of them and start

@@ -150,10 +150,16 @@ def test_render_stats_count_the_samples_and_change_nothing():
         vol, return_stats=True, empty_space_skipping=False, early_termination=1.0, **kw
     )[1]
     assert 0 < stats["samples"] < every["samples"] / 2
+    # rays: without skipping, every pixel whose ray meets the box; with it, only those in the
+    # footprint of what the transfer function shows (never more)
+    assert 0 < stats["rays"] <= every["rays"] <= 33 * 29
     rgba, depth, s = voxray.render(vol, mode="mip", return_depth=True, return_stats=True, **kw)
     assert rgba.shape == (29, 33, 4) and depth.shape == (29, 33) and s["samples"] > 0
+    # (a projection has no footprint: every ray through the box is cast, as without skipping)
+    assert s["rays"] == every["rays"]
     iso = voxray.render(vol, mode="iso", iso=-400, return_stats=True, **kw)[1]
-    assert iso == {"samples": None}  # found by exact cell traversal, not by samples
+    assert iso["samples"] is None  # found by exact cell traversal, not by samples
+    assert 0 < iso["rays"] <= every["rays"]
 
 
 def test_a_volume_of_one_value_projects_mid_grey():
@@ -395,6 +401,9 @@ def test_bench_cli_reports_times_samples_and_memory(tmp_path, capsys):
     )
     assert "samples_taken" not in next(row for row in r["rows"] if row["case"] == "iso")
     assert "M taken" in text
+    # and the rays cast, every case (iso too), as a share of the pixels
+    assert all(0 < row["rays_cast"] <= 32 * 32 for row in r["rows"])
+    assert "of pixels cast" in text
     mem = r["memory"][0]
     assert mem["volume_bytes_per_voxel"] == 1 and 1.0 < mem["total_over_raw"] < 1.25
     assert main(["bench", "--against", "paraview"]) == 2

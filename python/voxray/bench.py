@@ -166,9 +166,13 @@ def run(args) -> dict:
             row["ray_samples_per_s_over_raw"] = row["samples_per_s"] / raw
             # the samples actually reconstructed, counted in one more frame (a counting
             # instance of the integrators: the timed ones carry no counter)
-            taken = _voxray(scene, case, size, step, cam, return_stats=True)()[1]["samples"]
+            stats = _voxray(scene, case, size, step, cam, return_stats=True)()[1]
+            taken = stats["samples"]
+            # (the rays cast: those the image's footprint of the visible cells keeps)
+            row["rays_cast"] = stats["rays"]
             line = (
-                f"  {case:11s} voxray {ms:8.1f} ms  ({row['samples_per_s'] / 1e9:.2f} G ray "
+                f"  {case:11s} voxray {ms:8.1f} ms  ({stats['rays'] / size**2:.0%} of pixels "
+                f"cast; {row['samples_per_s'] / 1e9:.2f} G ray "
                 f"samples/s, {row['ray_samples_per_s_over_raw']:.2f}× raw"
             )
             if taken is not None:

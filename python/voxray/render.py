@@ -240,8 +240,10 @@ def render(
       or from the camera plane for orthographic views; ``inf`` where nothing was hit).
     * ``return_stats``: also return a dict of what the render did: ``samples``, the samples
       reconstructed along all rays after skipping and early termination (DVR and projections;
-      ``None`` for iso), as ``voxray bench`` reports them. The same image, from a counting
-      instance of the integrators, so it is for measuring, not for timing.
+      ``None`` for iso), as ``voxray bench`` reports them; ``rays``, the rays cast (pixels
+      whose ray met the volume and was integrated: not those outside the box or the image's
+      footprint of what the transfer function or iso-value can show). The same image, from a
+      counting instance of the integrators, so it is for measuring, not for timing.
 
     RGB is the accumulated colour plus (1 − A)·background; alpha is the accumulated opacity A
     (projections: 1 where the ray crosses the volume, 0 where it misses). NaN voxels are
@@ -346,10 +348,10 @@ def render(
             **kwargs,
         )
 
-    rgba, depth, samples = run_with_progress(call, progress, label=f"render {mode} {w}×{h}")
+    rgba, depth, samples, rays = run_with_progress(call, progress, label=f"render {mode} {w}×{h}")
     out = (rgba, depth) if return_depth else (rgba,)
     if return_stats:
-        out += ({"samples": samples},)
+        out += ({"samples": samples, "rays": rays},)
     return out if len(out) > 1 else rgba
 
 

@@ -132,6 +132,10 @@ pub struct Image {
     /// With [`RenderSettings::count_samples`] (DVR, projections): the samples reconstructed
     /// along all rays, the gradients' reads not included.
     pub samples: Option<u64>,
+    /// With [`RenderSettings::count_samples`] (every mode): the rays cast, the pixels whose ray
+    /// met the volume's box and was integrated; the others (outside the box, clipped away, or
+    /// left out by the image's footprint of the visible cells) cost next to nothing.
+    pub rays: Option<u64>,
 }
 
 impl Image {
@@ -470,95 +474,97 @@ pub fn render_prepared<T: Voxel>(
     // (`guess`: a neighbour's projected value, which speeds up MIP and MinIP without changing
     // them; the pixel's own projected value is returned beside its colour and depth)
     let count = st.count_samples;
-    // (the pixel, its projected value, and with `count` the samples it reconstructed)
+    // (the pixel, its projected value, with `count` the samples it reconstructed, and whether
+    // its ray was cast)
     #[allow(clippy::type_complexity)]
-    let shade_pixel = |px: usize, py: usize, guess: Option<f32>| -> (([f32; 4], f32), Option<f32>, u64) {
-        let (wx, wy) = (px as f64 + 0.5, py as f64 + 0.5);
-        // what lies behind the volume: the geometry layer over the background
-        let (behind, geo_depth) = match &st.geometry {
-            Some(gl) => {
-                let [r, g, b, a] = gl.rgba[py * w + px];
-                let t = 1.0 - a;
-                ([r + t * bg[0], g + t * bg[1], b + t * bg[2], a], gl.depth[py * w + px])
-            }
-            None => ([bg[0], bg[1], bg[2], 0.0], f32::INFINITY),
-        };
-        // the depths within which this pixel's ray may meet a visible cell
-        let depths = match &footprint {
-            Some(f) => match f.depths(px, py) {
-                Some(d) => Some(d),
-                // (what the integrator gives a ray that meets no visible cell: nothing, and
-                // the background and geometry behind it)
-                None => return ((behind, geo_depth), None, 0),
-            },
-            None => None,
-        };
-        let local_ray = local_frame.ray(wx, wy);
-        let world_ray = needs_world_ray.then(|| frame.ray(wx, wy));
-        let (c0, c1) = match &world_ray {
-            Some(r) => clip_interval(r, &st.clip_planes, st.crop),
-            None => (0.0, f64::INFINITY),
-        };
-        let Some(ray) = clipped_local_ray(&box_frame, local_ray, c0, c1.min(geo_depth as f64)) else {
-            return ((behind, geo_depth), None, 0);
-        };
-        // the times of those depths along the ray, rounded outward: where its walk begins and ends
-        let walk = match depths {
-            Some([z0, z1]) => {
-                let t = |z: f32| local_frame.ray_time(&local_ray, z as f64) as f32;
-                (math::next_down(t(z0)), math::next_up(t(z1)))
-            }
-            None => (f32::NEG_INFINITY, f32::INFINITY),
-        };
-        let skip = skip.map(|(g, e)| (g, e, walk));
-        let view = match world_ray {
-            Some(Ray { dir: d, .. }) => [-d[0] as f32, -d[1] as f32, -d[2] as f32],
-            None => [0.0; 3], // (unshaded DVR and the projections: unused)
-        };
-        let j = if st.jitter { pixel_jitter(st.seed, px, py) } else { 1.0 };
-        let over = |[r, g, b, a]: [f32; 4]| {
-            let t = 1.0 - a;
-            [r + t * behind[0], g + t * behind[1], b + t * behind[2], a + t * behind[3]]
-        };
-        match st.mode {
-            Mode::Dvr => {
-                let cls = classifier.expect("validated above");
-                let (c, depth, n) = if count {
-                    integrate_dvr::<T, true>(&sampler, cls, &ray, j, &params, skip, view)
-                } else {
-                    integrate_dvr::<T, false>(&sampler, cls, &ray, j, &params, skip, view)
-                };
-                ((over(c), depth.min(geo_depth)), None, n)
-            }
-            Mode::Iso => {
-                // (the voxel walk only where a cell holds an iso-value: the hits keep their times)
-                let (t0, t1) = (ray.t0.max(walk.0), ray.t1.min(walk.1));
-                if !(t0 < t1) {
-                    return ((behind, geo_depth), None, 0);
+    let shade_pixel =
+        |px: usize, py: usize, guess: Option<f32>| -> (([f32; 4], f32), Option<f32>, u64, bool) {
+            let (wx, wy) = (px as f64 + 0.5, py as f64 + 0.5);
+            // what lies behind the volume: the geometry layer over the background
+            let (behind, geo_depth) = match &st.geometry {
+                Some(gl) => {
+                    let [r, g, b, a] = gl.rgba[py * w + px];
+                    let t = 1.0 - a;
+                    ([r + t * bg[0], g + t * bg[1], b + t * bg[2], a], gl.depth[py * w + px])
                 }
-                let (c, depth) = integrate_iso(&sampler, &IndexRay { t0, t1, ..ray }, &iso, view);
-                ((over(c), depth.min(geo_depth)), None, 0)
-            }
-            Mode::Projection(kind) => {
-                let (v, n) = if count {
-                    integrate_projection::<T, true>(&sampler, &ray, j, step, kind, grid, guess)
-                } else {
-                    integrate_projection::<T, false>(&sampler, &ray, j, step, kind, grid, guess)
-                };
-                match v {
-                    None => ((behind, geo_depth), None, n),
-                    Some(v) => {
-                        let c = match classifier {
-                            Some(cls) => cls.color_map(v),
-                            // a division, not a reciprocal product: exact where numpy's f32 division is
-                            None => [((v - grey_lo) / window).clamp(0.0, 1.0); 3],
-                        };
-                        (([c[0], c[1], c[2], 1.0], ray.t0), Some(v), n)
+                None => ([bg[0], bg[1], bg[2], 0.0], f32::INFINITY),
+            };
+            // the depths within which this pixel's ray may meet a visible cell
+            let depths = match &footprint {
+                Some(f) => match f.depths(px, py) {
+                    Some(d) => Some(d),
+                    // (what the integrator gives a ray that meets no visible cell: nothing, and
+                    // the background and geometry behind it)
+                    None => return ((behind, geo_depth), None, 0, false),
+                },
+                None => None,
+            };
+            let local_ray = local_frame.ray(wx, wy);
+            let world_ray = needs_world_ray.then(|| frame.ray(wx, wy));
+            let (c0, c1) = match &world_ray {
+                Some(r) => clip_interval(r, &st.clip_planes, st.crop),
+                None => (0.0, f64::INFINITY),
+            };
+            let Some(ray) = clipped_local_ray(&box_frame, local_ray, c0, c1.min(geo_depth as f64)) else {
+                return ((behind, geo_depth), None, 0, false);
+            };
+            // the times of those depths along the ray, rounded outward: where its walk begins and ends
+            let walk = match depths {
+                Some([z0, z1]) => {
+                    let t = |z: f32| local_frame.ray_time(&local_ray, z as f64) as f32;
+                    (math::next_down(t(z0)), math::next_up(t(z1)))
+                }
+                None => (f32::NEG_INFINITY, f32::INFINITY),
+            };
+            let skip = skip.map(|(g, e)| (g, e, walk));
+            let view = match world_ray {
+                Some(Ray { dir: d, .. }) => [-d[0] as f32, -d[1] as f32, -d[2] as f32],
+                None => [0.0; 3], // (unshaded DVR and the projections: unused)
+            };
+            let j = if st.jitter { pixel_jitter(st.seed, px, py) } else { 1.0 };
+            let over = |[r, g, b, a]: [f32; 4]| {
+                let t = 1.0 - a;
+                [r + t * behind[0], g + t * behind[1], b + t * behind[2], a + t * behind[3]]
+            };
+            match st.mode {
+                Mode::Dvr => {
+                    let cls = classifier.expect("validated above");
+                    let (c, depth, n) = if count {
+                        integrate_dvr::<T, true>(&sampler, cls, &ray, j, &params, skip, view)
+                    } else {
+                        integrate_dvr::<T, false>(&sampler, cls, &ray, j, &params, skip, view)
+                    };
+                    ((over(c), depth.min(geo_depth)), None, n, true)
+                }
+                Mode::Iso => {
+                    // (the voxel walk only where a cell holds an iso-value: the hits keep their times)
+                    let (t0, t1) = (ray.t0.max(walk.0), ray.t1.min(walk.1));
+                    if !(t0 < t1) {
+                        return ((behind, geo_depth), None, 0, false);
+                    }
+                    let (c, depth) = integrate_iso(&sampler, &IndexRay { t0, t1, ..ray }, &iso, view);
+                    ((over(c), depth.min(geo_depth)), None, 0, true)
+                }
+                Mode::Projection(kind) => {
+                    let (v, n) = if count {
+                        integrate_projection::<T, true>(&sampler, &ray, j, step, kind, grid, guess)
+                    } else {
+                        integrate_projection::<T, false>(&sampler, &ray, j, step, kind, grid, guess)
+                    };
+                    match v {
+                        None => ((behind, geo_depth), None, n, true),
+                        Some(v) => {
+                            let c = match classifier {
+                                Some(cls) => cls.color_map(v),
+                                // a division, not a reciprocal product: exact where numpy's f32 division is
+                                None => [((v - grey_lo) / window).clamp(0.0, 1.0); 3],
+                            };
+                            (([c[0], c[1], c[2], 1.0], ray.t0), Some(v), n, true)
+                        }
                     }
                 }
             }
-        }
-    };
+        };
 
     let lesser_guess = st.mode != Mode::Projection(ProjectionKind::Min);
     let guess_margin = match st.mode {
@@ -569,6 +575,7 @@ pub fn render_prepared<T: Voxel>(
         _ => 0.0,
     };
     let samples = std::sync::atomic::AtomicU64::new(0);
+    let rays = std::sync::atomic::AtomicU64::new(0);
     let tiles: Vec<Vec<([f32; 4], f32)>> = (0..tiles_x * tiles_y)
         .into_par_iter()
         .map(|ti| {
@@ -583,7 +590,7 @@ pub fn render_prepared<T: Voxel>(
             // neighbours' projected values, inside the tile, so it is the same whatever the
             // threads do
             let mut above = [None::<f32>; TILE];
-            let mut taken = 0u64;
+            let (mut taken, mut cast) = (0u64, 0u64);
             for py in y0..y1 {
                 let mut left: Option<f32> = None;
                 for px in x0..x1 {
@@ -597,8 +604,9 @@ pub fn render_prepared<T: Voxel>(
                     // of the phantom's pixels needed it and MIP got slower; margins of
                     // 0.25-1.2 % of the value range were all faster, 0.4 % about the best
                     let guess = guess.map(|x| if lesser_guess { x - guess_margin } else { x + guess_margin });
-                    let (pixel, v, n) = shade_pixel(px, py, guess);
+                    let (pixel, v, n, c) = shade_pixel(px, py, guess);
                     taken += n;
+                    cast += u64::from(c);
                     left = v;
                     above[px - x0] = v;
                     out.push(pixel);
@@ -606,6 +614,7 @@ pub fn render_prepared<T: Voxel>(
             }
             if count {
                 samples.fetch_add(taken, std::sync::atomic::Ordering::Relaxed);
+                rays.fetch_add(cast, std::sync::atomic::Ordering::Relaxed);
             }
             if let Some(p) = progress {
                 p.advance();
@@ -628,7 +637,8 @@ pub fn render_prepared<T: Voxel>(
     }
     let counted = count && matches!(st.mode, Mode::Dvr | Mode::Projection(_));
     let samples = counted.then(|| samples.into_inner());
-    Ok(Image { width: w, height: h, rgba, depth, samples })
+    let rays = count.then(|| rays.into_inner());
+    Ok(Image { width: w, height: h, rgba, depth, samples, rays })
 }
 
 #[cfg(test)]

@@ -41,9 +41,10 @@ type OrbitResult = ([f64; 3], [f64; 3], [f64; 3], f64);
 type ShadingArgs<'a> = (&'a str, (f64, f64, f64, f64), &'a str, [f64; 3], &'a str, Option<f64>, bool);
 /// A rasteriser's result: the (h, w, 4) RGBA image and the (h, w) depth.
 type RenderResult<'py> = (Bound<'py, PyArray3<f32>>, Bound<'py, PyArray2<f32>>);
-/// `render_volume`'s result: the image, the depth, and the samples reconstructed where asked
-/// to count them.
-type VolumeRenderResult<'py> = (Bound<'py, PyArray3<f32>>, Bound<'py, PyArray2<f32>>, Option<u64>);
+/// `render_volume`'s result: the image, the depth, and where asked to count them, the samples
+/// reconstructed and the rays cast.
+type VolumeRenderResult<'py> =
+    (Bound<'py, PyArray3<f32>>, Bound<'py, PyArray2<f32>>, Option<u64>, Option<u64>);
 /// Scene parts besides the volume: clip planes (point, normal), crop box, and a geometry layer
 /// ((h, w, 4) premultiplied RGBA, (h, w) depth).
 type SceneArgs<'py> = (
@@ -546,11 +547,11 @@ fn render_volume<'py>(
         prog.as_deref(),
         prep
     ));
-    let (rgba, depth, samples) = (img.rgba, img.depth, img.samples);
+    let (rgba, depth, samples, rays) = (img.rgba, img.depth, img.samples, img.rays);
     let (w, h) = size;
     let img = Array3::from_shape_vec((h, w, 4), rgba).map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
     let depth = Array2::from_shape_vec((h, w), depth).map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
-    Ok((img.into_pyarray(py), depth.into_pyarray(py), samples))
+    Ok((img.into_pyarray(py), depth.into_pyarray(py), samples, rays))
 }
 
 /// World-space gradient at every voxel: float32 `(3, nz, ny, nx)`, components (x, y, z).

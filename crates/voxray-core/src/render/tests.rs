@@ -684,6 +684,8 @@ fn counted_renders_count_every_sample_they_take() {
         }
         assert!(rays > w * h / 2, "{rays} rays hit the volume");
         assert_eq!(counted.samples, Some(want), "{mode:?} {compositing:?}");
+        // every ray that meets the box is cast (nothing is invisible here)
+        assert_eq!((plain.rays, counted.rays), (None, Some(rays as u64)), "{mode:?} {compositing:?}");
     }
     // iso surfaces are found by exact traversal, not by samples: nothing to count
     let st = RenderSettings {
@@ -693,6 +695,39 @@ fn counted_renders_count_every_sample_they_take() {
         ..settings(0.5)
     };
     assert_eq!(render(&v, &cam, None, &st, None).unwrap().samples, None);
+}
+
+#[test]
+fn the_footprint_casts_fewer_rays_for_the_same_image() {
+    // one small blob in a wide box: most of the box's rays meet only empty cells
+    let g = Geometry::new([64, 56, 48], [1.0, 0.9, 1.1], [0.0; 3], math::IDENTITY).unwrap();
+    let v = Volume::from_fn(g, |x, y, z| {
+        let d = ((x as f32 - 40.0).powi(2) + (y as f32 - 20.0).powi(2) + (z as f32 - 30.0).powi(2)).sqrt();
+        (250.0 * (1.0 - d / 7.0).max(0.0)) as u8
+    });
+    let tf = TransferFunction::new(vec![(0.0, [1.0, 0.8, 0.6])], vec![(60.0, 0.0), (200.0, 0.6)]).unwrap();
+    let cls = Classifier::new(vec![tf], 1.0).unwrap();
+    let cam = Camera::orbit(v.geometry(), 30.0, -40.0, 0.0, 1.2, true).unwrap();
+    let iso = vec![IsoSurface { value: 120.0, color: [1.0; 3], alpha: 1.0 }];
+    for (mode, surfaces) in [(Mode::Dvr, vec![]), (Mode::Iso, iso)] {
+        let st = RenderSettings {
+            width: 40,
+            height: 36,
+            mode,
+            surfaces,
+            count_samples: true,
+            ..Default::default()
+        };
+        let cls = (mode == Mode::Dvr).then_some(&cls);
+        let fast = render(&v, &cam, cls, &st, None).unwrap();
+        let all = render(&v, &cam, cls, &RenderSettings { empty_space_skipping: false, ..st.clone() }, None)
+            .unwrap();
+        assert_eq!(fast.rgba, all.rgba, "{mode:?}");
+        let (fast, all) = (fast.rays.unwrap(), all.rays.unwrap());
+        assert!(all > 40 * 36 / 2, "{mode:?}: the box fills most of the view ({all} rays)");
+        assert!(fast * 2 < all, "{mode:?}: {fast} of {all} rays cast");
+        assert!(fast > 0, "{mode:?}: the blob's rays are cast");
+    }
 }
 
 #[test]

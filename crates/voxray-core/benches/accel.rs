@@ -61,6 +61,12 @@ fn macrocells(c: &mut Criterion) {
     g.bench_function("footprint at 512² (per visible cell)", |b| {
         b.iter(|| Footprint::new(&frame, v.geometry().spacing, grid.cells(), black_box(&empty), 512, 512))
     });
+    // a transfer function that shows every cell: only the grid's faces are projected
+    let all = vec![false; grid.cell_count()];
+    g.throughput(Throughput::Elements(all.len() as u64));
+    g.bench_function("footprint at 512², every cell visible (per cell)", |b| {
+        b.iter(|| Footprint::new(&frame, v.geometry().spacing, grid.cells(), black_box(&all), 512, 512))
+    });
     g.finish();
 }
 

@@ -23,7 +23,10 @@
 //! walk starts later, but the samples are still placed from the ray's own start, so the
 //! image is the same.
 //!
-//! Eight bytes per 4×4 pixels (128 KiB at 512²), made in about a millisecond.
+//! Only the border of the visible region is projected ([`border`]), so a transfer function
+//! that shows everything costs no more than one that shows a surface.
+//!
+//! Eight bytes per 4×4 pixels (128 KiB at 512²), made in under a millisecond.
 
 use rayon::prelude::*;
 
@@ -63,7 +66,9 @@ impl Footprint {
         let m = MACROCELL as f64;
         let corner =
             |k: usize, c: usize, side: usize| (c as f64 * m - 1.0 + side as f64 * (m + 2.0)) * spacing[k];
-        // each visible cell's block rectangle, or `None` for one with no bounded image
+        // only the visible cells on the visible region's border are projected (see `border`)
+        let border = border(cells, empty);
+        // each such cell's block rectangle, or `None` for one with no bounded image
         let (nx, ny) = (cells[0], cells[1]);
         let rects: Option<Vec<([usize; 4], [f64; 2])>> = (0..cells[2])
             .into_par_iter()
@@ -71,7 +76,7 @@ impl Footprint {
                 let mut out = Vec::new();
                 for cy in 0..ny {
                     for cx in 0..nx {
-                        if empty[(cz * ny + cy) * nx + cx] {
+                        if !border[(cz * ny + cy) * nx + cx] {
                             continue;
                         }
                         let (mut x0, mut x1) = (f64::INFINITY, f64::NEG_INFINITY);
@@ -145,11 +150,53 @@ impl Footprint {
     }
 }
 
+/// The visible cells with an empty cell among their 26 neighbours, or on the grid's faces.
+///
+/// Projecting these alone gives the same footprint as projecting every visible cell: the
+/// visible cells form a bounded region, so a line through any of them enters and leaves that
+/// region, each time through a cell next to an empty one (a line passes from cell to cell
+/// through a face, an edge or a corner, so through one of the 26 neighbours) or through a
+/// face of the grid. Forward along a ray, then, the first visible cell it meets and the last
+/// are border cells, and so the depths a block keeps still bound its rays' visible stretch;
+/// and where the ray starts inside the region (an eye within it, an orthographic camera's
+/// plane cutting it) the region's border surrounds the start, so in perspective some border
+/// cell reaches behind the eye (no footprint) and orthographically the border behind the
+/// plane, in the same pixels, lowers the depth bound below the start. A transfer function
+/// that shows everything leaves only the grid's faces to project: a 1024³ volume's 98 k cells
+/// instead of its 2 M. Three separable passes of a 3-wide dilation of the empty flags.
+fn border(cells: [usize; 3], empty: &[bool]) -> Vec<bool> {
+    let [nx, ny, nz] = cells;
+    // near: some cell within one step along the axes dilated so far is empty or off the grid
+    // (x within each row, then y within each slab, then z; no division per cell)
+    let mut near = vec![false; empty.len()];
+    for (row, e) in near.chunks_mut(nx).zip(empty.chunks(nx)) {
+        for x in 0..nx {
+            row[x] = x == 0 || x + 1 == nx || e[x - 1] || e[x] || e[x + 1];
+        }
+    }
+    let dilate = |src: &[bool], dst: &mut [bool], step: usize, n: usize, outer: usize| {
+        // lines of `n` cells `step` apart, `outer` consecutive ones per block of n·step
+        for block in 0..src.len() / (n * step) {
+            let base = block * n * step;
+            for c in 0..n {
+                let at = base + c * step;
+                for i in at..at + outer {
+                    dst[i] = c == 0 || c + 1 == n || src[i - step] || src[i] || src[i + step];
+                }
+            }
+        }
+    };
+    let mut y = vec![false; empty.len()];
+    dilate(&near, &mut y, nx, ny, nx);
+    dilate(&y, &mut near, nx * ny, nz, nx * ny);
+    near.iter().zip(empty).map(|(&n, &e)| n && !e).collect()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::accel::MacroGrid;
-    use crate::camera::Camera;
+    use crate::camera::{Camera, Projection};
     use crate::render::index_ray;
     use crate::sampler::Filter;
     use crate::testutil::lcg;
@@ -229,7 +276,7 @@ mod tests {
             [20.0, 20.0, 20.0],
             [20.0, 20.0, 60.0],
             [0.0, 1.0, 0.0],
-            crate::camera::Projection::Perspective { view_angle: 60.0 },
+            Projection::Perspective { view_angle: 60.0 },
         )
         .unwrap();
         let frame = cam.frame(16, 16).unwrap();
@@ -238,5 +285,99 @@ mod tests {
         assert!(Footprint::new(&frame, g.spacing, cells, &empty, 16, 16).is_some());
         empty[2 * 25 + 2 * 5 + 2] = false; // the cell holding the eye
         assert!(Footprint::new(&frame, g.spacing, cells, &empty, 16, 16).is_none());
+        // the eye deep inside a solid visible region: only its border is projected, and that
+        // surrounds the eye, so again no footprint
+        let mut empty = vec![true; 125];
+        for z in 1..4 {
+            for y in 1..4 {
+                for x in 1..4 {
+                    empty[z * 25 + y * 5 + x] = false;
+                }
+            }
+        }
+        assert!(!border(cells, &empty)[2 * 25 + 2 * 5 + 2], "the eye's cell is inside the region");
+        assert!(Footprint::new(&frame, g.spacing, cells, &empty, 16, 16).is_none());
+    }
+
+    #[test]
+    fn the_border_is_the_visible_cells_next_to_empty_ones_or_the_grid_faces() {
+        let mut seed = 7u32;
+        let cells = [6usize, 5, 7];
+        for p in [0.0f32, 0.2, 0.6, 0.9, 1.0] {
+            let empty: Vec<bool> = (0..210).map(|_| lcg(&mut seed) >= p).collect();
+            let b = border(cells, &empty);
+            for (i, &bi) in b.iter().enumerate() {
+                let c = [i % 6, (i / 6) % 5, i / 30];
+                let mut next_to_empty = false;
+                for d in 0..27 {
+                    let o = [d % 3, (d / 3) % 3, d / 9];
+                    let q: Vec<isize> = (0..3).map(|k| c[k] as isize + o[k] as isize - 1).collect();
+                    let off = (0..3).any(|k| q[k] < 0 || q[k] >= cells[k] as isize);
+                    next_to_empty |= off || empty[(q[2] * 30 + q[1] * 6 + q[0]) as usize];
+                }
+                assert_eq!(bi, !empty[i] && next_to_empty, "{p}: cell {c:?}");
+            }
+        }
+    }
+
+    /// A solid visible block, seen from outside and by orthographic cameras whose plane cuts
+    /// it (rays that start inside the visible region): every ray that meets it is cast, within
+    /// its depths, though only the block's border is projected.
+    #[test]
+    fn rays_that_start_inside_a_solid_region_are_kept() {
+        let g = Geometry::new([49, 41, 57], [1.0, 0.8, 1.2], [0.0; 3], crate::math::IDENTITY).unwrap();
+        let v = Volume::from_fn(g.clone(), |_, _, _| 0u8);
+        let grid = MacroGrid::build(&v, Filter::Trilinear);
+        let cells = grid.cells();
+        let mut empty = vec![true; grid.cell_count()];
+        for z in 1..6 {
+            for y in 1..4 {
+                for x in 1..5 {
+                    empty[(z * cells[1] + y) * cells[0] + x] = false;
+                }
+            }
+        }
+        let (w, h) = (40usize, 36usize);
+        let inside = [24.0, 16.0, 30.0];
+        let cams = [
+            Camera::orbit(&g, 40.0, 30.0, 0.0, 1.2, true).unwrap(),
+            Camera::look_at(
+                inside,
+                [30.0, 20.0, 60.0],
+                [0.0, 1.0, 0.0],
+                Projection::Orthographic { parallel_scale: 30.0 },
+            )
+            .unwrap(),
+            Camera::look_at(
+                inside,
+                [0.0, 40.0, 10.0],
+                [0.0, 0.0, 1.0],
+                Projection::Orthographic { parallel_scale: 12.0 },
+            )
+            .unwrap(),
+        ];
+        for (c, cam) in cams.iter().enumerate() {
+            let frame = cam.frame(w, h).unwrap();
+            let fp = Footprint::new(&frame, g.spacing, cells, &empty, w, h).expect("bounded");
+            let mut met = 0;
+            for py in 0..h {
+                for px in 0..w {
+                    let (x, y) = (px as f64 + 0.5, py as f64 + 0.5);
+                    let Some(ray) = index_ray(&g, &frame, x, y) else { continue };
+                    let world = frame.ray(x, y);
+                    grid.walk(ray.q0, ray.dq, ray.t0, ray.t1, |ta, tb, cell| {
+                        if !empty[cell] {
+                            met += 1;
+                            let [z0, z1] = fp.depths(px, py).expect("kept");
+                            let (t0, t1) =
+                                (frame.ray_time(&world, z0 as f64), frame.ray_time(&world, z1 as f64));
+                            assert!(t0 as f32 <= ta && tb <= t1 as f32, "camera {c}, pixel {px} {py}");
+                        }
+                        true
+                    });
+                }
+            }
+            assert!(met > 100, "camera {c}: {met} visible cells met");
+        }
     }
 }

@@ -162,8 +162,8 @@ impl Footprint {
 /// plane cutting it) the region's border surrounds the start, so in perspective some border
 /// cell reaches behind the eye (no footprint) and orthographically the border behind the
 /// plane, in the same pixels, lowers the depth bound below the start. A transfer function
-/// that shows everything leaves only the grid's faces to project: a 1024³ volume's 98 k cells
-/// instead of its 2 M. Three separable passes of a 3-wide dilation of the empty flags.
+/// that shows everything leaves only the grid's faces to project: a 1024³ volume's 97 k cells
+/// instead of its 2.1 M. Three separable passes of a 3-wide dilation of the empty flags.
 fn border(cells: [usize; 3], empty: &[bool]) -> Vec<bool> {
     let [nx, ny, nz] = cells;
     // near: some cell within one step along the axes dilated so far is empty or off the grid

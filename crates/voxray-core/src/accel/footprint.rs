@@ -202,6 +202,45 @@ mod tests {
     use crate::testutil::lcg;
     use crate::volume::{Geometry, Volume};
 
+    /// Walks every pixel's ray through `grid` and checks that each visible cell it meets lies
+    /// within the footprint's depths for that pixel (`what` names the case in a failure);
+    /// returns how many visible cells the rays met and how many pixels the footprint leaves out.
+    fn check_against_walks(
+        g: &Geometry,
+        grid: &MacroGrid,
+        frame: &CameraFrame,
+        fp: &Footprint,
+        empty: &[bool],
+        (w, h): (usize, usize),
+        what: &str,
+    ) -> (usize, usize) {
+        let (mut met, mut left_out) = (0, 0);
+        for py in 0..h {
+            for px in 0..w {
+                let (x, y) = (px as f64 + 0.5, py as f64 + 0.5);
+                let Some(ray) = index_ray(g, frame, x, y) else { continue };
+                let world = frame.ray(x, y);
+                let depths = fp.depths(px, py);
+                left_out += usize::from(depths.is_none());
+                grid.walk(ray.q0, ray.dq, ray.t0, ray.t1, |ta, tb, cell| {
+                    if !empty[cell] {
+                        met += 1;
+                        let [z0, z1] = depths.unwrap_or_else(|| {
+                            panic!("{what}: pixel {px} {py} meets cell {cell} but is left out")
+                        });
+                        let (t0, t1) = (frame.ray_time(&world, z0 as f64), frame.ray_time(&world, z1 as f64));
+                        assert!(
+                            t0 as f32 <= ta && tb <= t1 as f32,
+                            "{what}: pixel {px} {py}, cell {cell} at {ta}..{tb} outside {t0}..{t1}"
+                        );
+                    }
+                    true
+                });
+            }
+        }
+        (met, left_out)
+    }
+
     /// Every visible cell that a pixel's ray walks through lies within the footprint's depths
     /// for that pixel, whatever the camera; and the footprint leaves some rays out.
     #[test]
@@ -226,30 +265,9 @@ mod tests {
                 let frame = cam.frame(w, h).unwrap();
                 // (the volume's local frame is the world frame here)
                 let fp = Footprint::new(&frame, g.spacing, cells, &empty, w, h).expect("all in front");
-                let mut met = 0;
-                for py in 0..h {
-                    for px in 0..w {
-                        let (x, y) = (px as f64 + 0.5, py as f64 + 0.5);
-                        let Some(ray) = index_ray(&g, &frame, x, y) else { continue };
-                        let world = frame.ray(x, y);
-                        let depths = fp.depths(px, py);
-                        culled_somewhere |= depths.is_none();
-                        grid.walk(ray.q0, ray.dq, ray.t0, ray.t1, |ta, tb, cell| {
-                            if !empty[cell] {
-                                met += 1;
-                                let [z0, z1] = depths.unwrap_or_else(|| {
-                                    panic!("{p} {az} {el}: pixel {px} {py} meets cell {cell} but is left out")
-                                });
-                                let (t0, t1) = (frame.ray_time(&world, z0 as f64), frame.ray_time(&world, z1 as f64));
-                                assert!(
-                                    t0 as f32 <= ta && tb <= t1 as f32,
-                                    "{p} {az} {el}: pixel {px} {py}, cell {cell} at {ta}..{tb} outside {t0}..{t1}"
-                                );
-                            }
-                            true
-                        });
-                    }
-                }
+                let what = format!("{p} {az} {el}");
+                let (met, left_out) = check_against_walks(&g, &grid, &frame, &fp, &empty, (w, h), &what);
+                culled_somewhere |= left_out > 0;
                 assert!(met > 0, "{p} {az} {el}: no ray meets a visible cell");
             }
         }
@@ -359,24 +377,8 @@ mod tests {
         for (c, cam) in cams.iter().enumerate() {
             let frame = cam.frame(w, h).unwrap();
             let fp = Footprint::new(&frame, g.spacing, cells, &empty, w, h).expect("bounded");
-            let mut met = 0;
-            for py in 0..h {
-                for px in 0..w {
-                    let (x, y) = (px as f64 + 0.5, py as f64 + 0.5);
-                    let Some(ray) = index_ray(&g, &frame, x, y) else { continue };
-                    let world = frame.ray(x, y);
-                    grid.walk(ray.q0, ray.dq, ray.t0, ray.t1, |ta, tb, cell| {
-                        if !empty[cell] {
-                            met += 1;
-                            let [z0, z1] = fp.depths(px, py).expect("kept");
-                            let (t0, t1) =
-                                (frame.ray_time(&world, z0 as f64), frame.ray_time(&world, z1 as f64));
-                            assert!(t0 as f32 <= ta && tb <= t1 as f32, "camera {c}, pixel {px} {py}");
-                        }
-                        true
-                    });
-                }
-            }
+            let (met, _) =
+                check_against_walks(&g, &grid, &frame, &fp, &empty, (w, h), &format!("camera {c}"));
             assert!(met > 100, "camera {c}: {met} visible cells met");
         }
     }

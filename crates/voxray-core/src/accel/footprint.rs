@@ -42,9 +42,9 @@ pub const BLOCK: usize = 4;
 #[derive(Debug, Clone)]
 pub struct Footprint {
     bw: usize,
-    /// Per block, the least and greatest depth of the visible cells whose images touch it
-    /// (`[∞, −∞]` where none does). Depth is the distance in front of the eye (perspective)
-    /// or of the camera plane (orthographic), along the view direction.
+    /// Per block, the least and greatest depth of the (border) visible cells whose images
+    /// touch it (`[∞, −∞]` where none does). Depth is the distance in front of the eye
+    /// (perspective) or of the camera plane (orthographic), along the view direction.
     depth: Vec<[f32; 2]>,
 }
 

@@ -62,6 +62,30 @@ unsafe fn pair<T: Voxel>(data: &[T], idx: __m256i) -> (__m256, __m256) {
     }
 }
 
+/// Eight lanes from memory the caller has just written, as two 16-byte halves.
+///
+/// The callers are compiled for the baseline target, so they write a batch's positions with
+/// 16-byte (or narrower) stores; a 32-byte load of them cannot be forwarded from the store
+/// buffer and waits until those stores retire, which serialises every batch behind the one
+/// before. Two 16-byte loads are forwarded.
+///
+/// # Safety
+/// The CPU must have AVX2.
+#[target_feature(enable = "avx2")]
+#[inline]
+unsafe fn load8(v: &[f32; 8]) -> __m256 {
+    // (in assembly: the compiler would merge two intrinsic loads back into one)
+    let r: __m256;
+    std::arch::asm!(
+        "vmovups {r:x}, xmmword ptr [{p}]",
+        "vinsertf128 {r:y}, {r:y}, xmmword ptr [{p} + 16], 1",
+        p = in(reg) v.as_ptr(),
+        r = out(ymm_reg) r,
+        options(pure, readonly, nostack, preserves_flags),
+    );
+    r
+}
+
 /// The cell and blend along one axis of `len` voxels (≥ 2) at positions `v`: clamped into
 /// the grid, truncated (floor, for v ≥ 0), the cell kept one short of the last voxel; the
 /// scalar filter's `cell`, lane by lane.
@@ -91,9 +115,9 @@ pub(super) unsafe fn trilinear8<T: Voxel>(
     q: &[[f32; 8]; 3],
     out: &mut [f32; 8],
 ) {
-    let (ix, tx) = axis(_mm256_loadu_ps(q[0].as_ptr()), n[0]);
-    let (iy, ty) = axis(_mm256_loadu_ps(q[1].as_ptr()), n[1]);
-    let (iz, tz) = axis(_mm256_loadu_ps(q[2].as_ptr()), n[2]);
+    let (ix, tx) = axis(load8(&q[0]), n[0]);
+    let (iy, ty) = axis(load8(&q[1]), n[1]);
+    let (iz, tz) = axis(load8(&q[2]), n[2]);
     let b = _mm256_add_epi32(
         ix,
         _mm256_add_epi32(
@@ -155,7 +179,7 @@ pub(super) unsafe fn central_difference8<T: Voxel>(
     let mut tm = [_mm256_setzero_ps(); 3];
     let mut ok = _mm256_set1_epi32(-1);
     for k in 0..3 {
-        let v = _mm256_loadu_ps(q[k].as_ptr());
+        let v = load8(&q[k]);
         let (i, u) = axis(v, n[k]);
         // (the shifts as `central_difference8` makes them: q + 1 and q − 1)
         let (ip, up) = axis(_mm256_add_ps(v, one), n[k]);

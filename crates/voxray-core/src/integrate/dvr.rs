@@ -167,8 +167,9 @@ pub type Skip<'a> = Option<(&'a MacroGrid, &'a EmptySpace, (f32, f32))>;
 /// be transparent, so the image is the same.
 ///
 /// With `COUNT` it also returns how many samples it reconstructed (those the skipping left, up
-/// to early termination and the rest of the batch it ended in; the gradients' reads not
-/// included), what `voxray bench` divides by the time; without, 0. Two instances, so that
+/// to early termination and the rest of the batch it ended in; the gradients' reads and the
+/// batch sampled ahead of that one, never used, not included), what `voxray bench` divides by
+/// the time; without, 0. Two instances, so that
 /// the renderer's own loop carries no counter.
 pub fn integrate_dvr<T: Voxel, const COUNT: bool>(
     s: &Sampler<'_, T>,
@@ -290,16 +291,19 @@ pub fn integrate_dvr<T: Voxel, const COUNT: bool>(
                 shading_terms8(p, &g, view)
             };
             let mut run = |ka: usize, kb: usize| -> bool {
-                for_each_batch(&segs, ray, ka, kb, |m, seg, q| {
+                let sample8 = |q: &[[f32; LANES]; 3], vs: &mut [f32; LANES]| {
+                    if tabulated.is_some() {
+                        s.sample8(q, vs);
+                    }
+                };
+                for_each_batch(&segs, ray, ka, kb, sample8, |m, seg, q, vs| {
                     if COUNT {
                         taken.set(taken.get() + m as u64);
                     }
-                    let mut vs = [0.0f32; LANES];
                     let mut e = [[0.0f32; LANES]; 4];
                     if let Some(tab) = tabulated {
-                        s.sample8(q, &mut vs);
                         if !emission {
-                            e = tab.step8(&vs);
+                            e = tab.step8(vs);
                         }
                     }
                     // the lanes to composite, front to back: with the table, only those that

@@ -36,24 +36,29 @@ impl IndexRay {
 /// Lanes in a batch of samples: one AVX2 register of f32.
 pub const LANES: usize = 8;
 
-/// Segments `ka..kb` of `ray`, [`LANES`] at a time: calls `f(m, seg, q)` with each batch's
-/// `m` segments as `(midpoint, length)` and their midpoints' positions laid out by axis
-/// (what [`Sampler::sample8`](crate::sampler::Sampler::sample8) reads); lanes past `m` repeat
-/// the last segment and are to be ignored. Stops when `f` returns false, and returns whether
-/// it ran to the end.
+/// Segments `ka..kb` of `ray`, [`LANES`] at a time: calls `f(m, seg, q, vs)` with each batch's
+/// `m` segments as `(midpoint, length)`, their midpoints' positions laid out by axis (what
+/// [`Sampler::sample8`](crate::sampler::Sampler::sample8) reads) and what `sample(q, vs)` made
+/// of them; lanes past `m` repeat the last segment and are to be ignored. Stops when `f`
+/// returns false, and returns whether it ran to the end.
+///
+/// Each batch is sampled before `f` sees the one in front of it, so that the next batch's
+/// gathers wait for memory while this one is composited (a batch past early termination may
+/// be sampled and never handed over).
 #[inline(always)]
 pub(crate) fn for_each_batch(
     segs: &Segments,
     ray: &IndexRay,
     ka: usize,
     kb: usize,
-    mut f: impl FnMut(usize, &[(f32, f32); LANES], &[[f32; LANES]; 3]) -> bool,
+    mut sample: impl FnMut(&[[f32; LANES]; 3], &mut [f32; LANES]),
+    mut f: impl FnMut(usize, &[(f32, f32); LANES], &[[f32; LANES]; 3], &[f32; LANES]) -> bool,
 ) -> bool {
-    let mut k0 = ka;
-    while k0 < kb {
+    if ka >= kb {
+        return true;
+    }
+    let place = |k0: usize, seg: &mut [(f32, f32); LANES], q: &mut [[f32; LANES]; 3]| -> usize {
         let m = (kb - k0).min(LANES);
-        let mut seg = [(0.0f32, 0.0f32); LANES];
-        let mut q = [[0.0f32; LANES]; 3];
         for i in 0..LANES {
             // (lane by lane without branches: `get_f` of an i32 index, which vectorises)
             let sg = segs.get_f((k0 + i.min(m - 1)) as i32 as f32);
@@ -63,10 +68,30 @@ pub(crate) fn for_each_batch(
                 qk[i] = ray.q0[k] + sg.0 * ray.dq[k];
             }
         }
-        if !f(m, &seg, &q) {
+        m
+    };
+    // two slots: the batch handed over and the one sampled ahead of it
+    let mut seg = [[(0.0f32, 0.0f32); LANES]; 2];
+    let mut q = [[[0.0f32; LANES]; 3]; 2];
+    let mut vs = [[0.0f32; LANES]; 2];
+    let mut m = [place(ka, &mut seg[0], &mut q[0]), 0];
+    sample(&q[0], &mut vs[0]);
+    let mut k0 = ka + m[0];
+    let mut cur = 0;
+    loop {
+        let next = 1 - cur;
+        let more = k0 < kb;
+        if more {
+            m[next] = place(k0, &mut seg[next], &mut q[next]);
+            sample(&q[next], &mut vs[next]);
+            k0 += m[next];
+        }
+        if !f(m[cur], &seg[cur], &q[cur], &vs[cur]) {
             return false;
         }
-        k0 += m;
+        if !more {
+            return true;
+        }
+        cur = next;
     }
-    true
 }

@@ -56,26 +56,31 @@ pub fn integrate_projection<T: Voxel, const COUNT: bool>(
     }
     let take = |ka: usize, kb: usize, best: &mut f32, weight: &mut f32| {
         // reconstruct a batch of samples at a time (vectorised), then reduce in order
-        for_each_batch(&segs, ray, ka, kb, |m, seg, q| {
-            if COUNT {
-                taken.set(taken.get() + m as u64);
-            }
-            let mut vs = [0.0f32; LANES];
-            s.sample8(q, &mut vs);
-            for i in 0..m {
-                let (v, len) = (vs[i], seg[i].1);
-                if len <= 0.0 || v.is_nan() {
-                    continue;
+        for_each_batch(
+            &segs,
+            ray,
+            ka,
+            kb,
+            |q, vs| s.sample8(q, vs),
+            |m, seg, _, vs| {
+                if COUNT {
+                    taken.set(taken.get() + m as u64);
                 }
-                *weight += len;
-                match kind {
-                    ProjectionKind::Max => *best = best.max(v),
-                    ProjectionKind::Min => *best = best.min(v),
-                    ProjectionKind::Average => *best += v * len,
+                for i in 0..m {
+                    let (v, len) = (vs[i], seg[i].1);
+                    if len <= 0.0 || v.is_nan() {
+                        continue;
+                    }
+                    *weight += len;
+                    match kind {
+                        ProjectionKind::Max => *best = best.max(v),
+                        ProjectionKind::Min => *best = best.min(v),
+                        ProjectionKind::Average => *best += v * len,
+                    }
                 }
-            }
-            true
-        });
+                true
+            },
+        );
     };
     match grid {
         Some(g) if kind != ProjectionKind::Average => {

@@ -36,6 +36,7 @@ pub fn raw_trilinear_rate<T: Voxel>(volume: &Volume<'_, T>, min_seconds: f64) ->
     let c = [hi[0] / 2.0, hi[1] / 2.0, hi[2] / 2.0];
     let side = (hi[0] * hi[0] + hi[1] * hi[1] + hi[2] * hi[2]).sqrt().ceil() as usize;
     const TILE: usize = 16;
+    const LANES: [f32; 8] = [0.0, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0];
     let tiles = side.div_ceil(TILE);
     // one ray: its entry into the grid's box and its length there, or None
     let ray = |i: usize, j: usize| -> Option<([f32; 3], usize)> {
@@ -61,14 +62,10 @@ pub fn raw_trilinear_rate<T: Voxel>(volume: &Volume<'_, T>, min_seconds: f64) ->
                     for i in tx..(tx + TILE).min(side) {
                         let Some((a, len)) = ray(i, j) else { continue };
                         for i0 in (0..len).step_by(8) {
-                            let mut q = [[0.0f32; 8]; 3];
-                            for (k, qk) in q.iter_mut().enumerate() {
-                                for (l, x) in qk.iter_mut().enumerate() {
-                                    // (an i32 converts to f32 in one instruction; a usize, on the
-                                    // baseline target, in a branch and five)
-                                    *x = a[k] + ((i0 + l).min(len - 1) as i32) as f32 * d[k];
-                                }
-                            }
+                            // (the last lanes may run a little past the box: the filter
+                            // clamps them to its faces)
+                            let base = i0 as i32 as f32;
+                            let q = [0, 1, 2].map(|k| LANES.map(|l| a[k] + (base + l) * d[k]));
                             s.sample8(&q, &mut out);
                             acc += out[0] + out[7];
                         }

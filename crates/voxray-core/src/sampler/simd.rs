@@ -65,9 +65,11 @@ unsafe fn pair<T: Voxel>(data: &[T], idx: __m256i) -> (__m256, __m256) {
 /// Eight lanes from memory the caller has just written, as two 16-byte halves.
 ///
 /// The callers are compiled for the baseline target, so they write a batch's positions with
-/// 16-byte (or narrower) stores; a 32-byte load of them cannot be forwarded from the store
-/// buffer and waits until those stores retire, which serialises every batch behind the one
-/// before. Two 16-byte loads are forwarded.
+/// 16-byte stores (`integrate::for_each_batch`'s placement vectorises to them); a 32-byte load
+/// of them cannot be forwarded from the store buffer and waits until those stores retire,
+/// which serialises every batch behind the one before. Two 16-byte loads are forwarded.
+/// (Positions written lane by lane, in 4-byte stores, are not forwarded to either: write
+/// them a vector at a time.)
 ///
 /// # Safety
 /// The CPU must have AVX2.

@@ -122,7 +122,7 @@ impl OpticalTable {
 
     /// [`step`](Self::step) of eight values at once, laid out by channel: `[α, αr, αg, αb]`,
     /// each eight lanes; bit for bit `step(v[l])`, and all zero where `v[l]` is NaN. With AVX2
-    /// gathers where the CPU has them, the colours' only where some lane's α is above zero.
+    /// where the CPU has it, and no table reads at all where no lane can see anything.
     #[inline]
     pub fn step8(&self, v: &[f32; 8]) -> [[f32; 8]; 4] {
         #[cfg(target_arch = "x86_64")]
@@ -172,22 +172,39 @@ impl OpticalTable {
                 return [[0.0f32; 8]; 4];
             }
         }
-        let j = _mm256_min_epi32(_mm256_add_epi32(i, _mm256_set1_epi32(1)), _mm256_set1_epi32(last as i32));
-        let (i4, j4) = (_mm256_slli_epi32::<2>(i), _mm256_slli_epi32::<2>(j));
+        if last == 0 {
+            // (one entry: both of a lerp's entries are that one)
+            let e = self.step[0];
+            return std::array::from_fn(|c| std::array::from_fn(|l| if v[l].is_nan() { 0.0 } else { e[c] }));
+        }
+        // Each lane's two entries, i and i + 1 (i ≤ last − 1, so both are in the table),
+        // lie side by side: eight plain 16-byte loads per entry and a 4 × 4 transpose in each
+        // half of the registers give them by channel, instead of eight gathers (each a
+        // microcoded load per lane on some CPUs).
+        let mut ix = [0i32; 8];
+        _mm256_storeu_si256(ix.as_mut_ptr() as *mut __m256i, i);
         let base = self.step.as_ptr() as *const f32;
+        // entry i + k of lanes l (low half) and l + 4 (high half)
+        let row = |l: usize, k: usize| {
+            _mm256_loadu2_m128(base.add((ix[l + 4] as usize + k) * 4), base.add((ix[l] as usize + k) * 4))
+        };
+        let by_channel = |k: usize| -> [__m256; 4] {
+            let (r0, r1, r2, r3) = (row(0, k), row(1, k), row(2, k), row(3, k));
+            let (t0, t1) = (_mm256_unpacklo_ps(r0, r1), _mm256_unpacklo_ps(r2, r3));
+            let (t2, t3) = (_mm256_unpackhi_ps(r0, r1), _mm256_unpackhi_ps(r2, r3));
+            [
+                _mm256_shuffle_ps::<0x44>(t0, t1),
+                _mm256_shuffle_ps::<0xEE>(t0, t1),
+                _mm256_shuffle_ps::<0x44>(t2, t3),
+                _mm256_shuffle_ps::<0xEE>(t2, t3),
+            ]
+        };
+        let (ea, eb) = (by_channel(0), by_channel(1));
         let mut out = [[0.0f32; 8]; 4];
         for (c, o) in out.iter_mut().enumerate() {
-            let ch = _mm256_set1_epi32(c as i32);
-            let a = _mm256_i32gather_ps::<4>(base, _mm256_add_epi32(i4, ch));
-            let b = _mm256_i32gather_ps::<4>(base, _mm256_add_epi32(j4, ch));
+            let (a, b) = (ea[c], eb[c]);
             let r = _mm256_and_ps(_mm256_add_ps(a, _mm256_mul_ps(u, _mm256_sub_ps(b, a))), valid);
             _mm256_storeu_ps(o.as_mut_ptr(), r);
-            // Most batches see nothing. Where no lane's opacity is above zero, both entries of
-            // every lane have α = 0 and so colours α·c = +0, which is what the colours' lerps
-            // would give: skip their six gathers.
-            if c == 0 && _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_GT_OQ>(r, _mm256_setzero_ps())) == 0 {
-                break;
-            }
         }
         out
     }

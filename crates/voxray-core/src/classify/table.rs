@@ -26,6 +26,8 @@ pub struct OpticalTable {
     /// opacity is exactly 0 (a lerp between two entries of α = 0), where there are at most
     /// [`SEEN`] of them (`None`: more; `step8` then always gathers).
     seen: Option<Vec<(f32, f32)>>,
+    /// Whether `step8` may use AVX2 (detected once, not per batch).
+    avx2: bool,
 }
 
 /// Most intervals of visible values that [`OpticalTable::step8`] tests before its gathers.
@@ -73,7 +75,11 @@ impl OpticalTable {
             }
         }
         let seen = (seen.len() <= SEEN).then_some(seen);
-        Some(OpticalTable { lo, scale: (1.0 / h) as f32, optical, step, opaque, seen })
+        #[cfg(target_arch = "x86_64")]
+        let avx2 = std::arch::is_x86_feature_detected!("avx2");
+        #[cfg(not(target_arch = "x86_64"))]
+        let avx2 = false;
+        Some(OpticalTable { lo, scale: (1.0 / h) as f32, optical, step, opaque, seen, avx2 })
     }
 
     /// Whether every value in `[lo, hi]` looks up κ = 0: then so does every sample there.
@@ -126,7 +132,7 @@ impl OpticalTable {
     #[inline]
     pub fn step8(&self, v: &[f32; 8]) -> [[f32; 8]; 4] {
         #[cfg(target_arch = "x86_64")]
-        if std::arch::is_x86_feature_detected!("avx2") {
+        if self.avx2 {
             // SAFETY: AVX2 is present; every index is clamped into the table
             return unsafe { self.step8_avx2(v) };
         }

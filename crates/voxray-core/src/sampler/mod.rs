@@ -163,31 +163,17 @@ impl<'a, T: Voxel> Sampler<'a, T> {
     #[inline]
     pub fn sample8(&self, q: &[[f32; 8]; 3], out: &mut [f32; 8]) {
         #[cfg(target_arch = "x86_64")]
-        if self.simd && !(std::mem::size_of::<T>() == 1 && self.near_end(q)) {
-            // (a byte type's 4-byte read at the grid's last row could pass the data's end:
-            // those batches go the scalar way)
+        if self.simd {
             let (sy, sz) = (self.stride[1], self.stride[2]);
             // SAFETY: AVX2 is present, T is supported and the indices fit in i32; every read
-            // lies inside the data (clamped cells; byte types checked above)
+            // lies inside the data (clamped cells; a byte type's last row is read from the
+            // data's last four bytes where its read would pass the end)
             unsafe { simd::trilinear8(self.data, self.n, sy, sz, q, out) };
             return;
         }
         for l in 0..8 {
             out[l] = self.sample([q[0][l], q[1][l], q[2][l]]);
         }
-    }
-
-    /// Whether a byte-type gather for these positions could read past the data's end: a
-    /// 4-byte read at a corner of the grid's last row reaches two bytes beyond it.
-    #[cfg(target_arch = "x86_64")]
-    fn near_end(&self, c: &[[f32; 8]; 3]) -> bool {
-        let (last_y, last_z) = ((self.n[1] - 2) as f32, (self.n[2] - 2) as f32);
-        // (all eight lanes without an early exit, so that it vectorises)
-        let mut near = false;
-        for (&z, &y) in c[2].iter().zip(&c[1]) {
-            near |= (z >= last_z) & (y >= last_y);
-        }
-        near
     }
 
     /// Calls `f(value, weight)` for every voxel in the filter's stencil at `q`. The weights sum

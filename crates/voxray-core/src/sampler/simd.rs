@@ -62,6 +62,36 @@ unsafe fn pair<T: Voxel>(data: &[T], idx: __m256i) -> (__m256, __m256) {
     }
 }
 
+/// [`pair`] for a row that may be the grid's last: a byte type's 4-byte read at its last cell
+/// would reach two bytes past the data, so such a lane reads the data's last four bytes and
+/// shifts the two it needs down into place (the same voxels, so the same values). Other rows
+/// and wider types never read past the end (their cells are clamped one short of the last
+/// voxel).
+///
+/// # Safety
+/// As [`pair`], except that a byte type's read may reach up to two bytes past the data's end.
+#[target_feature(enable = "avx2")]
+#[inline]
+unsafe fn pair_at_end<T: Voxel>(data: &[T], idx: __m256i) -> (__m256, __m256) {
+    if std::mem::size_of::<T>() != 1 {
+        return pair::<T>(data, idx);
+    }
+    // (a grid has at least 2 × 2 × 2 voxels, so four bytes)
+    let at = _mm256_min_epi32(idx, _mm256_set1_epi32(data.len() as i32 - 4));
+    let shift = _mm256_slli_epi32::<3>(_mm256_sub_epi32(idx, at));
+    let v = _mm256_srlv_epi32(_mm256_i32gather_epi32::<1>(data.as_ptr() as *const i32, at), shift);
+    let m = _mm256_set1_epi32(0xff);
+    if T::NAME == "int8" {
+        let lo = _mm256_srai_epi32::<24>(_mm256_slli_epi32::<24>(v));
+        let hi = _mm256_srai_epi32::<24>(_mm256_slli_epi32::<16>(v));
+        (_mm256_cvtepi32_ps(lo), _mm256_cvtepi32_ps(hi))
+    } else {
+        let lo = _mm256_and_si256(v, m);
+        let hi = _mm256_and_si256(_mm256_srli_epi32::<8>(v), m);
+        (_mm256_cvtepi32_ps(lo), _mm256_cvtepi32_ps(hi))
+    }
+}
+
 /// Eight lanes from memory the caller has just written, as two 16-byte halves.
 ///
 /// The callers are compiled for the baseline target, so they write a batch's positions with
@@ -128,9 +158,9 @@ pub(super) unsafe fn trilinear8<T: Voxel>(
         ),
     );
     let (vy, vz) = (_mm256_set1_epi32(sy as i32), _mm256_set1_epi32(sz as i32));
-    let rows =
-        [b, _mm256_add_epi32(b, vy), _mm256_add_epi32(b, vz), _mm256_add_epi32(b, _mm256_add_epi32(vy, vz))];
-    let rows = rows.map(|r| pair::<T>(data, r));
+    let last = _mm256_add_epi32(b, _mm256_add_epi32(vy, vz));
+    let rows = [b, _mm256_add_epi32(b, vy), _mm256_add_epi32(b, vz)].map(|r| pair::<T>(data, r));
+    let rows = [rows[0], rows[1], rows[2], pair_at_end::<T>(data, last)];
     _mm256_storeu_ps(out.as_mut_ptr(), blend(rows, tx, ty, tz));
 }
 

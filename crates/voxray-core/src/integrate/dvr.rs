@@ -310,11 +310,7 @@ pub fn integrate_dvr<T: Voxel, const COUNT: bool>(
                     // see something or are a partial segment (the rest add exactly nothing)
                     let mut todo: u32 = (1u32 << m) - 1;
                     if batched && !emission {
-                        let mut keep = 0u32;
-                        for i in 0..LANES {
-                            keep |= u32::from(e[0][i] > 0.0 || seg[i].1 != full) << i;
-                        }
-                        todo &= keep;
+                        todo &= lanes_to_composite(&e[0], seg, full);
                     }
                     while todo != 0 {
                         let i = todo.trailing_zeros() as usize;
@@ -416,6 +412,39 @@ pub fn integrate_dvr<T: Voxel, const COUNT: bool>(
     ([c[0], c[1], c[2], a], depth, taken.get())
 }
 
+/// A bit per lane: its opacity `alpha[l]` is above zero or its segment is not a full step
+/// (NaN compares as neither). Four lanes per SSE compare: the compiler left the lane-by-lane
+/// loop scalar, about 60 instructions a batch.
+#[inline(always)]
+fn lanes_to_composite(alpha: &[f32; LANES], seg: &[(f32, f32); LANES], full: f32) -> u32 {
+    #[cfg(target_arch = "x86_64")]
+    {
+        use std::arch::x86_64::*;
+        // SAFETY: SSE is part of the x86-64 baseline; every load lies inside its array
+        // (`seg` is sixteen f32: midpoint, length, …)
+        unsafe {
+            let (a, s) = (alpha.as_ptr(), seg.as_ptr() as *const f32);
+            let f = _mm_set1_ps(full);
+            let half = |i: usize| {
+                // the lengths of lanes i … i + 3: the odd floats of two registers
+                let len = _mm_shuffle_ps::<0xDD>(_mm_loadu_ps(s.add(2 * i)), _mm_loadu_ps(s.add(2 * i + 4)));
+                let k =
+                    _mm_or_ps(_mm_cmpgt_ps(_mm_loadu_ps(a.add(i)), _mm_setzero_ps()), _mm_cmpneq_ps(len, f));
+                _mm_movemask_ps(k) as u32
+            };
+            half(0) | (half(4) << 4)
+        }
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        let mut keep = 0u32;
+        for i in 0..LANES {
+            keep |= (u32::from(alpha[i] > 0.0) | u32::from(seg[i].1 != full)) << i;
+        }
+        keep
+    }
+}
+
 /// Contributing samples waiting for their shading: position (by axis), the transmittance
 /// `w` in front of each, its colour premultiplied by `weight` (α, or κ·len), and `weight`.
 #[derive(Default)]
@@ -468,4 +497,28 @@ fn optical_terms(o: Optical, len: f32, emission: bool) -> (f32, [f32; 3], f32) {
         (a, a)
     };
     (alpha, [o.color[0] * w, o.color[1] * w, o.color[2] * w], w)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_lanes_to_composite_are_those_that_see_something_or_are_partial() {
+        let mut seed = 5u32;
+        let full = 0.5f32;
+        let pick = |seed: &mut u32, xs: &[f32]| {
+            xs[(crate::testutil::lcg(seed) * xs.len() as f32) as usize % xs.len()]
+        };
+        for _ in 0..2000 {
+            let alpha: [f32; LANES] =
+                std::array::from_fn(|_| pick(&mut seed, &[0.0, -0.0, 1e-30, 0.3, f32::NAN, 1.0]));
+            let seg: [(f32, f32); LANES] = std::array::from_fn(|i| {
+                (i as f32 + 0.25, pick(&mut seed, &[full, 0.0, 0.2, f32::NAN, full, full]))
+            });
+            let want =
+                (0..LANES).map(|i| u32::from(alpha[i] > 0.0 || seg[i].1 != full) << i).fold(0, |a, b| a | b);
+            assert_eq!(lanes_to_composite(&alpha, &seg, full), want, "{alpha:?} {seg:?}");
+        }
+    }
 }

@@ -59,15 +59,8 @@ pub(crate) fn for_each_batch(
     }
     let place = |k0: usize, seg: &mut [(f32, f32); LANES], q: &mut [[f32; LANES]; 3]| -> usize {
         let m = (kb - k0).min(LANES);
-        for i in 0..LANES {
-            // (lane by lane without branches: `get_f` of an i32 index, which vectorises)
-            let sg = segs.get_f((k0 + i.min(m - 1)) as i32 as f32);
-            seg[i] = sg;
-            for (k, qk) in q.iter_mut().enumerate() {
-                // exactly `ray.at(t)`
-                qk[i] = ray.q0[k] + sg.0 * ray.dq[k];
-            }
-        }
+        // (exactly `segs.get(k)` and `ray.at(t)`, lane by lane)
+        (*seg, *q) = segs.place8(k0, m, ray.q0, ray.dq);
         m
     };
     // two slots: the batch handed over and the one sampled ahead of it

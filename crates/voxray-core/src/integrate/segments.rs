@@ -56,6 +56,66 @@ impl Segments {
 }
 
 impl Segments {
+    /// Segments `k0 + min(i, m − 1)` for `i` in 0..8 (`m` ≥ 1), as [`get`](Self::get) gives
+    /// them, bit for bit, with their rays' positions `q0 + t · dq` by axis: what a batch of
+    /// samples needs. Four lanes per SSE instruction on x86-64 (the same operations: `max`
+    /// and `min` there are the comparisons `get_f` makes, and no fused multiply-adds); the
+    /// compiler's code for the lane-by-lane loop took about 135 instructions a batch.
+    #[inline(always)]
+    pub fn place8(
+        &self,
+        k0: usize,
+        m: usize,
+        q0: [f32; 3],
+        dq: [f32; 3],
+    ) -> ([(f32, f32); 8], [[f32; 8]; 3]) {
+        let mut seg = [(0.0f32, 0.0f32); 8];
+        let mut q = [[0.0f32; 8]; 3];
+        #[cfg(target_arch = "x86_64")]
+        {
+            use std::arch::x86_64::*;
+            // SAFETY: SSE2 is part of the x86-64 baseline; every store lies inside its array
+            unsafe {
+                let last = _mm_set1_epi32((m - 1) as i32);
+                let base = _mm_set1_epi32(k0 as i32);
+                let (t0, t1) = (_mm_set1_ps(self.t0), _mm_set1_ps(self.t1));
+                let (step, j) = (_mm_set1_ps(self.step), _mm_set1_ps(self.jitter));
+                let (one, half) = (_mm_set1_ps(1.0), _mm_set1_ps(0.5));
+                for h in 0..2 {
+                    // lane min(i, m − 1) (SSE2 has no integer min: a compare and a select)
+                    let lane =
+                        _mm_setr_epi32(4 * h as i32, 4 * h as i32 + 1, 4 * h as i32 + 2, 4 * h as i32 + 3);
+                    let over = _mm_cmpgt_epi32(lane, last);
+                    let i = _mm_or_si128(_mm_andnot_si128(over, lane), _mm_and_si128(over, last));
+                    let kf = _mm_cvtepi32_ps(_mm_add_epi32(base, i));
+                    // exactly `get_f`: larger(x, y) is maxps(x, y), smaller(x, y) minps(x, y)
+                    let a =
+                        _mm_max_ps(_mm_add_ps(t0, _mm_mul_ps(_mm_sub_ps(_mm_add_ps(j, kf), one), step)), t0);
+                    let b = _mm_min_ps(_mm_add_ps(t0, _mm_mul_ps(_mm_add_ps(j, kf), step)), t1);
+                    let a = _mm_min_ps(a, b);
+                    let mid = _mm_mul_ps(half, _mm_add_ps(a, b));
+                    let len = _mm_sub_ps(b, a);
+                    let s = seg.as_mut_ptr().add(4 * h) as *mut f32;
+                    _mm_storeu_ps(s, _mm_unpacklo_ps(mid, len));
+                    _mm_storeu_ps(s.add(4), _mm_unpackhi_ps(mid, len));
+                    for k in 0..3 {
+                        let p = _mm_add_ps(_mm_set1_ps(q0[k]), _mm_mul_ps(mid, _mm_set1_ps(dq[k])));
+                        _mm_storeu_ps(q[k].as_mut_ptr().add(4 * h), p);
+                    }
+                }
+            }
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        for i in 0..8 {
+            let sg = self.get_f((k0 + i.min(m - 1)) as i32 as f32);
+            seg[i] = sg;
+            for k in 0..3 {
+                q[k][i] = q0[k] + sg.0 * dq[k];
+            }
+        }
+        (seg, q)
+    }
+
     /// A range of segments holding every one whose midpoint lies in `[ta, tb]`, and a segment
     /// or two more on each side: no search, and wide enough that rounding in the times never
     /// drops one. The integrators take every sample of a range; an extra one lies in a cell
@@ -127,6 +187,35 @@ mod tests {
                 assert!(l <= step * 1.0001);
             }
             assert!(s.get(s.count() - 1).1 > 0.0, "last segment is not empty");
+        }
+    }
+
+    #[test]
+    fn a_batch_is_placed_as_its_segments_one_by_one() {
+        let mut seed = 17u32;
+        let mut r = || crate::testutil::lcg(&mut seed);
+        for _ in 0..300 {
+            let (t0, step, j) = (r() * 900.0 - 100.0, 0.05 + r() * 2.0, 0.001 + r() * 0.999);
+            let t1 = t0 + r() * 300.0;
+            let s = Segments::new(t0, t1, step, j);
+            let q0 = [r() * 500.0 - 250.0, r() * 500.0 - 250.0, r() * 500.0 - 250.0];
+            let dq = [r() * 4.0 - 2.0, r() * 4.0 - 2.0, r() * 4.0 - 2.0];
+            let ray = super::super::IndexRay { q0, dq, t0, t1 };
+            for k0 in (0..s.count()).step_by(5) {
+                let m = (s.count() - k0).min(8);
+                let (seg, q) = s.place8(k0, m, q0, dq);
+                for i in 0..8 {
+                    let want = s.get(k0 + i.min(m - 1));
+                    assert_eq!(
+                        (seg[i].0.to_bits(), seg[i].1.to_bits()),
+                        (want.0.to_bits(), want.1.to_bits())
+                    );
+                    let p = ray.at(want.0);
+                    for k in 0..3 {
+                        assert_eq!(q[k][i].to_bits(), p[k].to_bits(), "lane {i} axis {k}");
+                    }
+                }
+            }
         }
     }
 

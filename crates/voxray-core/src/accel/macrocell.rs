@@ -130,7 +130,13 @@ impl MacroGrid {
     fn axis_cell(&self, q: f32, k: usize) -> usize {
         // clamped as a float first, so the conversion needs no checks; scaling by 1/8 is
         // exact, so this is floor(q) / MACROCELL
-        let x = (q * (1.0 / MACROCELL as f32)).max(0.0).min((self.cells[k] - 1) as f32);
+        // (plain comparisons, and the bound through i64: on the baseline x86-64 target NaN-aware
+        // `max`/`min` and unsigned conversions take several instructions each; a NaN gives 0
+        // either way)
+        let x = q * (1.0 / MACROCELL as f32);
+        let x = if x > 0.0 { x } else { 0.0 };
+        let hi = (self.cells[k] - 1) as i64 as f32;
+        let x = if x < hi { x } else { hi };
         // SAFETY: x is finite and in [0, cells[k] − 1], which fits an i64
         unsafe { x.to_int_unchecked::<i64>() as usize }
     }
@@ -189,7 +195,7 @@ impl MacroGrid {
         let stride = [1usize, cells[0], cells[0] * cells[1]];
         let delta = [0, 1, 2].map(|k| if up[k] { stride[k] } else { stride[k].wrapping_neg() });
         // the time the ray crosses plane `i · MACROCELL` of axis k
-        let plane = |k: usize, i: usize| ((i * MACROCELL) as f32 - q0[k]) * inv[k];
+        let plane = |k: usize, i: usize| ((i * MACROCELL) as i64 as f32 - q0[k]) * inv[k];
         // From the cell holding the ray at time t: the cell, its flat index, each axis's next
         // crossing and how many crossings are left along it before the grid's face (whose
         // cells reach to infinity). (A function rather than a closure, so that it can be
@@ -204,7 +210,7 @@ impl MacroGrid {
             t: f32,
         ) -> ([usize; 3], usize, [f32; 3], [usize; 3]) {
             let cells = g.cells;
-            let plane = |k: usize, i: usize| ((i * MACROCELL) as f32 - q0[k]) * inv[k];
+            let plane = |k: usize, i: usize| ((i * MACROCELL) as i64 as f32 - q0[k]) * inv[k];
             let mut c = [0usize; 3];
             let mut tn = [f32::INFINITY; 3];
             let mut left = [0usize; 3];

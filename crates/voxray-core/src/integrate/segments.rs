@@ -127,8 +127,12 @@ impl Segments {
         let f = |t: f32| (t - self.t0) / self.step - self.jitter + 0.5;
         let a = f(ta);
         let b = f(tb);
-        let ka = if a > 1.0 { (a as usize).saturating_sub(1).min(self.count) } else { 0 };
-        let kb = if b > -2.0 { ((b.min(self.count as f32) + 2.0) as usize).min(self.count) } else { 0 };
+        // (through i64: an unsigned conversion takes several instructions on the baseline
+        // x86-64 target; these values are positive and far below 2⁶³, so it is the same)
+        let n = self.count as i64 as f32;
+        let ka = if a > 1.0 { (a as i64 as usize).saturating_sub(1).min(self.count) } else { 0 };
+        let kb =
+            if b > -2.0 { ((if b < n { b } else { n } + 2.0) as i64 as usize).min(self.count) } else { 0 };
         (ka, kb.max(ka))
     }
 

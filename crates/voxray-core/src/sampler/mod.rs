@@ -160,7 +160,7 @@ impl<'a, T: Voxel> Sampler<'a, T> {
     /// `out[l] = self.sample([q[0][l], q[1][l], q[2][l]])`, bit for bit: eight positions laid
     /// out by axis (what a ray's batch of samples computes directly), with AVX2 gathers for
     /// trilinear where the CPU has them.
-    #[inline]
+    #[inline(always)]
     pub fn sample8(&self, q: &[[f32; 8]; 3], out: &mut [f32; 8]) {
         #[cfg(target_arch = "x86_64")]
         if self.simd {

@@ -127,7 +127,7 @@ unsafe fn load8(v: &[f32; 8]) -> __m256 {
 #[target_feature(enable = "avx2")]
 #[inline]
 unsafe fn axis(v: __m256, len: usize) -> (__m256i, __m256) {
-    let c = _mm256_min_ps(_mm256_max_ps(v, _mm256_setzero_ps()), _mm256_set1_ps((len - 1) as f32));
+    let c = _mm256_min_ps(_mm256_max_ps(v, _mm256_setzero_ps()), _mm256_set1_ps((len - 1) as i64 as f32));
     let i = _mm256_min_epi32(_mm256_cvttps_epi32(c), _mm256_set1_epi32(len as i32 - 2));
     (i, _mm256_sub_ps(c, _mm256_cvtepi32_ps(i)))
 }

@@ -258,8 +258,10 @@ impl MacroGrid {
             } else {
                 (2, tn[2])
             };
-            let texit = tnext.max(t);
-            match visit(t, texit.min(t1), idx) {
+            // (plain comparisons: nothing here is NaN, and on the baseline x86-64 target the
+            // NaN-aware `max`/`min` take four instructions each)
+            let texit = if tnext > t { tnext } else { t };
+            match visit(t, if texit < t1 { texit } else { t1 }, idx) {
                 Visit::Stop => return,
                 Visit::Leap(r) if r > 0 => {
                     // leave the cube of cells within r of this one (open where it meets the
@@ -273,7 +275,7 @@ impl MacroGrid {
                         } else {
                             f32::INFINITY
                         };
-                        out = out.min(tk);
+                        out = if tk < out { tk } else { out };
                     }
                     if out >= t1 {
                         return;

@@ -100,9 +100,11 @@ impl<'a, T: Voxel> Sampler<'a, T> {
             return (0, 0, 0.0);
         }
         // clamp first, then truncate: for t ≥ 0 truncation is floor (no libm call)
-        let c = t.clamp(0.0, (n - 1) as f32);
-        let i = (c as usize).min(n - 2);
-        let u = c - i as f32;
+        // (the conversions through i64: unsigned ones take several instructions on the baseline
+        // x86-64 target; c is ≥ 0 or NaN, which converts to 0 either way)
+        let c = t.clamp(0.0, (n - 1) as i64 as f32);
+        let i = (c as i64 as usize).min(n - 2);
+        let u = c - i as i64 as f32;
         (i * self.stride[axis], self.stride[axis], u)
     }
 

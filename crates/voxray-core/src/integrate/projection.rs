@@ -66,6 +66,14 @@ pub fn integrate_projection<T: Voxel, const COUNT: bool>(
                 if COUNT {
                     taken.set(taken.get() + m as u64);
                 }
+                #[cfg(target_arch = "x86_64")]
+                if kind != ProjectionKind::Average {
+                    // (lanes past m repeat lane m − 1, so they change no extreme)
+                    let (x, w) = extreme8(vs, seg, kind == ProjectionKind::Max);
+                    *weight += w;
+                    *best = if kind == ProjectionKind::Max { best.max(x) } else { best.min(x) };
+                    return true;
+                }
                 for i in 0..m {
                     let (v, len) = (vs[i], seg[i].1);
                     if len <= 0.0 || v.is_nan() {
@@ -106,6 +114,37 @@ pub fn integrate_projection<T: Voxel, const COUNT: bool>(
         return (None, taken.get());
     }
     (Some(if kind == ProjectionKind::Average { best / weight } else { best }), taken.get())
+}
+
+/// The maximum (`max`) or minimum of a batch's values over its lanes with a segment of
+/// positive length and a value that is not NaN (±∞ where there is none), and the sum of
+/// those lanes' lengths (0 where there is none): four lanes per SSE instruction, instead of
+/// a branch per lane.
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+fn extreme8(vs: &[f32; LANES], seg: &[(f32, f32); LANES], max: bool) -> (f32, f32) {
+    use std::arch::x86_64::*;
+    // SAFETY: SSE is part of the x86-64 baseline; every load lies inside its array (`seg` is
+    // sixteen f32: midpoint, length, …)
+    unsafe {
+        let (v, s) = (vs.as_ptr(), seg.as_ptr() as *const f32);
+        let none = _mm_set1_ps(if max { f32::NEG_INFINITY } else { f32::INFINITY });
+        let half = |i: usize| {
+            let len = _mm_shuffle_ps::<0xDD>(_mm_loadu_ps(s.add(2 * i)), _mm_loadu_ps(s.add(2 * i + 4)));
+            let x = _mm_loadu_ps(v.add(i));
+            let ok = _mm_and_ps(_mm_cmpgt_ps(len, _mm_setzero_ps()), _mm_cmpord_ps(x, x));
+            (_mm_or_ps(_mm_and_ps(ok, x), _mm_andnot_ps(ok, none)), _mm_and_ps(ok, len))
+        };
+        let ((x0, l0), (x1, l1)) = (half(0), half(4));
+        let pick = |a: __m128, b: __m128| if max { _mm_max_ps(a, b) } else { _mm_min_ps(a, b) };
+        let x = pick(x0, x1);
+        let x = pick(x, _mm_movehl_ps(x, x));
+        let x = pick(x, _mm_shuffle_ps::<0x55>(x, x));
+        let l = _mm_add_ps(l0, l1);
+        let l = _mm_add_ps(l, _mm_movehl_ps(l, l));
+        let l = _mm_add_ss(l, _mm_shuffle_ps::<0x55>(l, l));
+        (_mm_cvtss_f32(x), _mm_cvtss_f32(l))
+    }
 }
 
 /// Takes the samples of every macrocell along the ray that could still change its maximum
@@ -186,6 +225,33 @@ mod tests {
     use crate::volume::{Geometry, Volume};
 
     use crate::testutil::lcg;
+
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn a_batch_extreme_is_that_of_its_valid_lanes() {
+        let mut seed = 21u32;
+        let mut pick = |xs: &[f32]| xs[(lcg(&mut seed) * xs.len() as f32) as usize % xs.len()];
+        for round in 0..4000 {
+            let vs: [f32; LANES] =
+                std::array::from_fn(|_| pick(&[-3.5, 0.25, 7.0, 1e9, -1e9, f32::NAN, 2.0]));
+            let seg: [(f32, f32); LANES] =
+                std::array::from_fn(|i| (i as f32, pick(&[0.5, 0.0, 0.125, -0.0, 0.5])));
+            for max in [true, false] {
+                let ok = |i: usize| seg[i].1 > 0.0 && !vs[i].is_nan();
+                let mut want = if max { f32::NEG_INFINITY } else { f32::INFINITY };
+                let mut len = 0.0f32;
+                for i in (0..LANES).filter(|&i| ok(i)) {
+                    want = if max { want.max(vs[i]) } else { want.min(vs[i]) };
+                    len += seg[i].1;
+                }
+                let (x, l) = extreme8(&vs, &seg, max);
+                assert_eq!(x, want, "round {round} max {max}: {vs:?} {seg:?}");
+                // (the lengths' sum in another order: only whether it is positive matters)
+                assert_eq!(l > 0.0, len > 0.0);
+                assert!((l - len).abs() <= 1e-6 * len);
+            }
+        }
+    }
 
     #[test]
     fn a_guess_never_changes_the_extreme() {

@@ -121,7 +121,8 @@ fn shading_terms_of(p: &DvrParams<'_>, g: [f32; 3], view: [f32; 3]) -> (f32, f32
     if !(m > 0.0) {
         return (1.0, 0.0);
     }
-    let w = (m / p.grad_threshold).min(1.0);
+    let w = m / p.grad_threshold;
+    let w = if w < 1.0 { w } else { 1.0 };
     let (diff, spec) = shade_terms(&p.shading, [-g[0] / m, -g[1] / m, -g[2] / m], view, p.light);
     (1.0 + w * (diff - 1.0), w * spec)
 }
@@ -140,7 +141,10 @@ fn shading_terms8(p: &DvrParams<'_>, g: &[[f32; LANES]; 3], view: [f32; 3]) -> [
     }
     let (diff, spec) = shade_terms8(&p.shading, &n, view, p.light);
     std::array::from_fn(|i| {
-        let w = (m[i] / p.grad_threshold).min(1.0);
+        // (plain comparisons here and for the depth: the NaN-aware `min` takes four
+        // instructions on the baseline target; a NaN gives 1, as before, and is replaced below)
+        let w = m[i] / p.grad_threshold;
+        let w = if w < 1.0 { w } else { 1.0 };
         let t = (1.0 + w * (diff[i] - 1.0), w * spec[i]);
         if m[i] > 0.0 {
             t
@@ -323,7 +327,7 @@ pub fn integrate_dvr<T: Voxel, const COUNT: bool>(
                             let Some(x) = sample(seg[i], batched.then_some(vs[i])) else { continue };
                             x
                         };
-                        depth = depth.min(t);
+                        depth = if t < depth { t } else { depth };
                         if emission {
                             for (ci, x) in c.iter_mut().zip(light(qi, rgb, weight)) {
                                 *ci += x;
@@ -394,7 +398,7 @@ pub fn integrate_dvr<T: Voxel, const COUNT: bool>(
                     }
                     let Some((alpha, rgb, weight, t, q)) = sample(segs.get(k), None) else { continue };
                     let rgb = light(q, rgb, weight);
-                    depth = depth.min(t);
+                    depth = if t < depth { t } else { depth };
                     if emission {
                         for (ci, x) in c.iter_mut().zip(rgb) {
                             *ci += x;

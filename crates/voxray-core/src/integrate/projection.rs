@@ -32,6 +32,31 @@ pub fn integrate_projection<T: Voxel, const COUNT: bool>(
     grid: Option<&MacroGrid>,
     guess: Option<f32>,
 ) -> (Option<f32>, u64) {
+    // (one instance per kind, so that every test of the kind, and of whether a value beats
+    // the running extreme, is decided at compile time: as a run-time value it was about 6 %
+    // of a MIP frame's instructions)
+    match kind {
+        ProjectionKind::Max => project::<T, COUNT, 0>(s, ray, jitter, step, grid, guess),
+        ProjectionKind::Min => project::<T, COUNT, 1>(s, ray, jitter, step, grid, guess),
+        ProjectionKind::Average => project::<T, COUNT, 2>(s, ray, jitter, step, grid, guess),
+    }
+}
+
+/// [`integrate_projection`] of the kind `K` (0 Max, 1 Min, 2 Average).
+#[inline(always)]
+fn project<T: Voxel, const COUNT: bool, const K: u8>(
+    s: &Sampler<'_, T>,
+    ray: &IndexRay,
+    jitter: f32,
+    step: f32,
+    grid: Option<&MacroGrid>,
+    guess: Option<f32>,
+) -> (Option<f32>, u64) {
+    let kind = match K {
+        0 => ProjectionKind::Max,
+        1 => ProjectionKind::Min,
+        _ => ProjectionKind::Average,
+    };
     let taken = Cell::new(0u64);
     let segs = Segments::new(ray.t0, ray.t1, step, jitter);
     let mut best = match kind {

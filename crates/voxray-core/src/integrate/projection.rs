@@ -3,7 +3,7 @@
 use std::cell::Cell;
 
 use super::{for_each_batch, IndexRay, Segments, LANES};
-use crate::accel::{MacroGrid, Visit};
+use crate::accel::{EmptySpace, MacroGrid, Visit};
 use crate::sampler::Sampler;
 use crate::volume::Voxel;
 
@@ -204,6 +204,8 @@ fn take_extreme(
     let ladder = g.ladder(max);
     let mut next_k = 0usize;
     let mut pending: Option<(usize, usize)> = None;
+    // the last rung looked up, and (the bits of) the value it was looked up for
+    let mut cached: Option<(u32, Option<&EmptySpace>)> = None;
     g.walk_leaping(ray.q0, ray.dq, ray.t0, ray.t1, |ta, tb, cell| {
         let (lo, hi) = g.range(cell);
         let bound = if max { hi } else { lo };
@@ -217,7 +219,19 @@ fn take_extreme(
             if let Some((ka, kb)) = pending.take() {
                 take(ka, kb, best, weight);
             }
-            if let Some(space) = need.and_then(|n| ladder.at(n)) {
+            // (the rung for `need`, looked up again only when `need` changes: it changes
+            // only when the running extreme or the bar does, and most cells are passed
+            // with the same one)
+            let rung = match (need, cached) {
+                (Some(n), Some((b, r))) if n.to_bits() == b => r,
+                (Some(n), _) => {
+                    let r = ladder.at(n);
+                    cached = Some((n.to_bits(), r));
+                    r
+                }
+                (None, _) => None,
+            };
+            if let Some(space) = rung {
                 let d = space.dist()[cell] as usize;
                 if d >= 2 {
                     return Visit::Leap(d - 1);

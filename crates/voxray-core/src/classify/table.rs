@@ -24,13 +24,13 @@ pub struct OpticalTable {
     opaque: Vec<u32>,
     /// Open intervals of table position `x = (v − lo)·scale` outside which a full step's
     /// opacity is exactly 0 (a lerp between two entries of α = 0), where there are at most
-    /// [`SEEN`] of them (`None`: more; `step8` then always gathers).
+    /// [`SEEN`] of them (`None`: more; `step8` then always reads the table).
     seen: Option<Vec<(f32, f32)>>,
     /// Whether `step8` may use AVX2 (detected once, not per batch).
     avx2: bool,
 }
 
-/// Most intervals of visible values that [`OpticalTable::step8`] tests before its gathers.
+/// Most intervals of visible values that [`OpticalTable::step8`] tests before it reads the table.
 const SEEN: usize = 4;
 
 impl OpticalTable {
@@ -164,7 +164,7 @@ impl OpticalTable {
         let u = _mm256_sub_ps(x, _mm256_cvtepi32_ps(i));
         // Most batches see nothing: where no lane lies in an interval of values with
         // anything to see, both entries of every lane have α = 0, so every lerp gives +0
-        // (and a NaN lane 0 anyway): skip all the gathers.
+        // (and a NaN lane 0 anyway): skip all the table reads.
         if let Some(seen) = &self.seen {
             let mut any = _mm256_setzero_ps();
             for &(a, b) in seen {
@@ -278,7 +278,7 @@ mod tests {
         let t = OpticalTable::new(&c, 5.0, 5.0, 0.25).unwrap();
         assert_eq!(t.step8(&[5.0, 1.0, 9.0, 5.0, 5.0, 5.0, 5.0, 5.0])[1], [t.step(5.0)[1]; 8]);
         // tables with nothing to see, with as many visible intervals as `step8` tests before
-        // its gathers, and with more: bit for bit too
+        // its table reads, and with more: bit for bit too
         for spikes in [0usize, SEEN, SEEN + 3] {
             let mut o = vec![(0.0f32, 0.0f32)];
             for k in 0..spikes {

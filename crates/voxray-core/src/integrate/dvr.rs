@@ -425,13 +425,11 @@ fn lanes_to_composite(alpha: &[f32; LANES], seg: &[(f32, f32); LANES], full: f32
     {
         use std::arch::x86_64::*;
         // SAFETY: SSE is part of the x86-64 baseline; every load lies inside its array
-        // (`seg` is sixteen f32: midpoint, length, …)
         unsafe {
-            let (a, s) = (alpha.as_ptr(), seg.as_ptr() as *const f32);
+            let a = alpha.as_ptr();
             let f = _mm_set1_ps(full);
             let half = |i: usize| {
-                // the lengths of lanes i … i + 3: the odd floats of two registers
-                let len = _mm_shuffle_ps::<0xDD>(_mm_loadu_ps(s.add(2 * i)), _mm_loadu_ps(s.add(2 * i + 4)));
+                let len = super::lengths4(seg, i);
                 let k =
                     _mm_or_ps(_mm_cmpgt_ps(_mm_loadu_ps(a.add(i)), _mm_setzero_ps()), _mm_cmpneq_ps(len, f));
                 _mm_movemask_ps(k) as u32

@@ -36,6 +36,19 @@ impl IndexRay {
 /// Lanes in a batch of samples: one AVX2 register of f32.
 pub const LANES: usize = 8;
 
+/// The lengths of lanes `i … i + 3` of a batch's segments (`(midpoint, length)` pairs): the odd
+/// floats of two 16-byte loads.
+///
+/// # Safety
+/// `i` ≤ 4 (SSE itself is part of the x86-64 baseline).
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+pub(crate) unsafe fn lengths4(seg: &[(f32, f32); LANES], i: usize) -> std::arch::x86_64::__m128 {
+    use std::arch::x86_64::*;
+    let s = seg.as_ptr() as *const f32;
+    _mm_shuffle_ps::<0xDD>(_mm_loadu_ps(s.add(2 * i)), _mm_loadu_ps(s.add(2 * i + 4)))
+}
+
 /// Segments `ka..kb` of `ray`, [`LANES`] at a time: calls `f(m, seg, q, vs)` with each batch's
 /// `m` segments as `(midpoint, length)`, their midpoints' positions laid out by axis (what
 /// [`Sampler::sample8`](crate::sampler::Sampler::sample8) reads) and what `sample(q, vs)` made

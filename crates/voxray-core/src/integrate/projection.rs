@@ -149,13 +149,12 @@ fn project<T: Voxel, const COUNT: bool, const K: u8>(
 #[inline(always)]
 fn extreme8(vs: &[f32; LANES], seg: &[(f32, f32); LANES], max: bool) -> (f32, f32) {
     use std::arch::x86_64::*;
-    // SAFETY: SSE is part of the x86-64 baseline; every load lies inside its array (`seg` is
-    // sixteen f32: midpoint, length, …)
+    // SAFETY: SSE is part of the x86-64 baseline; every load lies inside its array
     unsafe {
-        let (v, s) = (vs.as_ptr(), seg.as_ptr() as *const f32);
+        let v = vs.as_ptr();
         let none = _mm_set1_ps(if max { f32::NEG_INFINITY } else { f32::INFINITY });
         let half = |i: usize| {
-            let len = _mm_shuffle_ps::<0xDD>(_mm_loadu_ps(s.add(2 * i)), _mm_loadu_ps(s.add(2 * i + 4)));
+            let len = super::lengths4(seg, i);
             let x = _mm_loadu_ps(v.add(i));
             let ok = _mm_and_ps(_mm_cmpgt_ps(len, _mm_setzero_ps()), _mm_cmpord_ps(x, x));
             (_mm_or_ps(_mm_and_ps(ok, x), _mm_andnot_ps(ok, none)), _mm_and_ps(ok, len))

@@ -33,8 +33,7 @@ pub fn integrate_projection<T: Voxel, const COUNT: bool>(
     guess: Option<f32>,
 ) -> (Option<f32>, u64) {
     // (one instance per kind, so that every test of the kind, and of whether a value beats
-    // the running extreme, is decided at compile time: as a run-time value it was about 6 %
-    // of a MIP frame's instructions)
+    // the running extreme, is decided at compile time: 1.3 % fewer instructions a MIP frame)
     match kind {
         ProjectionKind::Max => project::<T, COUNT, 0>(s, ray, jitter, step, grid, guess),
         ProjectionKind::Min => project::<T, COUNT, 1>(s, ray, jitter, step, grid, guess),

@@ -28,36 +28,47 @@ pub(super) fn supported<T: Voxel>() -> bool {
 #[inline]
 unsafe fn pair<T: Voxel>(data: &[T], idx: __m256i) -> (__m256, __m256) {
     let p = data.as_ptr() as *const i32;
-    match T::NAME {
-        "int16" => {
-            let v = _mm256_i32gather_epi32::<2>(p, idx);
-            let lo = _mm256_srai_epi32::<16>(_mm256_slli_epi32::<16>(v));
-            (_mm256_cvtepi32_ps(lo), _mm256_cvtepi32_ps(_mm256_srai_epi32::<16>(v)))
-        }
-        "uint16" => {
-            let v = _mm256_i32gather_epi32::<2>(p, idx);
-            let lo = _mm256_and_si256(v, _mm256_set1_epi32(0xffff));
-            (_mm256_cvtepi32_ps(lo), _mm256_cvtepi32_ps(_mm256_srli_epi32::<16>(v)))
-        }
-        "uint8" => {
-            let v = _mm256_i32gather_epi32::<1>(p, idx);
-            let m = _mm256_set1_epi32(0xff);
-            let lo = _mm256_and_si256(v, m);
-            let hi = _mm256_and_si256(_mm256_srli_epi32::<8>(v), m);
-            (_mm256_cvtepi32_ps(lo), _mm256_cvtepi32_ps(hi))
-        }
-        "int8" => {
-            let v = _mm256_i32gather_epi32::<1>(p, idx);
-            let lo = _mm256_srai_epi32::<24>(_mm256_slli_epi32::<24>(v));
-            let hi = _mm256_srai_epi32::<24>(_mm256_slli_epi32::<16>(v));
-            (_mm256_cvtepi32_ps(lo), _mm256_cvtepi32_ps(hi))
-        }
+    match std::mem::size_of::<T>() {
+        2 => widen::<T>(_mm256_i32gather_epi32::<2>(p, idx)),
+        1 => widen::<T>(_mm256_i32gather_epi32::<1>(p, idx)),
         _ => {
             // float32: two gathers per row
             let f = data.as_ptr() as *const f32;
             let lo = _mm256_i32gather_ps::<4>(f, idx);
             let hi = _mm256_i32gather_ps::<4>(f, _mm256_add_epi32(idx, _mm256_set1_epi32(1)));
             (lo, hi)
+        }
+    }
+}
+
+/// The voxel and its +x neighbour in each lane's 32-bit read `v` (the low two 16-bit or
+/// 8-bit values), widened to f32.
+///
+/// # Safety
+/// The CPU must have AVX2; `T` must be one of the 8- or 16-bit [`supported`] types.
+#[target_feature(enable = "avx2")]
+#[inline]
+unsafe fn widen<T: Voxel>(v: __m256i) -> (__m256, __m256) {
+    match T::NAME {
+        "int16" => {
+            let lo = _mm256_srai_epi32::<16>(_mm256_slli_epi32::<16>(v));
+            (_mm256_cvtepi32_ps(lo), _mm256_cvtepi32_ps(_mm256_srai_epi32::<16>(v)))
+        }
+        "uint16" => {
+            let lo = _mm256_and_si256(v, _mm256_set1_epi32(0xffff));
+            (_mm256_cvtepi32_ps(lo), _mm256_cvtepi32_ps(_mm256_srli_epi32::<16>(v)))
+        }
+        "uint8" => {
+            let m = _mm256_set1_epi32(0xff);
+            let lo = _mm256_and_si256(v, m);
+            let hi = _mm256_and_si256(_mm256_srli_epi32::<8>(v), m);
+            (_mm256_cvtepi32_ps(lo), _mm256_cvtepi32_ps(hi))
+        }
+        _ => {
+            // int8
+            let lo = _mm256_srai_epi32::<24>(_mm256_slli_epi32::<24>(v));
+            let hi = _mm256_srai_epi32::<24>(_mm256_slli_epi32::<16>(v));
+            (_mm256_cvtepi32_ps(lo), _mm256_cvtepi32_ps(hi))
         }
     }
 }
@@ -79,17 +90,7 @@ unsafe fn pair_at_end<T: Voxel>(data: &[T], idx: __m256i) -> (__m256, __m256) {
     // (a grid has at least 2 × 2 × 2 voxels, so four bytes)
     let at = _mm256_min_epi32(idx, _mm256_set1_epi32(data.len() as i32 - 4));
     let shift = _mm256_slli_epi32::<3>(_mm256_sub_epi32(idx, at));
-    let v = _mm256_srlv_epi32(_mm256_i32gather_epi32::<1>(data.as_ptr() as *const i32, at), shift);
-    let m = _mm256_set1_epi32(0xff);
-    if T::NAME == "int8" {
-        let lo = _mm256_srai_epi32::<24>(_mm256_slli_epi32::<24>(v));
-        let hi = _mm256_srai_epi32::<24>(_mm256_slli_epi32::<16>(v));
-        (_mm256_cvtepi32_ps(lo), _mm256_cvtepi32_ps(hi))
-    } else {
-        let lo = _mm256_and_si256(v, m);
-        let hi = _mm256_and_si256(_mm256_srli_epi32::<8>(v), m);
-        (_mm256_cvtepi32_ps(lo), _mm256_cvtepi32_ps(hi))
-    }
+    widen::<T>(_mm256_srlv_epi32(_mm256_i32gather_epi32::<1>(data.as_ptr() as *const i32, at), shift))
 }
 
 /// Eight lanes from memory the caller has just written, as two 16-byte halves.

@@ -2,7 +2,7 @@
 
 use std::cell::Cell;
 
-use super::{for_each_batch, IndexRay, Segments, LANES};
+use super::{Batcher, IndexRay, Segments, LANES};
 use crate::accel::{EmptySpace, MacroGrid};
 use crate::classify::OpticalTable;
 use crate::classify::{Classification, Classifier, Optical};
@@ -294,13 +294,13 @@ pub fn integrate_dvr<T: Voxel, const COUNT: bool>(
                 // (lanes past n: whatever they hold, unused)
                 shading_terms8(p, &g, view)
             };
-            let mut run = |ka: usize, kb: usize| -> bool {
-                let sample8 = |q: &[[f32; LANES]; 3], vs: &mut [f32; LANES]| {
-                    if tabulated.is_some() {
-                        s.sample8(q, vs);
-                    }
-                };
-                for_each_batch(&segs, ray, ka, kb, sample8, |m, seg, q, vs| {
+            let mut sample8 = |q: &[[f32; LANES]; 3], vs: &mut [f32; LANES]| {
+                if tabulated.is_some() {
+                    s.sample8(q, vs);
+                }
+            };
+            let mut composite =
+                |m: usize, seg: &[(f32, f32); LANES], q: &[[f32; LANES]; 3], vs: &[f32; LANES]| {
                     if COUNT {
                         taken.set(taken.get() + m as u64);
                     }
@@ -363,20 +363,22 @@ pub fn integrate_dvr<T: Voxel, const COUNT: bool>(
                         }
                     }
                     true
-                })
-            };
+                };
+            // (batches filled across the runs: see `Batcher`)
+            let mut batches = Batcher::new();
             match skip {
                 None => {
-                    run(0, segs.count());
+                    batches.push(&segs, ray, 0, segs.count(), &mut sample8, &mut composite);
                 }
                 Some((g, space, _)) if w0 < w1 => {
                     g.runs(ray.q0, ray.dq, w0, w1, space, |ta, tb| {
                         let (ka, kb) = range_of(ta, tb);
-                        run(ka, kb)
+                        batches.push(&segs, ray, ka, kb, &mut sample8, &mut composite)
                     });
                 }
                 Some(_) => {}
             }
+            batches.finish(&segs, ray, &mut sample8, &mut composite);
             if let Some(lit) = lit.as_mut().filter(|l| l.n > 0) {
                 lit.flush(&mut c, &shade8);
             }

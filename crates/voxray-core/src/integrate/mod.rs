@@ -101,3 +101,231 @@ pub(crate) fn for_each_batch(
         cur = next;
     }
 }
+
+/// A batch's segments, positions and sampled values, and how many of its lanes count.
+#[derive(Clone, Copy)]
+struct Slot {
+    m: usize,
+    seg: [(f32, f32); LANES],
+    q: [[f32; LANES]; 3],
+    vs: [f32; LANES],
+}
+
+/// [`for_each_batch`] over all the runs of one ray: the segments of run after run (given
+/// front to back by [`push`](Self::push)) fill batch after batch, so that a batch may hold
+/// the end of one run and the start of the next, and only the ray's last batch is partial.
+///
+/// A DVR ray crosses about two runs of visible macrocells on the bench's scenes, each about
+/// 14 samples long: one batch per run each was partial, and batches averaged 5.2 lanes of 8.
+/// Every batch costs the same (its positions, its gathers, its table lookups, its lane
+/// tests), so filling them takes the same samples in about a quarter fewer batches. The
+/// samples, their order and the compositing are those of run-by-run batching, so the image
+/// is the same to the bit; only a batch that early termination cuts short may now hold
+/// samples of a run the walk would otherwise not have reached (sampled, never composited).
+pub(crate) struct Batcher {
+    /// The indices gathered for the next batch (`n` of them).
+    ks: [i32; LANES],
+    n: usize,
+    /// Two batches: `slots[cur]`, where `ahead`, is the one sampled ahead, waiting for the
+    /// one in front of it to be handed over.
+    slots: [Slot; 2],
+    cur: usize,
+    ahead: bool,
+    /// `f` said stop.
+    stopped: bool,
+}
+
+impl Batcher {
+    pub(crate) fn new() -> Self {
+        let slot = Slot { m: 0, seg: [(0.0, 0.0); LANES], q: [[0.0; LANES]; 3], vs: [0.0; LANES] };
+        Batcher { ks: [0; LANES], n: 0, slots: [slot; 2], cur: 0, ahead: false, stopped: false }
+    }
+
+    /// Places and samples a batch (`ks` or, with `k0`, the contiguous `k0 .. k0 + 8`) and
+    /// hands the one sampled before it to `f`; false once `f` says stop.
+    #[inline(always)]
+    fn advance(
+        &mut self,
+        segs: &Segments,
+        ray: &IndexRay,
+        k0: Option<usize>,
+        m: usize,
+        sample: &mut impl FnMut(&[[f32; LANES]; 3], &mut [f32; LANES]),
+        f: &mut impl FnMut(usize, &[(f32, f32); LANES], &[[f32; LANES]; 3], &[f32; LANES]) -> bool,
+    ) -> bool {
+        let next = if self.ahead { 1 - self.cur } else { self.cur };
+        let slot = &mut self.slots[next];
+        slot.m = m;
+        (slot.seg, slot.q) = match k0 {
+            Some(k0) => segs.place8(k0, m, ray.q0, ray.dq),
+            None => segs.place_lanes(&self.ks, ray.q0, ray.dq),
+        };
+        sample(&slot.q, &mut slot.vs);
+        if self.ahead {
+            let cur = &self.slots[self.cur];
+            if !f(cur.m, &cur.seg, &cur.q, &cur.vs) {
+                self.stopped = true;
+                return false;
+            }
+        }
+        (self.cur, self.ahead) = (next, true);
+        true
+    }
+
+    /// Adds segments `ka..kb` (after every segment pushed before), handing `f` each batch
+    /// that fills; false once `f` says stop.
+    #[inline(always)]
+    pub(crate) fn push(
+        &mut self,
+        segs: &Segments,
+        ray: &IndexRay,
+        mut ka: usize,
+        kb: usize,
+        sample: &mut impl FnMut(&[[f32; LANES]; 3], &mut [f32; LANES]),
+        f: &mut impl FnMut(usize, &[(f32, f32); LANES], &[[f32; LANES]; 3], &[f32; LANES]) -> bool,
+    ) -> bool {
+        if self.stopped {
+            return false;
+        }
+        // the batch begun by the runs before
+        if self.n > 0 && ka < kb {
+            let take = (kb - ka).min(LANES - self.n);
+            for i in 0..take {
+                self.ks[self.n + i] = (ka + i) as i32;
+            }
+            self.n += take;
+            ka += take;
+            if self.n == LANES {
+                self.n = 0;
+                if !self.advance(segs, ray, None, LANES, sample, f) {
+                    return false;
+                }
+            }
+        }
+        // whole batches of this run
+        while kb - ka >= LANES {
+            if !self.advance(segs, ray, Some(ka), LANES, sample, f) {
+                return false;
+            }
+            ka += LANES;
+        }
+        // the rest begins the next batch
+        for i in 0..kb - ka {
+            self.ks[self.n + i] = (ka + i) as i32;
+        }
+        self.n += kb - ka;
+        true
+    }
+
+    /// The ray's last (partial) batch, and the one sampled ahead: hands them to `f` unless
+    /// it said stop before. The batcher takes nothing after this.
+    #[inline(always)]
+    pub(crate) fn finish(
+        &mut self,
+        segs: &Segments,
+        ray: &IndexRay,
+        sample: &mut impl FnMut(&[[f32; LANES]; 3], &mut [f32; LANES]),
+        f: &mut impl FnMut(usize, &[(f32, f32); LANES], &[[f32; LANES]; 3], &[f32; LANES]) -> bool,
+    ) {
+        if self.stopped {
+            return;
+        }
+        if self.n > 0 {
+            // (lanes past n repeat lane n − 1, as in `place8`)
+            let (n, last) = (self.n, self.ks[self.n - 1]);
+            self.ks[n..].fill(last);
+            self.n = 0;
+            if !self.advance(segs, ray, None, n, sample, f) {
+                return;
+            }
+        }
+        if self.ahead {
+            let cur = &self.slots[self.cur];
+            f(cur.m, &cur.seg, &cur.q, &cur.vs);
+        }
+        // (the ray is done: nothing more is taken)
+        (self.ahead, self.stopped) = (false, true);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::testutil::lcg;
+
+    /// Runs pushed into a `Batcher` reach `f` as the runs' segments in order, each once, with
+    /// the positions `place8` gives them, in batches that are full but for the last; and
+    /// nothing reaches `f` after it says stop.
+    #[test]
+    fn batches_across_runs_hand_over_each_runs_segments_once_in_order() {
+        let mut seed = 5u32;
+        let mut r = || lcg(&mut seed);
+        for case in 0..400 {
+            let (t0, step, j) = (r() * 50.0, 0.1 + r(), 0.01 + r() * 0.99);
+            let ray = IndexRay {
+                q0: [r() * 9.0, r() * 9.0, r() * 9.0],
+                dq: [r() - 0.5, r() - 0.5, 0.3],
+                t0,
+                t1: t0 + r() * 80.0,
+            };
+            let segs = Segments::new(ray.t0, ray.t1, step, j);
+            // runs: increasing, disjoint, some empty, some shorter than a batch
+            let mut runs = Vec::new();
+            let mut k = 0;
+            while k < segs.count() {
+                let gap = (r() * 12.0) as usize;
+                let len = [(r() * 3.0) as usize, (r() * 30.0) as usize][usize::from(r() < 0.5)];
+                let ka = (k + gap).min(segs.count());
+                let kb = (ka + len).min(segs.count());
+                runs.push((ka, kb));
+                k = kb + usize::from(len == 0);
+            }
+            let want: Vec<usize> = runs.iter().flat_map(|&(a, b)| a..b).collect();
+            // stop somewhere, or never
+            let stop_after = if case % 3 == 0 { usize::MAX } else { (r() * want.len() as f32) as usize };
+            let (mut got, mut sampled, mut batches) = (Vec::<usize>::new(), 0usize, Vec::<usize>::new());
+            let mut sample = |q: &[[f32; LANES]; 3], vs: &mut [f32; LANES]| {
+                sampled += 1;
+                *vs = q[0];
+            };
+            let mut f = |m: usize, seg: &[(f32, f32); LANES], q: &[[f32; LANES]; 3], vs: &[f32; LANES]| {
+                assert!((1..=LANES).contains(&m));
+                batches.push(m);
+                for i in 0..LANES {
+                    // (lanes past m repeat lane m − 1)
+                    let k = want[got.len() + i.min(m - 1)];
+                    let s = segs.get(k);
+                    assert_eq!((seg[i].0.to_bits(), seg[i].1.to_bits()), (s.0.to_bits(), s.1.to_bits()));
+                    let p = ray.at(s.0);
+                    assert_eq!([q[0][i], q[1][i], q[2][i]].map(f32::to_bits), p.map(f32::to_bits));
+                    assert_eq!(vs[i].to_bits(), p[0].to_bits(), "the batch's own samples");
+                }
+                got.extend(&want[got.len()..got.len() + m]);
+                got.len() <= stop_after
+            };
+            let mut b = Batcher::new();
+            let mut going = true;
+            for &(ka, kb) in &runs {
+                going = b.push(&segs, &ray, ka, kb, &mut sample, &mut f);
+                if !going {
+                    break;
+                }
+            }
+            b.finish(&segs, &ray, &mut sample, &mut f);
+            // (once stopped, a batcher takes nothing more)
+            let after = b.push(&segs, &ray, segs.count(), segs.count(), &mut sample, &mut f);
+            if stop_after >= want.len() {
+                assert!(going);
+                assert_eq!(got, want, "case {case}: every segment, once, in order");
+            } else {
+                // (the batch that went past `stop_after` was the last one handed over)
+                assert!(got.len() > stop_after && got.len() <= stop_after + LANES, "case {case}");
+                assert!(!after);
+            }
+            let last = batches.pop();
+            assert!(batches.iter().all(|&m| m == LANES), "case {case}: only the last batch is partial");
+            assert_eq!(last.is_some(), !want.is_empty());
+            assert!(sampled <= batches.len() + 3, "case {case}: at most one batch sampled ahead");
+        }
+    }
+}

@@ -48,19 +48,25 @@ impl Segments {
         // baseline x86-64 target those take four instructions each for NaN's sake)
         let larger = |x: f32, y: f32| if x > y { x } else { y };
         let smaller = |x: f32, y: f32| if x < y { x } else { y };
-        let a = larger(self.t0 + (self.jitter + kf - 1.0) * self.step, self.t0);
-        let b = smaller(self.t0 + (self.jitter + kf) * self.step, self.t1);
+        let (a0, b0) =
+            (self.t0 + (self.jitter + kf - 1.0) * self.step, self.t0 + (self.jitter + kf) * self.step);
+        let a = larger(a0, self.t0);
+        let b = smaller(b0, self.t1);
         let a = smaller(a, b);
-        (0.5 * (a + b), b - a)
+        // a segment that neither end of the span cuts is one step long, exactly: `b − a`
+        // rounds away from the step by an ulp or so for most steps (all but a few like 1 and
+        // ½ at the times of a ray), and only a segment of exactly one step is looked up in
+        // the table of full steps; the others take a logarithm and an exponential (a 0.45 mm
+        // step took twice the time per sample of a 0.5 mm one)
+        let len = if a0 >= self.t0 && b0 <= self.t1 { self.step } else { b - a };
+        (0.5 * (a + b), len)
     }
 }
 
 impl Segments {
     /// Segments `k0 + min(i, m − 1)` for `i` in 0..8 (`m` ≥ 1), as [`get`](Self::get) gives
     /// them, bit for bit, with their rays' positions `q0 + t · dq` by axis: what a batch of
-    /// samples needs. Four lanes per SSE instruction on x86-64 (the same operations: `max`
-    /// and `min` there are the comparisons `get_f` makes, and no fused multiply-adds); the
-    /// compiler's code for the lane-by-lane loop took about 135 instructions a batch.
+    /// samples needs.
     #[inline(always)]
     pub fn place8(
         &self,
@@ -69,48 +75,96 @@ impl Segments {
         q0: [f32; 3],
         dq: [f32; 3],
     ) -> ([(f32, f32); 8], [[f32; 8]; 3]) {
-        let mut seg = [(0.0f32, 0.0f32); 8];
-        let mut q = [[0.0f32; 8]; 3];
         #[cfg(target_arch = "x86_64")]
         {
             use std::arch::x86_64::*;
-            // SAFETY: SSE2 is part of the x86-64 baseline; every store lies inside its array
+            // SAFETY: SSE2 is part of the x86-64 baseline
             unsafe {
                 let last = _mm_set1_epi32((m - 1) as i32);
                 let base = _mm_set1_epi32(k0 as i32);
-                let (t0, t1) = (_mm_set1_ps(self.t0), _mm_set1_ps(self.t1));
-                let (step, j) = (_mm_set1_ps(self.step), _mm_set1_ps(self.jitter));
-                let (one, half) = (_mm_set1_ps(1.0), _mm_set1_ps(0.5));
-                for h in 0..2 {
+                let k = |h: i32| {
                     // lane min(i, m − 1) (SSE2 has no integer min: a compare and a select)
-                    let lane =
-                        _mm_setr_epi32(4 * h as i32, 4 * h as i32 + 1, 4 * h as i32 + 2, 4 * h as i32 + 3);
+                    let lane = _mm_setr_epi32(4 * h, 4 * h + 1, 4 * h + 2, 4 * h + 3);
                     let over = _mm_cmpgt_epi32(lane, last);
-                    let i = _mm_or_si128(_mm_andnot_si128(over, lane), _mm_and_si128(over, last));
-                    let kf = _mm_cvtepi32_ps(_mm_add_epi32(base, i));
-                    // exactly `get_f`: larger(x, y) is maxps(x, y), smaller(x, y) minps(x, y)
-                    let a =
-                        _mm_max_ps(_mm_add_ps(t0, _mm_mul_ps(_mm_sub_ps(_mm_add_ps(j, kf), one), step)), t0);
-                    let b = _mm_min_ps(_mm_add_ps(t0, _mm_mul_ps(_mm_add_ps(j, kf), step)), t1);
-                    let a = _mm_min_ps(a, b);
-                    let mid = _mm_mul_ps(half, _mm_add_ps(a, b));
-                    let len = _mm_sub_ps(b, a);
-                    let s = seg.as_mut_ptr().add(4 * h) as *mut f32;
-                    _mm_storeu_ps(s, _mm_unpacklo_ps(mid, len));
-                    _mm_storeu_ps(s.add(4), _mm_unpackhi_ps(mid, len));
-                    for k in 0..3 {
-                        let p = _mm_add_ps(_mm_set1_ps(q0[k]), _mm_mul_ps(mid, _mm_set1_ps(dq[k])));
-                        _mm_storeu_ps(q[k].as_mut_ptr().add(4 * h), p);
-                    }
-                }
+                    _mm_add_epi32(base, _mm_or_si128(_mm_andnot_si128(over, lane), _mm_and_si128(over, last)))
+                };
+                self.place_sse([k(0), k(1)], q0, dq)
             }
         }
         #[cfg(not(target_arch = "x86_64"))]
-        for i in 0..8 {
-            let sg = self.get_f((k0 + i.min(m - 1)) as i32 as f32);
-            seg[i] = sg;
+        {
+            let ks: [i32; 8] = std::array::from_fn(|i| (k0 + i.min(m - 1)) as i32);
+            self.place_lanes(&ks, q0, dq)
+        }
+    }
+
+    /// Segments `ks[i]` for `i` in 0..8, as [`place8`](Self::place8) gives them: a batch
+    /// whose lanes come from more than one run of a ray.
+    #[inline(always)]
+    pub fn place_lanes(&self, ks: &[i32; 8], q0: [f32; 3], dq: [f32; 3]) -> ([(f32, f32); 8], [[f32; 8]; 3]) {
+        #[cfg(target_arch = "x86_64")]
+        {
+            use std::arch::x86_64::*;
+            // SAFETY: SSE2 is part of the x86-64 baseline; both loads lie inside `ks`
+            unsafe {
+                let p = ks.as_ptr() as *const __m128i;
+                self.place_sse([_mm_loadu_si128(p), _mm_loadu_si128(p.add(1))], q0, dq)
+            }
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        {
+            let mut seg = [(0.0f32, 0.0f32); 8];
+            let mut q = [[0.0f32; 8]; 3];
+            for i in 0..8 {
+                let sg = self.get_f(ks[i] as f32);
+                seg[i] = sg;
+                for k in 0..3 {
+                    q[k][i] = q0[k] + sg.0 * dq[k];
+                }
+            }
+            (seg, q)
+        }
+    }
+
+    /// The segments whose indices are the two halves' lanes, and their positions. Four lanes
+    /// per SSE instruction (the same operations as `get_f`: `max` and `min` there are the
+    /// comparisons it makes, and no fused multiply-adds); the compiler's code for the
+    /// lane-by-lane loop took about 135 instructions a batch.
+    ///
+    /// # Safety
+    /// None beyond SSE2, which is part of the x86-64 baseline.
+    #[cfg(target_arch = "x86_64")]
+    #[inline(always)]
+    unsafe fn place_sse(
+        &self,
+        ks: [std::arch::x86_64::__m128i; 2],
+        q0: [f32; 3],
+        dq: [f32; 3],
+    ) -> ([(f32, f32); 8], [[f32; 8]; 3]) {
+        use std::arch::x86_64::*;
+        let mut seg = [(0.0f32, 0.0f32); 8];
+        let mut q = [[0.0f32; 8]; 3];
+        let (t0, t1) = (_mm_set1_ps(self.t0), _mm_set1_ps(self.t1));
+        let (step, j) = (_mm_set1_ps(self.step), _mm_set1_ps(self.jitter));
+        let (one, half) = (_mm_set1_ps(1.0), _mm_set1_ps(0.5));
+        for (h, &k) in ks.iter().enumerate() {
+            let kf = _mm_cvtepi32_ps(k);
+            // exactly `get_f`: larger(x, y) is maxps(x, y), smaller(x, y) minps(x, y)
+            let a0 = _mm_add_ps(t0, _mm_mul_ps(_mm_sub_ps(_mm_add_ps(j, kf), one), step));
+            let b0 = _mm_add_ps(t0, _mm_mul_ps(_mm_add_ps(j, kf), step));
+            let a = _mm_max_ps(a0, t0);
+            let b = _mm_min_ps(b0, t1);
+            let a = _mm_min_ps(a, b);
+            let mid = _mm_mul_ps(half, _mm_add_ps(a, b));
+            // (one step where neither end of the span cuts the segment)
+            let whole = _mm_and_ps(_mm_cmpge_ps(a0, t0), _mm_cmple_ps(b0, t1));
+            let len = _mm_or_ps(_mm_and_ps(whole, step), _mm_andnot_ps(whole, _mm_sub_ps(b, a)));
+            let s = seg.as_mut_ptr().add(4 * h) as *mut f32;
+            _mm_storeu_ps(s, _mm_unpacklo_ps(mid, len));
+            _mm_storeu_ps(s.add(4), _mm_unpackhi_ps(mid, len));
             for k in 0..3 {
-                q[k][i] = q0[k] + sg.0 * dq[k];
+                let p = _mm_add_ps(_mm_set1_ps(q0[k]), _mm_mul_ps(mid, _mm_set1_ps(dq[k])));
+                _mm_storeu_ps(q[k].as_mut_ptr().add(4 * h), p);
             }
         }
         (seg, q)
@@ -194,12 +248,42 @@ mod tests {
         }
     }
 
+    /// Every segment that neither end of the span cuts is one step long to the bit, whatever
+    /// the step (so that DVR looks it up in the table of full steps; see `get_f`), and the
+    /// lengths still add up to the span.
+    #[test]
+    fn uncut_segments_are_exactly_one_step_long() {
+        let mut seed = 3u32;
+        let mut r = || crate::testutil::lcg(&mut seed);
+        let mut inexact = 0;
+        for _ in 0..300 {
+            let (t0, step, j) = (r() * 900.0 - 100.0, 0.05 + r() * 2.0, 0.001 + r() * 0.999);
+            let t1 = t0 + 1.0 + r() * 300.0;
+            let s = Segments::new(t0, t1, step, j);
+            let mut total = 0.0f64;
+            for k in 0..s.count() {
+                let (m, len) = s.get(k);
+                total += len as f64;
+                let (a, b) = (m - len / 2.0, m + len / 2.0);
+                if k > 0 && k + 1 < s.count() {
+                    assert_eq!(len.to_bits(), step.to_bits(), "segment {k} of {t0}..{t1} by {step}");
+                    // (b − a, as rounded, is what the length was before)
+                    inexact += usize::from(b - a != step);
+                }
+            }
+            assert!((total - (t1 - t0) as f64).abs() < 1e-3 * (t1 - t0) as f64);
+        }
+        assert!(inexact > 1000, "the rounded lengths would have differed from the step: {inexact}");
+    }
+
     #[test]
     fn a_batch_is_placed_as_its_segments_one_by_one() {
         let mut seed = 17u32;
         let mut r = || crate::testutil::lcg(&mut seed);
         for _ in 0..300 {
-            let (t0, step, j) = (r() * 900.0 - 100.0, 0.05 + r() * 2.0, 0.001 + r() * 0.999);
+            // (a fifth without jitter: the first segment starts at t0 and is whole)
+            let (t0, step) = (r() * 900.0 - 100.0, 0.05 + r() * 2.0);
+            let j = if r() < 0.2 { 1.0 } else { 0.001 + r() * 0.999 };
             let t1 = t0 + r() * 300.0;
             let s = Segments::new(t0, t1, step, j);
             let q0 = [r() * 500.0 - 250.0, r() * 500.0 - 250.0, r() * 500.0 - 250.0];

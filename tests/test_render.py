@@ -406,6 +406,8 @@ def test_bench_cli_reports_times_samples_and_memory(tmp_path, capsys):
     assert "of pixels cast" in text
     mem = r["memory"][0]
     assert mem["volume_bytes_per_voxel"] == 1 and 1.0 < mem["total_over_raw"] < 1.25
+    # (the DVR's transfer-function table, kept for the next frame, is reported on its own)
+    assert mem["tf_table_bytes"] == 4096 * 32 + 4097 * 4
     assert main(["bench", "--against", "paraview"]) == 2
 
 

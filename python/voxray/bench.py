@@ -205,6 +205,7 @@ def run(args) -> dict:
             print(line, flush=True)
             results["rows"].append(row)
         acc, grad = vol.accel_nbytes
+        table = vol.table_nbytes
         nvox = int(np.prod(vol.dims))
         mem = dict(
             scene=scene["name"],
@@ -212,12 +213,14 @@ def run(args) -> dict:
             accel_bytes_per_voxel=acc / nvox,
             gradient_cache_bytes_per_voxel=6.0,
             total_over_raw=(vol.nbytes + acc) / vol.nbytes,
+            tf_table_bytes=table,
         )
         results["memory"].append(mem)
         print(
             f"  memory: volume {mem['volume_bytes_per_voxel']} B/voxel (native), macrocell grids "
             "and leap ladders "
             f"{mem['accel_bytes_per_voxel']:.4f} B/voxel → {mem['total_over_raw']:.4f}× raw; "
+            f"transfer-function table {table / 1024:.0f} KiB (fixed); "
             "optional gradient cache 6 B/voxel (not built by these scenes)"
         )
     if args.mesh:

@@ -115,6 +115,12 @@ class Volume:
         """Bytes the renders' structures hold now: ``(acceleration, gradient caches)``."""
         return (0, 0) if self._prepared is None else self._prepared.nbytes()
 
+    @property
+    def table_nbytes(self) -> int:
+        """Bytes of the transfer-function table the last DVR kept (a fixed 144 KiB, whatever
+        the volume; not in ``accel_nbytes``)."""
+        return 0 if self._prepared is None else self._prepared.table_nbytes()
+
     # --- the data -------------------------------------------------------------------------
     @property
     def array(self) -> np.ndarray:

@@ -56,6 +56,8 @@ fn run<T: voxray_core::volume::Voxel>(vol: &Volume<'_, T>, a: &[String], hu: imp
     let step = a.get(7).map_or(0.5, |s| s.parse().unwrap());
     let px: usize = std::env::var("FRAME_PX").ok().map_or(512, |s| s.parse().unwrap());
     let mut st = RenderSettings { width: px, height: px, step: Some(step), ..Default::default() };
+    // (FRAME_COUNT=1: count the samples taken and the rays cast, printed after the time)
+    st.count_samples = std::env::var("FRAME_COUNT").is_ok_and(|v| v == "1");
     match a[5].as_str() {
         "dvr" | "dvr-empty" => {}
         "dvr-shaded" => st.shading = Shading::phong(),
@@ -76,6 +78,10 @@ fn run<T: voxray_core::volume::Voxel>(vol: &Volume<'_, T>, a: &[String], hu: imp
         let t = Instant::now();
         let img = render_prepared(vol, &cam, Some(&cls), &st, None, &prepared).unwrap();
         let mean: f32 = img.rgba.iter().sum::<f32>() / img.rgba.len() as f32;
-        println!("{:.1} ms (mean {mean:.5})", t.elapsed().as_secs_f64() * 1e3);
+        let counts = match (img.samples, img.rays) {
+            (Some(s), Some(r)) => format!(" samples {s} rays {r}"),
+            _ => String::new(),
+        };
+        println!("{:.1} ms (mean {mean:.5}){counts}", t.elapsed().as_secs_f64() * 1e3);
     }
 }

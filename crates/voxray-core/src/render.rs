@@ -5,7 +5,7 @@
 
 use rayon::prelude::*;
 
-use crate::accel::{EmptySpace, Footprint, Prepared};
+use crate::accel::{Classified, ClassifiedKey, EmptySpace, Footprint, Prepared};
 use crate::camera::{Camera, CameraFrame, Ray};
 use crate::classify::{Classification, Classifier, OpticalTable};
 use crate::error::{invalid, Error, Result};
@@ -424,41 +424,51 @@ pub fn render_prepared<T: Voxel>(
     let filter = if st.mode == Mode::Iso { Filter::Trilinear } else { st.filter };
     let grid = use_grid.then(|| prepared.grid(volume, filter));
     let grid = grid.as_deref();
-    // 1D transfer functions, tabulated over every value a sample can take
-    let table = match (classifier, st.mode, st.classification) {
-        (Some(c), Mode::Dvr, Classification::Post) if !c.needs_gradient() => {
+    // DVR's classification, kept across frames that share the transfer function and step
+    // (see `Classified`): 1D transfer functions tabulated over every value a sample can
+    // take, one flag per macrocell (nothing in it can be seen) and the leap distances
+    let classified = match (classifier, st.mode) {
+        (Some(c), Mode::Dvr) => {
+            let tabulated = st.classification == Classification::Post && !c.needs_gradient();
             // (from the volume, not the grid: with skipping on or off, the same table)
-            prepared_sample_range(prepared, volume, filter)
-                .and_then(|(lo, hi)| OpticalTable::new(c, lo, hi, step))
+            let range = if tabulated { prepared_sample_range(prepared, volume, filter) } else { None };
+            let key = ClassifiedKey {
+                classifier: c.clone(),
+                step,
+                filter: grid.is_some().then_some(filter),
+                range,
+            };
+            Some(prepared.classified(volume, key, || {
+                let table = range.and_then(|(lo, hi)| OpticalTable::new(c, lo, hi, step));
+                let flags = grid.map(|g| match &table {
+                    Some(t) => g.classify_with(|a, b| t.is_transparent(a, b)),
+                    None => g.classify(c),
+                });
+                let empty = grid.zip(flags.as_ref()).map(|(g, f)| EmptySpace::new(g.cells(), f));
+                Classified { table, flags, empty }
+            }))
         }
         _ => None,
     };
-    let params = DvrParams { table: table.as_ref(), ..params };
+    let params = DvrParams { table: classified.as_ref().and_then(|c| c.table.as_ref()), ..params };
     // one flag per macrocell: nothing in it can be seen (with this transfer function; or
     // for iso-surfaces, no iso-value lies in its range, so no surface crosses it: the cells
     // the iso walk skips)
-    let flags = match (grid, classifier, st.mode) {
-        (Some(g), Some(c), Mode::Dvr) => Some(match &table {
-            Some(t) => g.classify_with(|a, b| t.is_transparent(a, b)),
-            None => g.classify(c),
-        }),
-        (Some(g), _, Mode::Iso) => {
+    let iso_flags = match (grid, st.mode) {
+        (Some(g), Mode::Iso) => {
             let span = iso_span(&st.surfaces);
             Some(g.classify_with(|a, b| misses_span(a, b, span)))
         }
         _ => None,
     };
-    let empty = match st.mode {
-        Mode::Dvr => grid.zip(flags.as_ref()).map(|(g, f)| EmptySpace::new(g.cells(), f)),
-        _ => None,
-    };
-    let skip = grid.zip(empty.as_ref());
+    let flags = classified.as_ref().and_then(|c| c.flags.as_ref()).or(iso_flags.as_ref());
+    let empty = classified.as_ref().and_then(|c| c.empty.as_ref());
+    let skip = grid.zip(empty);
     // rays are made in the volume's frame; the world ray only where something needs it
     let local_frame = frame.transformed(|p| geom.world_to_local(p), |d| geom.world_dir_to_local(d));
     // the pixels whose rays can meet a visible cell: the others see the background only
-    let footprint = grid
-        .zip(flags.as_ref())
-        .and_then(|(g, f)| Footprint::new(&local_frame, geom.spacing, g.cells(), f, w, h));
+    let footprint =
+        grid.zip(flags).and_then(|(g, f)| Footprint::new(&local_frame, geom.spacing, g.cells(), f, w, h));
     let iso = IsoParams {
         surfaces: &st.surfaces,
         shading: st.shading,
@@ -623,18 +633,23 @@ pub fn render_prepared<T: Voxel>(
         })
         .collect::<Result<_>>()?;
 
+    // (put together a band of tile rows per task: a 512² image's 5 MB written by one thread,
+    // page faults included, took 2.5-3 ms of a 75 ms frame on the 2-core VM)
     let mut rgba = vec![0.0f32; w * h * 4];
     let mut depth = vec![f32::INFINITY; w * h];
-    for (ti, tile) in tiles.iter().enumerate() {
-        let (tx, ty) = (ti % tiles_x, ti / tiles_x);
-        let (x0, y0) = (tx * TILE, ty * TILE);
-        let tw = (x0 + TILE).min(w) - x0;
-        for (k, (px, d)) in tile.iter().enumerate() {
-            let (x, y) = (x0 + k % tw, y0 + k / tw);
-            rgba[(y * w + x) * 4..(y * w + x) * 4 + 4].copy_from_slice(px);
-            depth[y * w + x] = *d;
-        }
-    }
+    rgba.par_chunks_mut(w * TILE * 4).zip(depth.par_chunks_mut(w * TILE)).enumerate().for_each(
+        |(ty, (rgba, depth))| {
+            for tx in 0..tiles_x {
+                let x0 = tx * TILE;
+                let tw = (x0 + TILE).min(w) - x0;
+                for (k, (px, d)) in tiles[ty * tiles_x + tx].iter().enumerate() {
+                    let (x, y) = (x0 + k % tw, k / tw);
+                    rgba[(y * w + x) * 4..(y * w + x) * 4 + 4].copy_from_slice(px);
+                    depth[y * w + x] = *d;
+                }
+            }
+        },
+    );
     let counted = count && matches!(st.mode, Mode::Dvr | Mode::Projection(_));
     let samples = counted.then(|| samples.into_inner());
     let rays = count.then(|| rays.into_inner());

@@ -158,6 +158,10 @@ impl Prepared {
     fn nbytes(&self) -> (usize, usize) {
         self.inner.nbytes()
     }
+    /// Bytes of the kept transfer-function table (fixed, not per voxel; not in `nbytes`).
+    fn table_nbytes(&self) -> usize {
+        self.inner.table_nbytes()
+    }
 }
 
 /// Progress of a render, polled from Python while the render runs without the GIL.

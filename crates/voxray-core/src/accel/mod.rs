@@ -23,4 +23,4 @@ mod prepared;
 pub use footprint::{Footprint, BLOCK as FOOTPRINT_BLOCK};
 pub use leap::{EmptySpace, Ladder};
 pub use macrocell::{MacroGrid, Visit, MACROCELL};
-pub use prepared::Prepared;
+pub use prepared::{Classified, ClassifiedKey, Prepared};

@@ -14,7 +14,8 @@
 
 use std::sync::{Arc, Mutex, OnceLock};
 
-use super::MacroGrid;
+use super::{EmptySpace, MacroGrid};
+use crate::classify::{Classifier, OpticalTable};
 use crate::gradient::{GradientCache, GradientScheme};
 use crate::sampler::Filter;
 use crate::volume::{Volume, Voxel};
@@ -27,6 +28,43 @@ struct Built {
     grids: [OnceLock<Arc<MacroGrid>>; 3],
     range: OnceLock<(Option<(f64, f64)>, usize)>,
     gradients: Mutex<Vec<(GradientScheme, Arc<GradientCache>)>>,
+    /// The last DVR classification, while frames keep asking for the same one.
+    classified: Mutex<Option<(ClassifiedKey, Arc<Classified>)>>,
+}
+
+/// What a DVR classification was made from: the transfer functions, the step (its opacities
+/// are corrected for it), the grid's stencil (`None`: no grid, no skipping) and the sample
+/// range the table spans.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ClassifiedKey {
+    pub classifier: Classifier,
+    pub step: f32,
+    pub filter: Option<Filter>,
+    pub range: Option<(f32, f32)>,
+}
+
+/// A transfer function applied to one volume for one step: the tabulated optics, one
+/// "nothing to see" flag per macrocell and the leap distances made from them.
+///
+/// An orbit or a zoom renders frame after frame with the same transfer function; making
+/// these anew each time cost 1-3 ms of a 70 ms frame on the 2-core VM (4096 evaluations of
+/// the transfer functions, a range test per macrocell, and the one-sided distances that the
+/// first rays of an octant wait for). So the last one is kept, and remade only when the
+/// transfer function, the step or the filter changes: dragging a transfer-function point
+/// still reclassifies every frame, in milliseconds.
+#[derive(Debug)]
+pub struct Classified {
+    pub table: Option<OpticalTable>,
+    pub flags: Option<Vec<bool>>,
+    pub empty: Option<EmptySpace>,
+}
+
+impl Classified {
+    /// Bytes of the per-macrocell structures: the flags and the leap distances made so far
+    /// (a few bytes per 8³ voxels).
+    pub fn cell_nbytes(&self) -> usize {
+        self.flags.as_ref().map_or(0, |f| f.len()) + self.empty.as_ref().map_or(0, |e| e.nbytes())
+    }
 }
 
 /// Per-volume acceleration structures, built lazily and shared by every render of it.
@@ -98,10 +136,42 @@ impl Prepared {
         c
     }
 
-    /// Bytes held now: `(acceleration structures, gradient caches)`.
+    /// The DVR classification for `key`: the one kept if it was made for the same key, else
+    /// `make`'s, which is kept in its place.
+    pub fn classified<T: Voxel>(
+        &self,
+        v: &Volume<'_, T>,
+        key: ClassifiedKey,
+        make: impl FnOnce() -> Classified,
+    ) -> Arc<Classified> {
+        let b = self.built(v);
+        let mut slot = b.classified.lock().expect("not poisoned");
+        match &*slot {
+            Some((k, c)) if *k == key => c.clone(),
+            _ => {
+                let c = Arc::new(make());
+                *slot = Some((key, c.clone()));
+                c
+            }
+        }
+    }
+
+    /// Bytes of the kept transfer-function table (144 KiB whatever the volume; 0 where none is
+    /// kept). Not counted by [`nbytes`](Self::nbytes): it is the transfer function's, not
+    /// the volume's, and does not grow with the voxels.
+    pub fn table_nbytes(&self) -> usize {
+        let b = self.built.lock().expect("not poisoned").clone();
+        let c = b.classified.lock().expect("not poisoned");
+        c.as_ref().and_then(|(_, c)| c.table.as_ref()).map_or(0, |t| t.nbytes())
+    }
+
+    /// Bytes held now: `(acceleration structures, gradient caches)`; the acceleration
+    /// structures are the min–max grids, the projection ladders and the kept classification's
+    /// flags and leap distances.
     pub fn nbytes(&self) -> (usize, usize) {
         let b = self.built.lock().expect("not poisoned").clone();
-        let grids = b.grids.iter().filter_map(|g| g.get()).map(|g| g.nbytes()).sum();
+        let grids = b.grids.iter().filter_map(|g| g.get()).map(|g| g.nbytes()).sum::<usize>()
+            + b.classified.lock().expect("not poisoned").as_ref().map_or(0, |(_, c)| c.cell_nbytes());
         let grads = b.gradients.lock().expect("not poisoned").iter().map(|(_, c)| c.nbytes()).sum();
         (grids, grads)
     }

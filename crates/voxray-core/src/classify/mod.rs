@@ -40,7 +40,7 @@ pub enum Classification {
 }
 
 /// The transfer functions of one render and the unit distance their opacities refer to.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct Classifier {
     tfs: Vec<TransferFunction>,
     tf2d: Option<TransferFunction2D>,

@@ -1,6 +1,8 @@
 //! A transfer function tabulated for one render: the ray caster's inner loop reads two table
 //! entries instead of searching control points and taking a logarithm and an exponential.
 
+use rayon::prelude::*;
+
 use super::{Classifier, Optical};
 
 /// Entries across the volume's value range. 4096 entries put adjacent entries 0.7 HU apart on
@@ -42,14 +44,18 @@ impl OpticalTable {
         }
         let n = if hi > lo { TABLE_SIZE } else { 1 };
         let h = if n > 1 { (hi as f64 - lo as f64) / (n - 1) as f64 } else { 1.0 };
+        // (in parallel: 4096 evaluations of every transfer function took 0.7 ms of a frame)
         let optical: Vec<[f32; 4]> = (0..n)
+            .into_par_iter()
+            .with_min_len(256)
             .map(|i| {
                 let o = cls.optical((lo as f64 + i as f64 * h) as f32, 0.0);
                 [o.kappa, o.color[0], o.color[1], o.color[2]]
             })
             .collect();
         let step: Vec<[f32; 4]> = optical
-            .iter()
+            .par_iter()
+            .with_min_len(256)
             .map(|&[k, r, g, b]| {
                 let a = -(-k * step).exp_m1();
                 [a, a * r, a * g, a * b]

@@ -820,3 +820,46 @@ fn geometry_hides_what_lies_behind_and_shows_through_what_lies_in_front() {
     let p = render(&v, &cam, Some(&cls), &st, None).unwrap().pixel(0, 0);
     assert_eq!(p, [0.0, 0.5, 0.5, 0.5]); // half-transparent blue over the green background
 }
+
+#[test]
+fn a_kept_classification_is_remade_when_the_transfer_function_or_step_changes() {
+    // one `Prepared` across frames keeps the DVR classification (table, flags, leap
+    // distances); a frame with another transfer function, opacity unit, step or filter must
+    // be the frame a fresh render gives, and one with the same must reuse it
+    let g = Geometry::new([30, 26, 22], [1.0, 0.9, 1.2], [0.0; 3], math::IDENTITY).unwrap();
+    let v = Volume::from_fn(g, |x, y, z| {
+        let d = ((x as f32 - 14.0).powi(2) + (y as f32 - 12.0).powi(2) + (z as f32 - 10.0).powi(2)).sqrt();
+        (1000.0 - 80.0 * d).max(-1000.0) as i16
+    });
+    let tf = |lo: f32, hi: f32| {
+        TransferFunction::new(vec![(0.0, [1.0, 0.8, 0.6])], vec![(lo, 0.0), (hi, 0.5)]).unwrap()
+    };
+    let cam = Camera::orbit(v.geometry(), 30.0, 20.0, 0.0, 1.2, true).unwrap();
+    let prepared = Prepared::new();
+    let base = RenderSettings { width: 24, height: 20, ..Default::default() };
+    let (a, b) = (tf(100.0, 500.0), tf(-900.0, 0.0));
+    let cases = [
+        (Classifier::new(vec![a.clone()], 1.0).unwrap(), base.clone()),
+        (Classifier::new(vec![b.clone()], 1.0).unwrap(), base.clone()),
+        (Classifier::new(vec![b.clone()], 2.0).unwrap(), base.clone()),
+        (Classifier::new(vec![b.clone()], 2.0).unwrap(), RenderSettings { step: Some(0.3), ..base.clone() }),
+        (
+            Classifier::new(vec![b], 2.0).unwrap(),
+            RenderSettings { filter: Filter::CatmullRom, ..base.clone() },
+        ),
+        (Classifier::new(vec![a], 1.0).unwrap(), base.clone()),
+    ];
+    let mut images = Vec::new();
+    for (cls, st) in &cases {
+        let kept = render_prepared(&v, &cam, Some(cls), st, None, &prepared).unwrap();
+        let fresh = render(&v, &cam, Some(cls), st, None).unwrap();
+        assert_eq!(kept.rgba, fresh.rgba, "{st:?}");
+        let again = render_prepared(&v, &cam, Some(cls), st, None, &prepared).unwrap();
+        assert_eq!(again.rgba, fresh.rgba);
+        images.push(fresh.rgba);
+    }
+    // (the cases differ, so a stale classification would have shown)
+    for i in 1..images.len() {
+        assert_ne!(images[i - 1], images[i], "case {i}");
+    }
+}

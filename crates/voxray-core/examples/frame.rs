@@ -58,6 +58,8 @@ fn run<T: voxray_core::volume::Voxel>(vol: &Volume<'_, T>, a: &[String], hu: imp
     let mut st = RenderSettings { width: px, height: px, step: Some(step), ..Default::default() };
     // (FRAME_COUNT=1: count the samples taken and the rays cast, printed after the time)
     st.count_samples = std::env::var("FRAME_COUNT").is_ok_and(|v| v == "1");
+    // (FRAME_GRADIENT_CACHE=1: shade from the precomputed gradients)
+    st.gradient_cache = std::env::var("FRAME_GRADIENT_CACHE").is_ok_and(|v| v == "1");
     match a[5].as_str() {
         "dvr" | "dvr-empty" => {}
         "dvr-shaded" => st.shading = Shading::phong(),

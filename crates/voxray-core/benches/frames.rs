@@ -1,5 +1,6 @@
 //! Whole frames per mode on the 128³ CT phantom at 256²: DVR (plain and shaded, one sample per
-//! voxel), MIP and iso. The per-volume structures are kept across frames, as a viewer keeps them.
+//! voxel; and at a step of 0.7 voxel, which most steps are like: see `Segments::get_f`), MIP
+//! and iso. The per-volume structures are kept across frames, as a viewer keeps them.
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
 use voxray_core::accel::Prepared;
 use voxray_core::integrate::{IsoSurface, ProjectionKind};
@@ -17,6 +18,7 @@ fn frames(c: &mut Criterion) {
     let cases = [
         ("dvr", base.clone()),
         ("dvr-shaded", RenderSettings { shading: Shading::phong(), ..base.clone() }),
+        ("dvr-step-0.7", RenderSettings { step: Some(0.7), ..base.clone() }),
         ("mip", RenderSettings { mode: Mode::Projection(ProjectionKind::Max), ..base.clone() }),
         (
             "iso",

@@ -78,6 +78,12 @@ fn project<T: Voxel, const COUNT: bool, const K: u8>(
             }
         }
     }
+    // (inside the closures the kind is tested as `K`, never as the captured `kind`: a closure
+    // the compiler does not inline sees a captured value at run time, and tested it on every
+    // batch; `K` is a constant in every instance)
+    let (max, average) = (K == 0, K == 2);
+    // plain comparisons: neither value is ever NaN here (an extreme is ±∞ before the first)
+    let pick = |a: f32, b: f32| if (K == 0 && a > b) || (K != 0 && a < b) { a } else { b };
     let take = |ka: usize, kb: usize, best: &mut f32, weight: &mut f32| {
         // reconstruct a batch of samples at a time (vectorised), then reduce in order
         for_each_batch(
@@ -91,11 +97,11 @@ fn project<T: Voxel, const COUNT: bool, const K: u8>(
                     taken.set(taken.get() + m as u64);
                 }
                 #[cfg(target_arch = "x86_64")]
-                if kind != ProjectionKind::Average {
+                if K != 2 {
                     // (lanes past m repeat lane m − 1, so they change no extreme)
-                    let (x, w) = extreme8(vs, seg, kind == ProjectionKind::Max);
+                    let (x, w) = extreme8(vs, seg, K == 0);
                     *weight += w;
-                    *best = if kind == ProjectionKind::Max { best.max(x) } else { best.min(x) };
+                    *best = pick(x, *best);
                     return true;
                 }
                 for i in 0..m {
@@ -104,10 +110,10 @@ fn project<T: Voxel, const COUNT: bool, const K: u8>(
                         continue;
                     }
                     *weight += len;
-                    match kind {
-                        ProjectionKind::Max => *best = best.max(v),
-                        ProjectionKind::Min => *best = best.min(v),
-                        ProjectionKind::Average => *best += v * len,
+                    match K {
+                        0 => *best = best.max(v),
+                        1 => *best = best.min(v),
+                        _ => *best += v * len,
                     }
                 }
                 true
@@ -115,8 +121,7 @@ fn project<T: Voxel, const COUNT: bool, const K: u8>(
         );
     };
     match grid {
-        Some(g) if kind != ProjectionKind::Average => {
-            let max = kind == ProjectionKind::Max;
+        Some(g) if !average => {
             // `a` would raise the running extreme past `b`
             let beats = move |a: f32, b: f32| if max { a > b } else { a < b };
             // first only the cells that could beat the guess; if the extreme found does not
@@ -125,7 +130,7 @@ fn project<T: Voxel, const COUNT: bool, const K: u8>(
             let guess = guess.filter(|&x| beats(x, best));
             let (mut bar, mut taken) = (guess, None);
             loop {
-                take_extreme(g, &segs, ray, max, bar, taken, &take, &mut best, &mut weight);
+                take_extreme::<K>(g, &segs, ray, bar, taken, &take, &mut best, &mut weight);
                 match (guess, bar) {
                     (Some(x), Some(_)) if !(weight > 0.0) || beats(x, best) => (bar, taken) = (None, Some(x)),
                     _ => break,
@@ -171,7 +176,7 @@ fn extreme8(vs: &[f32; LANES], seg: &[(f32, f32); LANES], max: bool) -> (f32, f3
 }
 
 /// Takes the samples of every macrocell along the ray that could still change its maximum
-/// (`max`) or minimum, `best`: the DDA walks the cells, and a cell whose bound cannot beat
+/// (`K` = 0) or minimum, `best`: the DDA walks the cells, and a cell whose bound cannot beat
 /// `best` changes nothing. Stretches of such cells are leapt over with the ladder's
 /// distances for the running extreme.
 ///
@@ -187,17 +192,18 @@ fn extreme8(vs: &[f32; LANES], seg: &[(f32, f32); LANES], max: bool) -> (f32, f3
 /// (measured: 1, 2, 4, 8 and 32 batches; 4 was fastest on both bench scenes).
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
-fn take_extreme(
+fn take_extreme<const K: u8>(
     g: &MacroGrid,
     segs: &Segments,
     ray: &IndexRay,
-    max: bool,
     bar: Option<f32>,
     taken: Option<f32>,
     take: &impl Fn(usize, usize, &mut f32, &mut f32),
     best: &mut f32,
     weight: &mut f32,
 ) {
+    // (the kind as a constant: 0 is MIP, else MinIP)
+    let max = K == 0;
     let beats = |a: f32, b: f32| if max { a > b } else { a < b };
     let ladder = g.ladder(max);
     let mut next_k = 0usize;

@@ -184,15 +184,48 @@ pub fn integrate_dvr<T: Voxel, const COUNT: bool>(
     skip: Skip<'_>,
     view: [f32; 3],
 ) -> ([f32; 4], f32, u64) {
+    // One instance for each of the two common cases, where every test of the optical model,
+    // the shading and the table below is a constant: the batch closure is not inlined, so it
+    // tested the captured flags at run time for every batch and every composited lane.
+    let common = p.compositing == Compositing::FrontToBack
+        && p.optical == OpticalModel::EmissionAbsorption
+        && p.classification == Classification::Post
+        && p.table.is_some();
+    match (common, p.shading.is_on()) {
+        (true, false) => dvr::<T, COUNT, UNLIT>(s, cls, ray, jitter, p, skip, view),
+        (true, true) => dvr::<T, COUNT, SHADED>(s, cls, ray, jitter, p, skip, view),
+        _ => dvr::<T, COUNT, ANY>(s, cls, ray, jitter, p, skip, view),
+    }
+}
+
+/// [`dvr`]'s cases: front to back, emission–absorption, a post-classification table, unshaded
+/// (`UNLIT`) or shaded (`SHADED`); or anything (`ANY`, every test made at run time).
+const UNLIT: u8 = 0;
+const SHADED: u8 = 1;
+const ANY: u8 = 2;
+
+/// [`integrate_dvr`] for the case `PATH`.
+#[inline(always)]
+fn dvr<T: Voxel, const COUNT: bool, const PATH: u8>(
+    s: &Sampler<'_, T>,
+    cls: &Classifier,
+    ray: &IndexRay,
+    jitter: f32,
+    p: &DvrParams<'_>,
+    skip: Skip<'_>,
+    view: [f32; 3],
+) -> ([f32; 4], f32, u64) {
     // where the walk begins and ends (plain comparisons: the times are never NaN)
     let (w0, w1) = match skip {
         Some((_, _, (a, b))) => (if a > ray.t0 { a } else { ray.t0 }, if b < ray.t1 { b } else { ray.t1 }),
         None => (ray.t0, ray.t1),
     };
     let taken = Cell::new(0u64);
-    let shading = p.shading.is_on();
+    // (in the two common cases each of these is a constant, also inside the closures, which
+    // test `PATH` rather than a captured value)
+    let shading = PATH == SHADED || (PATH == ANY && p.shading.is_on());
     let segs = Segments::new(ray.t0, ray.t1, p.step, jitter);
-    let emission = p.optical == OpticalModel::Emission;
+    let emission = PATH == ANY && p.optical == OpticalModel::Emission;
     let full = p.step;
     // Segment k's contribution: opacity α and colour (premultiplied by α for the absorbing
     // models; κ·len·c for emission only), and its midpoint; `None` where it adds nothing.
@@ -202,7 +235,8 @@ pub fn integrate_dvr<T: Voxel, const COUNT: bool>(
     // The colour of a contributing sample at `q` as the light sees it: none for absorption
     // only, shaded (affine in the colour, so premultiplied by `weight`) where shading is on.
     let light = |q: [f32; 3], rgb: [f32; 3], weight: f32| -> [f32; 3] {
-        if p.optical == OpticalModel::Absorption {
+        let shading = PATH == SHADED || (PATH == ANY && shading);
+        if PATH == ANY && p.optical == OpticalModel::Absorption {
             [0.0; 3]
         } else if shading {
             let (mul, add) = shading_terms(s, p, q, view);
@@ -218,6 +252,7 @@ pub fn integrate_dvr<T: Voxel, const COUNT: bool>(
         if !(len > 0.0) {
             return None;
         }
+        let emission = PATH == ANY && emission;
         let q = ray.at(t);
         let (alpha, rgb, weight) = match tabulated {
             Some(tab) => {
@@ -262,14 +297,15 @@ pub fn integrate_dvr<T: Voxel, const COUNT: bool>(
             // order; a batch may run a few samples past early termination, unused.
             // Tabulated, a full segment's opacity and colour are looked up eight at a time
             // too (`step8`, bit for bit `step`).
-            let batched = tabulated.is_some();
+            let batched = PATH != ANY || tabulated.is_some();
             // Shaded, the contributing samples wait in `lit` until eight have gathered: then
             // their gradients are taken together (`Sampler::central_difference8`, from the
             // voxel rows the eight share) and their shading is worked out side by side. The opacity, and so
             // early termination, does not depend on shading, and the colours are added in
             // the same order, so the image is the same to the bit.
-            let deferred = shading && p.optical != OpticalModel::Absorption;
-            let unlit = !shading && p.optical != OpticalModel::Absorption;
+            let deferred =
+                PATH == SHADED || (PATH == ANY && shading && p.optical != OpticalModel::Absorption);
+            let unlit = PATH == UNLIT || (PATH == ANY && !shading && p.optical != OpticalModel::Absorption);
             // (made on the first shaded sample: zeroing it for every ray cost more than the
             // walk through empty space)
             let mut lit: Option<Deferred> = None;
@@ -295,12 +331,17 @@ pub fn integrate_dvr<T: Voxel, const COUNT: bool>(
                 shading_terms8(p, &g, view)
             };
             let mut sample8 = |q: &[[f32; LANES]; 3], vs: &mut [f32; LANES]| {
-                if tabulated.is_some() {
+                if PATH != ANY || tabulated.is_some() {
                     s.sample8(q, vs);
                 }
             };
             let mut composite =
                 |m: usize, seg: &[(f32, f32); LANES], q: &[[f32; LANES]; 3], vs: &[f32; LANES]| {
+                    // (constants in the common cases, not captured values: see `integrate_dvr`)
+                    let emission = PATH == ANY && emission;
+                    let batched = PATH != ANY || batched;
+                    let deferred = PATH == SHADED || (PATH == ANY && deferred);
+                    let unlit = PATH == UNLIT || (PATH == ANY && unlit);
                     if COUNT {
                         taken.set(taken.get() + m as u64);
                     }

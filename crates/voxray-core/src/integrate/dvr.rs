@@ -434,24 +434,56 @@ fn dvr<T: Voxel, const COUNT: bool, const PATH: u8>(
                 }),
                 Some(_) => {}
             }
+            // Tabulated, each range is sampled and looked up a batch at a time from its far
+            // end (the batch's lanes then composited last first), as front to back does: the
+            // same values, bit for bit, as one sample at a time (which took 7x the time)
+            let batched = tabulated.is_some();
             for &(ka, kb) in ranges.iter().rev() {
-                for k in (ka..kb).rev() {
+                let mut k1 = kb;
+                while k1 > ka {
+                    let k0 = k1.saturating_sub(LANES).max(ka);
+                    let m = k1 - k0;
                     if COUNT {
-                        taken.set(taken.get() + 1);
+                        taken.set(taken.get() + m as u64);
                     }
-                    let Some((alpha, rgb, weight, t, q)) = sample(segs.get(k), None) else { continue };
-                    let rgb = light(q, rgb, weight);
-                    depth = if t < depth { t } else { depth };
-                    if emission {
-                        for (ci, x) in c.iter_mut().zip(rgb) {
-                            *ci += x;
+                    let (seg, q) = segs.place8(k0, m, ray.q0, ray.dq);
+                    let mut vs = [0.0f32; LANES];
+                    let mut e = [[0.0f32; LANES]; 4];
+                    if let Some(tab) = tabulated {
+                        s.sample8(&q, &mut vs);
+                        if !emission {
+                            e = tab.step8(&vs);
                         }
-                        continue;
                     }
-                    for (ci, x) in c.iter_mut().zip(rgb) {
-                        *ci = x + (1.0 - alpha) * *ci;
+                    // (as front to back: with the table, a full lane of α = 0 adds nothing)
+                    let mut todo: u32 = (1u32 << m) - 1;
+                    if batched && !emission {
+                        todo &= lanes_to_composite(&e[0], &seg, full);
                     }
-                    a = alpha + (1.0 - alpha) * a;
+                    k1 = k0;
+                    while todo != 0 {
+                        let i = 31 - todo.leading_zeros() as usize;
+                        todo &= !(1u32 << i);
+                        let (alpha, rgb, weight, t, q) = if batched && !emission && seg[i].1 == full {
+                            let alpha = e[0][i];
+                            (alpha, [e[1][i], e[2][i], e[3][i]], alpha, seg[i].0, [q[0][i], q[1][i], q[2][i]])
+                        } else {
+                            let Some(x) = sample(seg[i], batched.then_some(vs[i])) else { continue };
+                            x
+                        };
+                        let rgb = light(q, rgb, weight);
+                        depth = if t < depth { t } else { depth };
+                        if emission {
+                            for (ci, x) in c.iter_mut().zip(rgb) {
+                                *ci += x;
+                            }
+                            continue;
+                        }
+                        for (ci, x) in c.iter_mut().zip(rgb) {
+                            *ci = x + (1.0 - alpha) * *ci;
+                        }
+                        a = alpha + (1.0 - alpha) * a;
+                    }
                 }
             }
         }

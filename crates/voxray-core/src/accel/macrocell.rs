@@ -33,10 +33,11 @@ pub enum Visit {
 #[derive(Debug, Clone)]
 pub struct MacroGrid {
     cells: [usize; 3],
+    /// Per cell, the least and greatest value its samples can take: its voxels' min and max
+    /// widened by the filter's overshoot (`Filter::overshoot`), once at build rather than on
+    /// every visit of a walk (a MIP frame visits 3.5 M cells).
     min: Vec<f32>,
     max: Vec<f32>,
-    /// How far the filter's samples leave their taps' range (`Filter::overshoot`).
-    overshoot: f32,
     /// The projections' leap ladders (MIP, MinIP), built on first use.
     ladders: [OnceLock<Ladder>; 2],
 }
@@ -91,10 +92,15 @@ impl MacroGrid {
         let mut min = Vec::with_capacity(cells[0] * cells[1] * cells[2]);
         let mut max = Vec::with_capacity(min.capacity());
         for (a, b) in per_slab {
-            min.extend(a);
-            max.extend(b);
+            for (a, b) in a.into_iter().zip(b) {
+                // (a cell of NaN only keeps ∞ and −∞, a > b, which every test reads as
+                // "nothing here": widened, 0 · ∞ would have made them NaN)
+                let o = if a > b { 0.0 } else { overshoot * (b - a) };
+                min.push(a - o);
+                max.push(b + o);
+            }
         }
-        MacroGrid { cells, min, max, overshoot, ladders: Default::default() }
+        MacroGrid { cells, min, max, ladders: Default::default() }
     }
 
     pub fn cells(&self) -> [usize; 3] {
@@ -304,9 +310,7 @@ impl MacroGrid {
     /// The bound on the samples of cell `i`: `(lo, hi)`, with the filter's overshoot.
     #[inline(always)]
     pub fn range(&self, i: usize) -> (f32, f32) {
-        let (a, b) = (self.min[i], self.max[i]);
-        let o = self.overshoot * (b - a);
-        (a - o, b + o)
+        (self.min[i], self.max[i])
     }
 
     /// One flag per macrocell: true where the classifier makes every sample transparent.
@@ -350,6 +354,24 @@ mod tests {
                 let x = s.sample(q);
                 assert!(x >= lo - 1e-4 && x <= hi + 1e-4, "{f:?} {q:?}: {x} outside {lo}..{hi}");
             }
+        }
+    }
+
+    /// A cell whose voxels are all NaN has the empty range (∞, −∞) whatever the filter, and
+    /// every transfer function calls it transparent; a cell with a number keeps its range.
+    #[test]
+    fn a_cell_of_nan_only_is_empty_for_every_filter() {
+        let g = Geometry::unit([24, 8, 8]);
+        // x < 12: NaN (cell 0 holds only NaN for every stencil), beyond: 5
+        let v = Volume::from_fn(g, |x, _, _| if x < 12 { f32::NAN } else { 5.0 });
+        let tf = TransferFunction::new(vec![(0.0, [1.0; 3])], vec![(0.0, 0.5)]).unwrap();
+        let cls = Classifier::new(vec![tf], 1.0).unwrap();
+        for f in [Filter::Nearest, Filter::Trilinear, Filter::CatmullRom, Filter::BSpline] {
+            let m = MacroGrid::build(&v, f);
+            assert_eq!(m.range(0), (f32::INFINITY, f32::NEG_INFINITY), "{f:?}");
+            let (lo, hi) = m.range(2);
+            assert!(lo <= 5.0 && 5.0 <= hi, "{f:?}: {lo}..{hi}");
+            assert_eq!(m.classify(&cls)[..3], [true, false, false], "{f:?}");
         }
     }
 

@@ -7,7 +7,7 @@ use rayon::prelude::*;
 
 use crate::accel::{Classified, ClassifiedKey, EmptySpace, Footprint, Prepared};
 use crate::camera::{Camera, CameraFrame, Ray};
-use crate::classify::{Classification, Classifier, OpticalTable};
+use crate::classify::{Classification, Classifier, OpticalTable, PreTable};
 use crate::error::{invalid, Error, Result};
 use crate::gradient::{GradientFrame, GradientScheme, GradientSource};
 use crate::integrate::{
@@ -418,6 +418,7 @@ pub fn render_prepared<T: Voxel>(
         light,
         grad_threshold,
         table: None,
+        pre_table: None,
     };
     let bg = st.background;
     let use_grid = st.empty_space_skipping && st.mode != Mode::Projection(ProjectionKind::Average);
@@ -429,28 +430,38 @@ pub fn render_prepared<T: Voxel>(
     // take, one flag per macrocell (nothing in it can be seen) and the leap distances
     let classified = match (classifier, st.mode) {
         (Some(c), Mode::Dvr) => {
-            let tabulated = st.classification == Classification::Post && !c.needs_gradient();
-            // (from the volume, not the grid: with skipping on or off, the same table)
-            let range = if tabulated { prepared_sample_range(prepared, volume, filter) } else { None };
+            let post = st.classification == Classification::Post;
+            // (from the volume, not the grid: with skipping on or off, the same tables)
+            let range =
+                if c.needs_gradient() { None } else { prepared_sample_range(prepared, volume, filter) };
             let key = ClassifiedKey {
                 classifier: c.clone(),
+                classification: st.classification,
                 step,
                 filter: grid.is_some().then_some(filter),
                 range,
             };
             Some(prepared.classified(volume, key, || {
-                let table = range.and_then(|(lo, hi)| OpticalTable::new(c, lo, hi, step));
-                let flags = grid.map(|g| match &table {
-                    Some(t) => g.classify_with(|a, b| t.is_transparent(a, b)),
-                    None => g.classify(c),
+                let table = range.filter(|_| post).and_then(|(lo, hi)| OpticalTable::new(c, lo, hi, step));
+                let pre_table = range.filter(|_| !post).and_then(|(lo, hi)| PreTable::new(c, lo, hi));
+                // (against the table a sample will read, where there is one, so that
+                // skipping never changes a pixel)
+                let flags = grid.map(|g| match (&table, &pre_table) {
+                    (Some(t), _) => g.classify_with(|a, b| t.is_transparent(a, b)),
+                    (None, Some(t)) => g.classify_with(|a, b| t.is_transparent(a, b)),
+                    (None, None) => g.classify(c),
                 });
                 let empty = grid.zip(flags.as_ref()).map(|(g, f)| EmptySpace::new(g.cells(), f));
-                Classified { table, flags, empty }
+                Classified { table, pre_table, flags, empty }
             }))
         }
         _ => None,
     };
-    let params = DvrParams { table: classified.as_ref().and_then(|c| c.table.as_ref()), ..params };
+    let params = DvrParams {
+        table: classified.as_ref().and_then(|c| c.table.as_ref()),
+        pre_table: classified.as_ref().and_then(|c| c.pre_table.as_ref()),
+        ..params
+    };
     // one flag per macrocell: nothing in it can be seen (with this transfer function; or
     // for iso-surfaces, no iso-value lies in its range, so no surface crosses it: the cells
     // the iso walk skips)

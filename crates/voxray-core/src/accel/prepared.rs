@@ -15,7 +15,7 @@
 use std::sync::{Arc, Mutex, OnceLock};
 
 use super::{EmptySpace, MacroGrid};
-use crate::classify::{Classifier, OpticalTable};
+use crate::classify::{Classification, Classifier, OpticalTable, PreTable};
 use crate::gradient::{GradientCache, GradientScheme};
 use crate::sampler::Filter;
 use crate::volume::{Volume, Voxel};
@@ -32,19 +32,21 @@ struct Built {
     classified: Mutex<Option<(ClassifiedKey, Arc<Classified>)>>,
 }
 
-/// What a DVR classification was made from: the transfer functions, the step (its opacities
-/// are corrected for it), the grid's stencil (`None`: no grid, no skipping) and the sample
-/// range the table spans.
+/// What a DVR classification was made from: the transfer functions, pre- or
+/// post-classification, the step (its opacities are corrected for it), the grid's stencil
+/// (`None`: no grid, no skipping) and the sample range the tables span.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ClassifiedKey {
     pub classifier: Classifier,
+    pub classification: Classification,
     pub step: f32,
     pub filter: Option<Filter>,
     pub range: Option<(f32, f32)>,
 }
 
-/// A transfer function applied to one volume for one step: the tabulated optics, one
-/// "nothing to see" flag per macrocell and the leap distances made from them.
+/// A transfer function applied to one volume for one step: the tabulated optics (for post-
+/// or pre-classification), one "nothing to see" flag per macrocell and the leap distances
+/// made from them.
 ///
 /// An orbit or a zoom renders frame after frame with the same transfer function; making
 /// these anew each time cost 1-3 ms of a 70 ms frame on the 2-core VM (4096 evaluations of
@@ -55,6 +57,7 @@ pub struct ClassifiedKey {
 #[derive(Debug)]
 pub struct Classified {
     pub table: Option<OpticalTable>,
+    pub pre_table: Option<PreTable>,
     pub flags: Option<Vec<bool>>,
     pub empty: Option<EmptySpace>,
 }
@@ -156,13 +159,15 @@ impl Prepared {
         }
     }
 
-    /// Bytes of the kept transfer-function table (144 KiB whatever the volume; 0 where none is
-    /// kept). Not counted by [`nbytes`](Self::nbytes): it is the transfer function's, not
+    /// Bytes of the kept transfer-function table (144 KiB whatever the volume, 80 KiB for
+    /// pre-classification; 0 where none is kept). Not counted by [`nbytes`](Self::nbytes): it is the transfer function's, not
     /// the volume's, and does not grow with the voxels.
     pub fn table_nbytes(&self) -> usize {
         let b = self.built.lock().expect("not poisoned").clone();
         let c = b.classified.lock().expect("not poisoned");
-        c.as_ref().and_then(|(_, c)| c.table.as_ref()).map_or(0, |t| t.nbytes())
+        c.as_ref().map_or(0, |(_, c)| {
+            c.table.as_ref().map_or(0, |t| t.nbytes()) + c.pre_table.as_ref().map_or(0, |t| t.nbytes())
+        })
     }
 
     /// Bytes held now: `(acceleration structures, gradient caches)`; the acceleration

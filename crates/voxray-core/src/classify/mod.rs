@@ -14,7 +14,7 @@ mod table;
 mod tf1d;
 mod tf2d;
 
-pub use table::{OpticalTable, TABLE_SIZE};
+pub use table::{OpticalTable, PreTable, TABLE_SIZE};
 pub use tf1d::TransferFunction;
 pub use tf2d::TransferFunction2D;
 

@@ -308,3 +308,68 @@ mod tests {
         }
     }
 }
+
+/// A classifier's opacity (per its unit distance) and colour, tabulated like
+/// [`OpticalTable`] at `TABLE_SIZE` values over `[lo, hi]`: what pre-classification asks of
+/// every tap of every sample's stencil (eight for trilinear), which evaluated the transfer
+/// functions' control points, and for several of them a logarithm and an exponential, at
+/// each (8.5× the time of a post-classified frame). Linear between entries: within about
+/// 3·10⁻⁴ in opacity of the exact curve for the CT presets, as the post-classification table.
+#[derive(Debug, Clone)]
+pub struct PreTable {
+    lo: f32,
+    scale: f32,
+    /// α (per unit distance), r, g, b.
+    entries: Vec<[f32; 4]>,
+    /// `opaque[i]`: how many of the entries before `i` have α > 0.
+    opaque: Vec<u32>,
+}
+
+impl PreTable {
+    /// `None` for a 2D transfer function or a range that is not finite.
+    pub fn new(cls: &Classifier, lo: f32, hi: f32) -> Option<Self> {
+        if cls.needs_gradient() || !(lo.is_finite() && hi.is_finite()) {
+            return None;
+        }
+        let n = if hi > lo { TABLE_SIZE } else { 1 };
+        let h = if n > 1 { (hi as f64 - lo as f64) / (n - 1) as f64 } else { 1.0 };
+        let entries: Vec<[f32; 4]> = (0..n)
+            .into_par_iter()
+            .with_min_len(256)
+            .map(|i| {
+                let (a, c) = cls.alpha_color((lo as f64 + i as f64 * h) as f32, 0.0);
+                [a, c[0], c[1], c[2]]
+            })
+            .collect();
+        let mut opaque = Vec::with_capacity(n + 1);
+        opaque.push(0);
+        for e in &entries {
+            opaque.push(opaque[opaque.len() - 1] + u32::from(e[0] > 0.0));
+        }
+        Some(PreTable { lo, scale: (1.0 / h) as f32, entries, opaque })
+    }
+
+    /// Whether every value in `[lo, hi]` looks up α = 0, so that every tap there, and every
+    /// sample interpolated from such taps, is transparent: what skipping asks under
+    /// pre-classification (of the table, not the transfer functions: a lerp next to an
+    /// entry of α > 0 is above zero where the curve is not yet).
+    pub fn is_transparent(&self, lo: f32, hi: f32) -> bool {
+        let last = self.entries.len() - 1;
+        let idx = |v: f32| ((v - self.lo) * self.scale).clamp(0.0, last as f32);
+        let i0 = (idx(lo) as usize).min(last);
+        let i1 = (idx(hi).ceil() as usize).min(last);
+        self.opaque[i1 + 1] == self.opaque[i0]
+    }
+
+    /// Opacity and colour at value `v` (not NaN).
+    #[inline(always)]
+    pub fn alpha_color(&self, v: f32) -> (f32, [f32; 3]) {
+        let [a, r, g, b] = OpticalTable::lerp(&self.entries, (v - self.lo) * self.scale);
+        (a, [r, g, b])
+    }
+
+    /// Bytes the table holds.
+    pub fn nbytes(&self) -> usize {
+        self.entries.len() * 16 + self.opaque.len() * 4
+    }
+}

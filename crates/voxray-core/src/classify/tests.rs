@@ -78,3 +78,50 @@ fn tf2d_bilinear_lookup() {
     assert!(!t.is_transparent(0.0, 4.0)); // bilinear support reaches v=10's column
     assert!(TransferFunction2D::new(vec![[0.0; 4]; 3], 2, 2, (0.0, 1.0), (0.0, 1.0)).is_err());
 }
+
+/// The pre-classification table gives a classifier's opacity and colour to within the chord
+/// error of its entries (two transfer functions combined, as the bone + skin preset), and a
+/// range it calls transparent looks up α = 0 at every value in it.
+#[test]
+fn the_pre_classification_table_follows_the_classifier() {
+    let skin = TransferFunction::new(
+        vec![(-1024.0, [0.0; 3]), (-500.0, [0.93, 0.72, 0.6]), (0.0, [0.96, 0.8, 0.7])],
+        vec![(-1024.0, 0.0), (-650.0, 0.0), (-400.0, 0.06), (-200.0, 0.0)],
+    )
+    .unwrap();
+    let bone = TransferFunction::new(
+        vec![(150.0, [0.55, 0.25, 0.15]), (1200.0, [1.0, 0.98, 0.92])],
+        vec![(150.0, 0.0), (350.0, 0.35), (800.0, 0.75), (3071.0, 0.9)],
+    )
+    .unwrap();
+    let cls = Classifier::new(vec![skin, bone], 1.0).unwrap();
+    let (lo, hi) = (-1024.0f32, 3071.0f32);
+    let t = PreTable::new(&cls, lo, hi).unwrap();
+    let mut seed = 9u32;
+    let mut worst = 0.0f32;
+    for _ in 0..20000 {
+        let v = lo + crate::testutil::lcg(&mut seed) * (hi - lo);
+        let (a, c) = cls.alpha_color(v, 0.0);
+        let (ta, tc) = t.alpha_color(v);
+        worst = worst.max((a - ta).abs());
+        if a > 0.01 {
+            for k in 0..3 {
+                assert!((c[k] - tc[k]).abs() < 2e-3, "{v}: colour {c:?} vs {tc:?}");
+            }
+        }
+    }
+    assert!(worst < 1e-3, "opacity off by {worst}");
+    for _ in 0..2000 {
+        let a = lo + crate::testutil::lcg(&mut seed) * (hi - lo);
+        let b = a + crate::testutil::lcg(&mut seed) * 300.0;
+        if t.is_transparent(a, b) {
+            for i in 0..=64 {
+                let v = a + (b - a) * i as f32 / 64.0;
+                assert_eq!(t.alpha_color(v).0, 0.0, "{v} in {a}..{b}");
+            }
+        }
+    }
+    // air and fat are transparent; the skin band is not
+    assert!(t.is_transparent(-1024.0, -700.0) && !t.is_transparent(-500.0, -450.0));
+    assert!(PreTable::new(&cls, 0.0, f32::NAN).is_none());
+}

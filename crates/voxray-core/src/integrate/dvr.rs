@@ -4,8 +4,8 @@ use std::cell::Cell;
 
 use super::{Batcher, IndexRay, Segments, LANES};
 use crate::accel::{EmptySpace, MacroGrid};
-use crate::classify::OpticalTable;
 use crate::classify::{Classification, Classifier, Optical};
+use crate::classify::{OpticalTable, PreTable};
 use crate::gradient::{GradientScheme, GradientSource};
 use crate::sampler::Sampler;
 use crate::shade::{shade_terms, shade_terms8, Shading};
@@ -50,6 +50,9 @@ pub struct DvrParams<'a> {
     /// The transfer functions tabulated for this step (1D transfer functions only): the
     /// post-classification path reads this instead of evaluating them.
     pub table: Option<&'a OpticalTable>,
+    /// The transfer functions' opacity and colour tabulated for pre-classification (1D
+    /// transfer functions only): its taps read this instead of evaluating them.
+    pub pre_table: Option<&'a PreTable>,
 }
 
 /// Optical properties of the sample at `q`, or `None` where it is empty (NaN or no opacity).
@@ -81,7 +84,10 @@ fn classify_at<T: Voxel>(
             let mut ac = [0.0f32; 3];
             s.for_each_tap(q, |v, w| {
                 if !v.is_nan() {
-                    let (al, c) = cls.alpha_color(v, 0.0);
+                    let (al, c) = match p.pre_table {
+                        Some(t) => t.alpha_color(v),
+                        None => cls.alpha_color(v, 0.0),
+                    };
                     let wa = w * al;
                     a += wa;
                     ac[0] += wa * c[0];

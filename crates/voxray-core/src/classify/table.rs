@@ -35,24 +35,54 @@ pub struct OpticalTable {
 /// Most intervals of visible values that [`OpticalTable::step8`] tests before it reads the table.
 const SEEN: usize = 4;
 
+/// `f` at [`TABLE_SIZE`] values evenly over `[lo, hi]` (one value where `hi ≤ lo`), in
+/// parallel (4096 evaluations of every transfer function took 0.7 ms of a frame), and the
+/// reciprocal of their spacing; `None` for a 2D transfer function, which needs the gradient
+/// magnitude too, or a range that is not finite.
+fn tabulate(
+    cls: &Classifier,
+    lo: f32,
+    hi: f32,
+    f: impl Fn(f32) -> [f32; 4] + Sync,
+) -> Option<(f32, Vec<[f32; 4]>)> {
+    if cls.needs_gradient() || !(lo.is_finite() && hi.is_finite()) {
+        return None;
+    }
+    let n = if hi > lo { TABLE_SIZE } else { 1 };
+    let h = if n > 1 { (hi as f64 - lo as f64) / (n - 1) as f64 } else { 1.0 };
+    let entries =
+        (0..n).into_par_iter().with_min_len(256).map(|i| f((lo as f64 + i as f64 * h) as f32)).collect();
+    Some(((1.0 / h) as f32, entries))
+}
+
+/// Per entry `i`, how many of the entries before it have a first channel (κ or α) above 0.
+fn counts(entries: &[[f32; 4]]) -> Vec<u32> {
+    let mut opaque = Vec::with_capacity(entries.len() + 1);
+    opaque.push(0);
+    for e in entries {
+        opaque.push(opaque[opaque.len() - 1] + u32::from(e[0] > 0.0));
+    }
+    opaque
+}
+
+/// Whether no entry that a lookup of a value in `[lo, hi]` reads (the two around each) has a
+/// first channel above 0, from the table's [`counts`], its first value `lo0` and `scale`.
+fn none_between(opaque: &[u32], lo0: f32, scale: f32, lo: f32, hi: f32) -> bool {
+    let last = opaque.len() - 2;
+    let idx = |v: f32| ((v - lo0) * scale).clamp(0.0, last as f32);
+    let i0 = (idx(lo) as usize).min(last);
+    let i1 = (idx(hi).ceil() as usize).min(last);
+    opaque[i1 + 1] == opaque[i0]
+}
+
 impl OpticalTable {
     /// Tabulates a classifier of 1D transfer functions over `[lo, hi]` for steps of `step` mm;
     /// `None` for a 2D transfer function, which needs the gradient magnitude too.
     pub fn new(cls: &Classifier, lo: f32, hi: f32, step: f32) -> Option<Self> {
-        if cls.needs_gradient() || !(lo.is_finite() && hi.is_finite()) {
-            return None;
-        }
-        let n = if hi > lo { TABLE_SIZE } else { 1 };
-        let h = if n > 1 { (hi as f64 - lo as f64) / (n - 1) as f64 } else { 1.0 };
-        // (in parallel: 4096 evaluations of every transfer function took 0.7 ms of a frame)
-        let optical: Vec<[f32; 4]> = (0..n)
-            .into_par_iter()
-            .with_min_len(256)
-            .map(|i| {
-                let o = cls.optical((lo as f64 + i as f64 * h) as f32, 0.0);
-                [o.kappa, o.color[0], o.color[1], o.color[2]]
-            })
-            .collect();
+        let (scale, optical) = tabulate(cls, lo, hi, |v| {
+            let o = cls.optical(v, 0.0);
+            [o.kappa, o.color[0], o.color[1], o.color[2]]
+        })?;
         let step: Vec<[f32; 4]> = optical
             .par_iter()
             .with_min_len(256)
@@ -61,13 +91,7 @@ impl OpticalTable {
                 [a, a * r, a * g, a * b]
             })
             .collect();
-        let mut opaque = Vec::with_capacity(n + 1);
-        let mut count = 0u32;
-        opaque.push(0);
-        for o in &optical {
-            count += u32::from(o[0] > 0.0);
-            opaque.push(count);
-        }
+        let opaque = counts(&optical);
         // where α > 0 can come out of `lerp`: between entries i and i + 1 for an entry i or
         // i + 1 with α > 0, so within (i − 1, i + 1) of each such entry
         let mut seen: Vec<(f32, f32)> = Vec::new();
@@ -85,17 +109,13 @@ impl OpticalTable {
         let avx2 = std::arch::is_x86_feature_detected!("avx2");
         #[cfg(not(target_arch = "x86_64"))]
         let avx2 = false;
-        Some(OpticalTable { lo, scale: (1.0 / h) as f32, optical, step, opaque, seen, avx2 })
+        Some(OpticalTable { lo, scale, optical, step, opaque, seen, avx2 })
     }
 
     /// Whether every value in `[lo, hi]` looks up κ = 0: then so does every sample there.
     /// Empty-space skipping asks the table itself, so that skipping never changes a pixel.
     pub fn is_transparent(&self, lo: f32, hi: f32) -> bool {
-        let last = self.optical.len() - 1;
-        let idx = |v: f32| ((v - self.lo) * self.scale).clamp(0.0, last as f32);
-        let i0 = (idx(lo) as usize).min(last);
-        let i1 = (idx(hi).ceil() as usize).min(last);
-        self.opaque[i1 + 1] == self.opaque[i0]
+        none_between(&self.opaque, self.lo, self.scale, lo, hi)
     }
 
     /// Bytes the table holds.
@@ -328,25 +348,12 @@ pub struct PreTable {
 impl PreTable {
     /// `None` for a 2D transfer function or a range that is not finite.
     pub fn new(cls: &Classifier, lo: f32, hi: f32) -> Option<Self> {
-        if cls.needs_gradient() || !(lo.is_finite() && hi.is_finite()) {
-            return None;
-        }
-        let n = if hi > lo { TABLE_SIZE } else { 1 };
-        let h = if n > 1 { (hi as f64 - lo as f64) / (n - 1) as f64 } else { 1.0 };
-        let entries: Vec<[f32; 4]> = (0..n)
-            .into_par_iter()
-            .with_min_len(256)
-            .map(|i| {
-                let (a, c) = cls.alpha_color((lo as f64 + i as f64 * h) as f32, 0.0);
-                [a, c[0], c[1], c[2]]
-            })
-            .collect();
-        let mut opaque = Vec::with_capacity(n + 1);
-        opaque.push(0);
-        for e in &entries {
-            opaque.push(opaque[opaque.len() - 1] + u32::from(e[0] > 0.0));
-        }
-        Some(PreTable { lo, scale: (1.0 / h) as f32, entries, opaque })
+        let (scale, entries) = tabulate(cls, lo, hi, |v| {
+            let (a, c) = cls.alpha_color(v, 0.0);
+            [a, c[0], c[1], c[2]]
+        })?;
+        let opaque = counts(&entries);
+        Some(PreTable { lo, scale, entries, opaque })
     }
 
     /// Whether every value in `[lo, hi]` looks up α = 0, so that every tap there, and every
@@ -354,11 +361,7 @@ impl PreTable {
     /// pre-classification (of the table, not the transfer functions: a lerp next to an
     /// entry of α > 0 is above zero where the curve is not yet).
     pub fn is_transparent(&self, lo: f32, hi: f32) -> bool {
-        let last = self.entries.len() - 1;
-        let idx = |v: f32| ((v - self.lo) * self.scale).clamp(0.0, last as f32);
-        let i0 = (idx(lo) as usize).min(last);
-        let i1 = (idx(hi).ceil() as usize).min(last);
-        self.opaque[i1 + 1] == self.opaque[i0]
+        none_between(&self.opaque, self.lo, self.scale, lo, hi)
     }
 
     /// Opacity and colour at value `v` (not NaN).

@@ -130,11 +130,18 @@ impl Prepared {
     /// The precomputed gradient for `scheme`.
     pub fn gradient<T: Voxel>(&self, v: &Volume<'_, T>, scheme: GradientScheme) -> Arc<GradientCache> {
         let b = self.built(v);
-        let mut g = b.gradients.lock().expect("not poisoned");
-        if let Some((_, c)) = g.iter().find(|(s, _)| *s == scheme) {
-            return c.clone();
+        let kept = |g: &[(GradientScheme, Arc<GradientCache>)]| {
+            g.iter().find(|(s, _)| *s == scheme).map(|(_, c)| c.clone())
+        };
+        if let Some(c) = kept(&b.gradients.lock().expect("not poisoned")) {
+            return c;
         }
+        // (built without the lock held, as `classified` makes its classification)
         let c = Arc::new(GradientCache::build(v, scheme));
+        let mut g = b.gradients.lock().expect("not poisoned");
+        if let Some(first) = kept(&g) {
+            return first; // (another render built it meanwhile: keep one)
+        }
         g.push((scheme, c.clone()));
         c
     }
@@ -148,20 +155,22 @@ impl Prepared {
         make: impl FnOnce() -> Classified,
     ) -> Arc<Classified> {
         let b = self.built(v);
-        let mut slot = b.classified.lock().expect("not poisoned");
-        match &*slot {
-            Some((k, c)) if *k == key => c.clone(),
-            _ => {
-                let c = Arc::new(make());
-                *slot = Some((key, c.clone()));
-                c
+        if let Some((k, c)) = &*b.classified.lock().expect("not poisoned") {
+            if *k == key {
+                return c.clone();
             }
         }
+        // (made without the lock held: `make` runs parallel loops, and a rayon worker that
+        // took up another render of this volume while waiting in them must not find the
+        // lock taken by itself; two renders that miss at once each make one, the last kept)
+        let c = Arc::new(make());
+        *b.classified.lock().expect("not poisoned") = Some((key, c.clone()));
+        c
     }
 
     /// Bytes of the kept transfer-function table (144 KiB whatever the volume, 80 KiB for
-    /// pre-classification; 0 where none is kept). Not counted by [`nbytes`](Self::nbytes): it is the transfer function's, not
-    /// the volume's, and does not grow with the voxels.
+    /// pre-classification; 0 where none is kept). Not counted by [`nbytes`](Self::nbytes):
+    /// it is the transfer function's, not the volume's, and does not grow with the voxels.
     pub fn table_nbytes(&self) -> usize {
         let b = self.built.lock().expect("not poisoned").clone();
         let c = b.classified.lock().expect("not poisoned");

@@ -863,3 +863,34 @@ fn a_kept_classification_is_remade_when_the_transfer_function_or_step_changes() 
         assert_ne!(images[i - 1], images[i], "case {i}");
     }
 }
+
+#[test]
+fn renders_in_parallel_share_one_prepared_volume() {
+    // renders of one volume with several transfer functions at once, from the workers of a
+    // rayon loop (as a batch of views would be made): each equals its render alone, whichever
+    // render's classification the shared `Prepared` holds when another looks. (A render makes
+    // its classification without holding the lock, since its parallel loops may let the
+    // worker take up another of these renders; this test did not catch the lock held, which
+    // needs a steal at the wrong moment, in a dozen runs.)
+    use rayon::prelude::*;
+    let g = Geometry::new([26, 22, 20], [1.0, 1.1, 0.9], [0.0; 3], math::IDENTITY).unwrap();
+    let v = Volume::from_fn(g, |x, y, z| ((x * 37 + y * 11 + z * 5) % 400) as i16 - 200);
+    let cam = Camera::orbit(v.geometry(), 15.0, 25.0, 0.0, 1.1, true).unwrap();
+    let st = RenderSettings { width: 20, height: 16, ..Default::default() };
+    let cls: Vec<Classifier> = (0..12)
+        .map(|i| {
+            let lo = -200.0 + 25.0 * i as f32;
+            let tf = TransferFunction::new(vec![(0.0, [1.0, 0.7, 0.5])], vec![(lo, 0.0), (lo + 60.0, 0.4)])
+                .unwrap();
+            Classifier::new(vec![tf], 1.0).unwrap()
+        })
+        .collect();
+    let prepared = Prepared::new();
+    let together: Vec<Vec<f32>> = (0..48)
+        .into_par_iter()
+        .map(|i| render_prepared(&v, &cam, Some(&cls[i % 12]), &st, None, &prepared).unwrap().rgba)
+        .collect();
+    for (i, img) in together.iter().enumerate() {
+        assert_eq!(*img, render(&v, &cam, Some(&cls[i % 12]), &st, None).unwrap().rgba, "render {i}");
+    }
+}

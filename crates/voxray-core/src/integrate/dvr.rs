@@ -353,14 +353,14 @@ fn dvr<T: Voxel, const COUNT: bool, const PATH: u8>(
                     }
                     let mut e = [[0.0f32; LANES]; 4];
                     if let Some(tab) = tabulated {
-                        if !emission {
-                            e = tab.step8(vs);
-                        }
+                        e = tab.step8(vs);
                     }
                     // the lanes to composite, front to back: with the table, only those that
-                    // see something or are a partial segment (the rest add exactly nothing)
+                    // see something or are a partial segment (the rest add exactly nothing;
+                    // emission only too: a full step's α is above 0 exactly where κ is, so
+                    // the lanes it adds nothing at are passed without their scalar lookup)
                     let mut todo: u32 = (1u32 << m) - 1;
-                    if batched && !emission {
+                    if batched {
                         todo &= lanes_to_composite(&e[0], seg, full);
                     }
                     while todo != 0 {

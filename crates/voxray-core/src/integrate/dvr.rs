@@ -351,18 +351,8 @@ fn dvr<T: Voxel, const COUNT: bool, const PATH: u8>(
                     if COUNT {
                         taken.set(taken.get() + m as u64);
                     }
-                    let mut e = [[0.0f32; LANES]; 4];
-                    if let Some(tab) = tabulated {
-                        e = tab.step8(vs);
-                    }
-                    // the lanes to composite, front to back: with the table, only those that
-                    // see something or are a partial segment (the rest add exactly nothing;
-                    // emission only too: a full step's α is above 0 exactly where κ is, so
-                    // the lanes it adds nothing at are passed without their scalar lookup)
-                    let mut todo: u32 = (1u32 << m) - 1;
-                    if batched {
-                        todo &= lanes_to_composite(&e[0], seg, full);
-                    }
+                    // the lanes to composite, front to back
+                    let (e, mut todo) = batch_optics(tabulated, vs, seg, m, full);
                     while todo != 0 {
                         let i = todo.trailing_zeros() as usize;
                         todo &= todo - 1;
@@ -454,18 +444,11 @@ fn dvr<T: Voxel, const COUNT: bool, const PATH: u8>(
                     }
                     let (seg, q) = segs.place8(k0, m, ray.q0, ray.dq);
                     let mut vs = [0.0f32; LANES];
-                    let mut e = [[0.0f32; LANES]; 4];
-                    if let Some(tab) = tabulated {
+                    if batched {
                         s.sample8(&q, &mut vs);
-                        if !emission {
-                            e = tab.step8(&vs);
-                        }
                     }
-                    // (as front to back: with the table, a full lane of α = 0 adds nothing)
-                    let mut todo: u32 = (1u32 << m) - 1;
-                    if batched && !emission {
-                        todo &= lanes_to_composite(&e[0], &seg, full);
-                    }
+                    // (the lanes to composite, as front to back does)
+                    let (e, mut todo) = batch_optics(tabulated, &vs, &seg, m, full);
                     k1 = k0;
                     while todo != 0 {
                         let i = 31 - todo.leading_zeros() as usize;
@@ -495,6 +478,30 @@ fn dvr<T: Voxel, const COUNT: bool, const PATH: u8>(
         }
     }
     ([c[0], c[1], c[2], a], depth, taken.get())
+}
+
+/// A batch's full-step opacities and premultiplied colours (`step8`, all zero without a table)
+/// and a bit for each of its `m` lanes to composite: with the table only the lanes that see
+/// something or are a partial segment, since the others add exactly nothing (emission only
+/// too: a full step's α is above zero exactly where κ is, so the lanes it adds nothing at
+/// are passed without their scalar lookup); without it, all `m`.
+#[inline(always)]
+fn batch_optics(
+    tabulated: Option<&OpticalTable>,
+    vs: &[f32; LANES],
+    seg: &[(f32, f32); LANES],
+    m: usize,
+    full: f32,
+) -> ([[f32; LANES]; 4], u32) {
+    let all = (1u32 << m) - 1;
+    match tabulated {
+        Some(tab) => {
+            let e = tab.step8(vs);
+            let todo = all & lanes_to_composite(&e[0], seg, full);
+            (e, todo)
+        }
+        None => ([[0.0; LANES]; 4], all),
+    }
 }
 
 /// A bit per lane: its opacity `alpha[l]` is above zero or its segment is not a full step

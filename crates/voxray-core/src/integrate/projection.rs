@@ -82,8 +82,10 @@ fn project<T: Voxel, const COUNT: bool, const K: u8>(
     // the compiler does not inline sees a captured value at run time, and tested it on every
     // batch; `K` is a constant in every instance)
     let (max, average) = (K == 0, K == 2);
-    // plain comparisons: neither value is ever NaN here (an extreme is ±∞ before the first)
-    let pick = |a: f32, b: f32| if (K == 0 && a > b) || (K != 0 && a < b) { a } else { b };
+    // `a` would raise the running extreme past `b` (a plain comparison: neither value is
+    // ever NaN here, an extreme being ±∞ before the first)
+    let beats = move |a: f32, b: f32| if max { a > b } else { a < b };
+    let pick = move |a: f32, b: f32| if beats(a, b) { a } else { b };
     let take = |ka: usize, kb: usize, best: &mut f32, weight: &mut f32| {
         // reconstruct a batch of samples at a time (vectorised), then reduce in order
         for_each_batch(
@@ -122,8 +124,6 @@ fn project<T: Voxel, const COUNT: bool, const K: u8>(
     };
     match grid {
         Some(g) if !average => {
-            // `a` would raise the running extreme past `b`
-            let beats = move |a: f32, b: f32| if max { a > b } else { a < b };
             // first only the cells that could beat the guess; if the extreme found does not
             // reach it, the cells between the two (and only those) too (one call site, so
             // that the walk's visit is inlined into it)

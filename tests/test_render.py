@@ -441,3 +441,13 @@ def test_ankle_ct_skipping_and_the_footprint_never_change_the_picture():
         assert np.allclose(on[1][hit], off[1][hit], atol=1e-3)
         assert np.allclose(on[0], off[0], atol=1e-3)
         assert np.array_equal(on[0][~hit], off[0][~hit])
+
+
+def test_cli_takes_o_for_out(tmp_path):
+    from PIL import Image
+
+    from voxray.cli import main
+
+    out = tmp_path / "short.png"
+    assert main(["render", "phantom:ct:24", "--size", "16x12", "-o", str(out)]) == 0
+    assert Image.open(out).size == (16, 12)

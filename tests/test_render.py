@@ -451,3 +451,27 @@ def test_cli_takes_o_for_out(tmp_path):
     out = tmp_path / "short.png"
     assert main(["render", "phantom:ct:24", "--size", "16x12", "-o", str(out)]) == 0
     assert Image.open(out).size == (16, 12)
+
+
+def test_bench_images_put_each_case_beside_its_reference(tmp_path):
+    from PIL import Image
+
+    from voxray.cli import main
+
+    folder, out = tmp_path / "figures", tmp_path / "bench.json"
+    args = ["bench", "--scene", "phantom", "--phantom-size", "24", "--size", "20", "--repeat", "1"]
+    assert main(args + ["--cases", "dvr,mip", "--images", str(folder), "--json", str(out)]) == 0
+    r = json.loads(out.read_text())
+    for row in r["rows"]:
+        # voxray's image and the 4×-finer reference, side by side with their captions
+        sheet = np.asarray(Image.open(row["image"]).convert("RGB"))
+        assert sheet.shape[1] > 2 * 20 and sheet.shape[0] > 20
+        assert 0 < row["psnr_voxray_vs_ref"]
+        # the voxray panel holds the rendered picture itself (its brightest pixel lights up)
+        assert sheet[34 : 34 + 20, 12 : 12 + 20].max() > 40
+    chart = np.asarray(Image.open(r["chart"]).convert("RGB"))
+    assert chart.shape[0] > 100 and {p.name for p in folder.iterdir()} == {
+        "phantom-24-u8-dvr.png",
+        "phantom-24-u8-mip.png",
+        "times.png",
+    }

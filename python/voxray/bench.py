@@ -143,6 +143,9 @@ def run(args) -> dict:
     against = set(filter(None, (args.against or "").split(",")))
     size, repeat = args.size, args.repeat
     results = {"machine": machine(), "size": size, "repeat": repeat, "rows": [], "memory": []}
+    images_dir = Path(args.images) if getattr(args, "images", None) else None
+    if images_dir is not None:
+        images_dir.mkdir(parents=True, exist_ok=True)
     vtk = None
     if "vtk" in against:
         from . import bench_vtk as vtk
@@ -184,14 +187,18 @@ def run(args) -> dict:
                     f"{row['taken_samples_per_s_over_raw']:.2f}× raw"
                 )
             line += ")"
-            if vtk is not None:
+            images = {}
+            if vtk is not None or images_dir is not None:
                 ref = _voxray(scene, case, size, step / 4, cam)()
                 mine = to_u8(img)
                 row["psnr_voxray_vs_ref"] = psnr(mine, to_u8(ref))
+                images = {"voxray": mine, "ref": to_u8(ref)}
+            if vtk is not None:
                 for mapper in ("fixed", "gpu"):
                     if not vtk.supports(mapper, case):
                         continue
                     vms, vimg = vtk.time_render(scene, case, cam, size, step, mapper, repeat)
+                    images[mapper] = vimg
                     row[f"vtk_{mapper}_ms"] = vms
                     row[f"speedup_vs_vtk_{mapper}"] = vms / ms
                     row[f"psnr_vtk_{mapper}_vs_ref"] = psnr(vimg, to_u8(ref))
@@ -204,6 +211,8 @@ def run(args) -> dict:
                 line += " dB"
             print(line, flush=True)
             results["rows"].append(row)
+            if images_dir is not None:
+                row["image"] = str(_sheet(images_dir, scene, case, step, row, images))
         acc, grad = vol.accel_nbytes
         table = vol.table_nbytes
         nvox = int(np.prod(vol.dims))
@@ -227,10 +236,40 @@ def run(args) -> dict:
         from .bench_mesh import run_mesh
 
         results["mesh"] = run_mesh(args, against)
+    if images_dir is not None and results["rows"]:
+        from .bench_figures import times_chart
+
+        chart = times_chart(results["rows"], images_dir / "times.png")
+        results["chart"] = str(chart)
+        print(f"wrote {len(results['rows'])} side-by-side images and {chart}")
     if args.json:
         Path(args.json).write_text(json.dumps(results, indent=1))
         print(f"wrote {args.json}")
     return results
+
+
+def _sheet(folder: Path, scene: dict, case: str, step: float, row: dict, images: dict) -> Path:
+    """One case's images side by side (voxray, VTK's mappers, the reference), captioned."""
+    from .bench_figures import contact_sheet
+
+    def caption(ms_key: str, psnr_key: str) -> str:
+        return f"{row[ms_key]:.1f} ms, PSNR {row[psnr_key]:.1f} dB vs reference"
+
+    panels = [("voxray", caption("voxray_ms", "psnr_voxray_vs_ref"), images["voxray"])]
+    for mapper, name in (("fixed", "VTK fixed-point (CPU)"), ("gpu", "VTK GPU (llvmpipe)")):
+        if mapper in images:
+            panels.append(
+                (name, caption(f"vtk_{mapper}_ms", f"psnr_vtk_{mapper}_vs_ref"), images[mapper])
+            )
+    panels.append(
+        (
+            f"reference: voxray, step {step / 4:g} mm",
+            "what the others are scored against",
+            images["ref"],
+        )
+    )
+    title = f"{scene['name']} · {case} · {row.get('rays_cast', 0):,} rays · step {step:g} mm"
+    return contact_sheet(title, panels, folder / f"{scene['name']}-{case}.png")
 
 
 def machine() -> str:

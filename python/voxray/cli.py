@@ -361,6 +361,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--phantom-size", type=int, default=256, help="the phantom's voxels per side")
     p.add_argument("--repeat", type=int, default=5, help="timed frames (median) after a warm-up")
     p.add_argument("--json", metavar="FILE", help="write the results as JSON")
+    p.add_argument(
+        "--images",
+        metavar="DIR",
+        help="write each case's images side by side (voxray, VTK, the 4×-finer reference) "
+        "and a chart of the times, as PNGs",
+    )
     p.set_defaults(func=_bench)
     p = sub.add_parser("presets", help="list the transfer function presets")
     p.set_defaults(func=_presets)

@@ -45,7 +45,7 @@ bench-deps: $(STAMP)
 
 bench: build bench-deps
 	cargo bench -p voxray-core
-	$(VENV)/bin/voxray bench --against vtk --mesh --json bench-results.json
+	$(VENV)/bin/voxray bench --against vtk --mesh --json bench-results.json --images bench-figures
 
 fmt: $(STAMP)
 	cargo fmt --all

@@ -435,7 +435,7 @@ pub fn render_prepared<T: Voxel>(
             let range =
                 if c.needs_gradient() { None } else { prepared_sample_range(prepared, volume, filter) };
             let key = ClassifiedKey {
-                classifier: c.clone(),
+                classifier: c,
                 classification: st.classification,
                 step,
                 filter: grid.is_some().then_some(filter),

@@ -29,19 +29,50 @@ struct Built {
     range: OnceLock<(Option<(f64, f64)>, usize)>,
     gradients: Mutex<Vec<(GradientScheme, Arc<GradientCache>)>>,
     /// The last DVR classification, while frames keep asking for the same one.
-    classified: Mutex<Option<(ClassifiedKey, Arc<Classified>)>>,
+    classified: Mutex<Option<(Kept, Arc<Classified>)>>,
 }
 
 /// What a DVR classification was made from: the transfer functions, pre- or
 /// post-classification, the step (its opacities are corrected for it), the grid's stencil
 /// (`None`: no grid, no skipping) and the sample range the tables span.
-#[derive(Debug, Clone, PartialEq)]
-pub struct ClassifiedKey {
-    pub classifier: Classifier,
+///
+/// The classifier is borrowed: a frame compares it with the kept one's and copies it only
+/// when that differs (a 2D transfer function's table is about a megabyte).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ClassifiedKey<'a> {
+    pub classifier: &'a Classifier,
     pub classification: Classification,
     pub step: f32,
     pub filter: Option<Filter>,
     pub range: Option<(f32, f32)>,
+}
+
+/// A [`ClassifiedKey`] kept beside its classification: the classifier copied.
+#[derive(Debug)]
+struct Kept {
+    classifier: Classifier,
+    classification: Classification,
+    step: f32,
+    filter: Option<Filter>,
+    range: Option<(f32, f32)>,
+}
+
+impl Kept {
+    fn of(k: &ClassifiedKey<'_>) -> Self {
+        let ClassifiedKey { classifier, classification, step, filter, range } = *k;
+        Kept { classifier: classifier.clone(), classification, step, filter, range }
+    }
+
+    fn matches(&self, k: &ClassifiedKey<'_>) -> bool {
+        let key = ClassifiedKey {
+            classifier: &self.classifier,
+            classification: self.classification,
+            step: self.step,
+            filter: self.filter,
+            range: self.range,
+        };
+        key == *k
+    }
 }
 
 /// A transfer function applied to one volume for one step: the tabulated optics (for post-
@@ -151,12 +182,12 @@ impl Prepared {
     pub fn classified<T: Voxel>(
         &self,
         v: &Volume<'_, T>,
-        key: ClassifiedKey,
+        key: ClassifiedKey<'_>,
         make: impl FnOnce() -> Classified,
     ) -> Arc<Classified> {
         let b = self.built(v);
         if let Some((k, c)) = &*b.classified.lock().expect("not poisoned") {
-            if *k == key {
+            if k.matches(&key) {
                 return c.clone();
             }
         }
@@ -164,7 +195,7 @@ impl Prepared {
         // took up another render of this volume while waiting in them must not find the
         // lock taken by itself; two renders that miss at once each make one, the last kept)
         let c = Arc::new(make());
-        *b.classified.lock().expect("not poisoned") = Some((key, c.clone()));
+        *b.classified.lock().expect("not poisoned") = Some((Kept::of(&key), c.clone()));
         c
     }
 

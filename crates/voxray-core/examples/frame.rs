@@ -60,6 +60,13 @@ fn run<T: voxray_core::volume::Voxel>(vol: &Volume<'_, T>, a: &[String], hu: imp
     st.count_samples = std::env::var("FRAME_COUNT").is_ok_and(|v| v == "1");
     // (FRAME_GRADIENT_CACHE=1: shade from the precomputed gradients)
     st.gradient_cache = std::env::var("FRAME_GRADIENT_CACHE").is_ok_and(|v| v == "1");
+    // (FRAME_GRADIENT=sobel|forward|backward: shade with that scheme instead of central)
+    if let Some(g) = std::env::var("FRAME_GRADIENT")
+        .ok()
+        .and_then(|g| voxray_core::gradient::GradientScheme::from_name(&g))
+    {
+        st.gradient = g;
+    }
     match a[5].as_str() {
         "dvr" | "dvr-empty" => {}
         "dvr-shaded" => st.shading = Shading::phong(),

@@ -157,6 +157,72 @@ pub fn index_gradient<T: Voxel>(s: &Sampler<'_, T>, q: [f32; 3], scheme: Gradien
     }
 }
 
+/// [`index_gradient`] at eight positions laid out by axis, bit for bit: each shifted sample
+/// of the scheme taken for the eight at once (`Sampler::sample8`; the shared-row kernel for
+/// central differences), and summed lane by lane in the scalar order. Sobel's 27 samples per
+/// position cost 27 batches for eight positions instead of 216 single samples.
+pub fn index_gradient8<T: Voxel>(
+    s: &Sampler<'_, T>,
+    q: &[[f32; 8]; 3],
+    scheme: GradientScheme,
+) -> [[f32; 8]; 3] {
+    let at = |dx: f32, dy: f32, dz: f32| -> [f32; 8] {
+        let mut p = *q;
+        for l in 0..8 {
+            p[0][l] += dx;
+            p[1][l] += dy;
+            p[2][l] += dz;
+        }
+        let mut v = [0.0f32; 8];
+        s.sample8(&p, &mut v);
+        v
+    };
+    let lanes = |f: &dyn Fn(usize) -> [f32; 3]| -> [[f32; 8]; 3] {
+        let mut g = [[0.0f32; 8]; 3];
+        for l in 0..8 {
+            let x = f(l);
+            for k in 0..3 {
+                g[k][l] = x[k];
+            }
+        }
+        g
+    };
+    match scheme {
+        GradientScheme::Central => s.central_difference8(q),
+        GradientScheme::Forward => {
+            let (c, x, y, z) = (at(0.0, 0.0, 0.0), at(1.0, 0.0, 0.0), at(0.0, 1.0, 0.0), at(0.0, 0.0, 1.0));
+            lanes(&|l| [x[l] - c[l], y[l] - c[l], z[l] - c[l]])
+        }
+        GradientScheme::Backward => {
+            let (c, x, y, z) =
+                (at(0.0, 0.0, 0.0), at(-1.0, 0.0, 0.0), at(0.0, -1.0, 0.0), at(0.0, 0.0, -1.0));
+            lanes(&|l| [c[l] - x[l], c[l] - y[l], c[l] - z[l]])
+        }
+        GradientScheme::Sobel => {
+            const W: [f32; 3] = [1.0, 2.0, 1.0];
+            let mut g = [[0.0f32; 8]; 3];
+            for c in 0..3 {
+                for b in 0..3 {
+                    for a in 0..3 {
+                        let v = at(a as f32 - 1.0, b as f32 - 1.0, c as f32 - 1.0);
+                        for l in 0..8 {
+                            g[0][l] += (a as f32 - 1.0) * W[b] * W[c] * v[l];
+                            g[1][l] += (b as f32 - 1.0) * W[a] * W[c] * v[l];
+                            g[2][l] += (c as f32 - 1.0) * W[a] * W[b] * v[l];
+                        }
+                    }
+                }
+            }
+            for gk in &mut g {
+                for x in gk.iter_mut() {
+                    *x /= 32.0;
+                }
+            }
+            g
+        }
+    }
+}
+
 /// The index-space difference of one voxel along `axis` under `scheme`, with the border rule
 /// of [`grid_gradient`].
 #[inline]

@@ -131,3 +131,35 @@ fn to_world8_is_bit_for_bit_to_world() {
         }
     }
 }
+
+#[test]
+fn eight_gradients_at_once_equal_eight_one_at_a_time_bit_for_bit() {
+    // every scheme and filter, positions inside, on the faces and outside (clamped), over
+    // voxel types the batch kernels read differently
+    fn check<T: Voxel>(v: &Volume<'_, T>) {
+        let n = v.dims();
+        let mut seed = 41u32;
+        let mut r = || crate::testutil::lcg(&mut seed);
+        for filter in [Filter::Trilinear, Filter::Nearest, Filter::CatmullRom] {
+            let s = Sampler::new(v, filter);
+            for _ in 0..300 {
+                let q: [[f32; 8]; 3] =
+                    [0, 1, 2].map(|k| std::array::from_fn(|_| r() * (n[k] + 2) as f32 - 1.0));
+                for scheme in SCHEMES {
+                    let g8 = index_gradient8(&s, &q, scheme);
+                    for l in 0..8 {
+                        let g = index_gradient(&s, [q[0][l], q[1][l], q[2][l]], scheme);
+                        for k in 0..3 {
+                            assert_eq!(g8[k][l].to_bits(), g[k].to_bits(), "{scheme:?} {filter:?} lane {l}");
+                        }
+                    }
+                }
+            }
+        }
+    }
+    let g = Geometry::unit([11, 9, 7]);
+    let f = |x: usize, y: usize, z: usize| ((x * 37 + y * 101 + z * 13 + x * y) % 251) as f32;
+    check(&Volume::from_fn(g.clone(), |x, y, z| f(x, y, z) as u8));
+    check(&Volume::from_fn(g.clone(), |x, y, z| (f(x, y, z) * 120.0 - 15000.0) as i16));
+    check(&Volume::from_fn(g, |x, y, z| f(x, y, z) * 0.37 - 20.0));
+}

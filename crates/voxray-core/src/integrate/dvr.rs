@@ -6,7 +6,7 @@ use super::{Batcher, IndexRay, Segments, LANES};
 use crate::accel::{EmptySpace, MacroGrid};
 use crate::classify::{Classification, Classifier, Optical};
 use crate::classify::{OpticalTable, PreTable};
-use crate::gradient::{GradientScheme, GradientSource};
+use crate::gradient::{index_gradient8, GradientScheme, GradientSource};
 use crate::sampler::Sampler;
 use crate::shade::{shade_terms, shade_terms8, Shading};
 use crate::volume::Voxel;
@@ -321,6 +321,13 @@ fn dvr<T: Voxel, const COUNT: bool, const PATH: u8>(
                     // three single gradients; fastest of 3, 6 on both bench scenes)
                     GradientSource::OnTheFly(GradientScheme::Central, frame) if n >= 3 => {
                         frame.to_world8(&s.central_difference8(q))
+                    }
+                    // (the other schemes' shifted samples a batch each for the eight: Sobel's
+                    // 27 batches against 27 single samples per lane)
+                    GradientSource::OnTheFly(scheme, frame)
+                        if scheme != GradientScheme::Central && n >= 2 =>
+                    {
+                        frame.to_world8(&index_gradient8(s, q, scheme))
                     }
                     _ => {
                         let mut g = [[0.0f32; LANES]; 3];

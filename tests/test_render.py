@@ -386,6 +386,8 @@ def test_bench_cli_reports_times_samples_and_memory(tmp_path, capsys):
     text = capsys.readouterr().out
     assert "phantom-40-u8" in text and "G ray samples/s" in text and "B/voxel" in text
     r = json.loads(out.read_text())
+    # (the machine, with the way its trilinear batches read voxels: measured at start-up)
+    assert r["machine"].split("sampling by ")[1] in ("avx2 loads", "avx2 gathers", "scalar")
     assert {row["case"] for row in r["rows"]} == {"dvr", "dvr-shaded", "mip", "iso"}
     assert all(row["voxray_ms"] > 0 and row["samples_per_s"] > 0 for row in r["rows"])
     # the raw sampling floor, measured in the same run, and each case's rate against it

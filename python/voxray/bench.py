@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import datasets
+from . import _core, datasets
 from .camera import Camera
 from .render import render
 from .transfer import TransferFunction, TransferFunctionSet, presets
@@ -158,7 +158,7 @@ def run(args) -> dict:
         results.setdefault("raw_trilinear_samples_per_s", {})[scene["name"]] = raw
         print(f"\n{scene['name']}: {vol.dims} {vol.dtype}, {size}², step {step} mm")
         print(
-            f"  raw trilinear sampling (AVX2 gathers where present, no classification): "
+            f"  raw trilinear sampling ({_core.sampling_kernel()}, no classification): "
             f"{raw / 1e9:.2f} G samples/s = {1e9 / raw:.2f} ns/sample"
         )
         for case in args.cases.split(","):
@@ -283,4 +283,7 @@ def machine() -> str:
         pass
     from . import _core
 
-    return f"{cpu}, {_core.get_num_threads()} threads, {platform.system()} {platform.release()}"
+    return (
+        f"{cpu}, {_core.get_num_threads()} threads, {platform.system()} {platform.release()}, "
+        f"sampling by {_core.sampling_kernel()}"
+    )

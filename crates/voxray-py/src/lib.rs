@@ -24,7 +24,7 @@ use voxray_core::mesh::{dividing_cubes, marching_cubes, Mesh};
 use voxray_core::progress::Progress as CoreProgress;
 use voxray_core::raster::{rasterize, RasterStyle};
 use voxray_core::render::{render_prepared, GeometryLayer, Mode, RenderSettings};
-use voxray_core::sampler::{raw_trilinear_rate, Filter};
+use voxray_core::sampler::{batch_kernel, raw_trilinear_rate, Filter};
 use voxray_core::shade::{Light, Shading, ShadingModel};
 use voxray_core::slice::{sample_points, slice, SliceGrid};
 use voxray_core::volume::{Geometry, Volume};
@@ -662,6 +662,13 @@ fn raw_sampling_rate<'py>(
     Ok(with_volume!(py, array, g, |vol| Ok(raw_trilinear_rate(&vol, min_seconds))))
 }
 
+/// The kernel trilinear batches run on here: "avx2 loads", "avx2 gathers" or "scalar" (see
+/// `voxray_core::sampler::batch_kernel`).
+#[pyfunction]
+fn sampling_kernel() -> &'static str {
+    batch_kernel()
+}
+
 /// The camera's rays for an image: `(origins (h, w, 3), directions (h, w, 3))`, pixel centres.
 #[pyfunction]
 fn camera_rays<'py>(py: Python<'py>, camera: CameraArgs, size: (usize, usize)) -> PyResult<RaysResult<'py>> {
@@ -799,6 +806,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<Prepared>()?;
     m.add_function(wrap_pyfunction!(set_num_threads, m)?)?;
     m.add_function(wrap_pyfunction!(get_num_threads, m)?)?;
+    m.add_function(wrap_pyfunction!(sampling_kernel, m)?)?;
     m.add_function(wrap_pyfunction!(orbit_camera, m)?)?;
     m.add_function(wrap_pyfunction!(check_camera, m)?)?;
     m.add_function(wrap_pyfunction!(render_volume, m)?)?;

@@ -11,10 +11,31 @@
 use crate::volume::{Volume, Voxel};
 
 mod kernels;
+mod reads;
 mod simd;
 mod throughput;
 pub use kernels::{fast_floor, Filter};
+#[cfg(target_arch = "x86_64")]
+pub use reads::Reads;
 pub use throughput::raw_trilinear_rate;
+
+/// The batch kernel trilinear sampling runs on this machine, in words (for benchmarks):
+/// "avx2 loads", "avx2 gathers" or "scalar".
+pub fn batch_kernel() -> &'static str {
+    #[cfg(target_arch = "x86_64")]
+    match reads::chosen() {
+        Some(Reads::Loads) => return "avx2 loads",
+        Some(Reads::Gathers) => return "avx2 gathers",
+        None => {}
+    }
+    "scalar"
+}
+
+/// The AVX2 kernels' way of reading voxels, where a sampler may use them.
+#[cfg(target_arch = "x86_64")]
+type Simd = Option<Reads>;
+#[cfg(not(target_arch = "x86_64"))]
+type Simd = Option<()>;
 
 /// Reads one volume through one filter.
 #[derive(Clone, Copy)]
@@ -24,9 +45,10 @@ pub struct Sampler<'a, T: Voxel> {
     /// Elements between neighbours along x, y, z.
     stride: [usize; 3],
     filter: Filter,
-    /// Trilinear batches may use the AVX2 kernel: the CPU has it, the voxel type is one it
-    /// reads, the gathers' i32 indices fit, and no axis is a single voxel.
-    simd: bool,
+    /// How trilinear batches read voxels in the AVX2 kernel, where they may use it: the CPU
+    /// has it, the voxel type is one it reads, the i32 indices fit, and no axis is a single
+    /// voxel.
+    simd: Simd,
 }
 
 impl<'a, T: Voxel> Sampler<'a, T> {
@@ -34,14 +56,23 @@ impl<'a, T: Voxel> Sampler<'a, T> {
         let n = volume.dims();
         let data = volume.data();
         #[cfg(target_arch = "x86_64")]
-        let simd = filter == Filter::Trilinear
+        let simd = (filter == Filter::Trilinear
             && !n.contains(&1)
             && data.len() < (i32::MAX as usize) / 4
-            && simd::supported::<T>()
-            && std::arch::is_x86_feature_detected!("avx2");
+            && simd::supported::<T>())
+        .then(reads::chosen)
+        .flatten();
         #[cfg(not(target_arch = "x86_64"))]
-        let simd = false;
+        let simd = None;
         Sampler { data, n, stride: [1, n[0], n[0] * n[1]], filter, simd }
+    }
+
+    /// This sampler with its AVX2 kernels reading by `reads` (tests: both ways must give
+    /// the same samples); unchanged where it does not use them.
+    #[cfg(all(test, target_arch = "x86_64"))]
+    pub(crate) fn reading(mut self, reads: Reads) -> Self {
+        self.simd = self.simd.map(|_| reads);
+        self
     }
 
     pub fn filter(&self) -> Filter {
@@ -134,13 +165,13 @@ impl<'a, T: Voxel> Sampler<'a, T> {
     }
 
     /// `out[i] = self.sample(qs[i])`, bit for bit, for a batch of positions. Trilinear
-    /// batches take eight samples at a time with AVX2 gathers where the CPU has them (chosen
+    /// batches take eight samples at a time with AVX2 where the CPU has them (chosen
     /// at run time, see `simd.rs`); elsewhere, and for the other filters, one at a time.
     #[inline]
     pub fn sample_batch(&self, qs: &[[f32; 3]], out: &mut [f32]) {
         let n = qs.len().min(out.len());
         let mut i = 0;
-        if self.simd {
+        if self.simd.is_some() {
             while i + 8 <= n {
                 let mut c = [[0.0f32; 8]; 3];
                 for l in 0..8 {
@@ -160,17 +191,22 @@ impl<'a, T: Voxel> Sampler<'a, T> {
     }
 
     /// `out[l] = self.sample([q[0][l], q[1][l], q[2][l]])`, bit for bit: eight positions laid
-    /// out by axis (what a ray's batch of samples computes directly), with AVX2 gathers for
+    /// out by axis (what a ray's batch of samples computes directly), with AVX2 for
     /// trilinear where the CPU has them.
     #[inline(always)]
     pub fn sample8(&self, q: &[[f32; 8]; 3], out: &mut [f32; 8]) {
         #[cfg(target_arch = "x86_64")]
-        if self.simd {
+        if let Some(reads) = self.simd {
             let (sy, sz) = (self.stride[1], self.stride[2]);
             // SAFETY: AVX2 is present, T is supported and the indices fit in i32; every read
             // lies inside the data (clamped cells; a byte type's last row is read from the
             // data's last four bytes where its read would pass the end)
-            unsafe { simd::trilinear8(self.data, self.n, sy, sz, q, out) };
+            unsafe {
+                match reads {
+                    Reads::Loads => simd::trilinear8::<T, false>(self.data, self.n, sy, sz, q, out),
+                    Reads::Gathers => simd::trilinear8::<T, true>(self.data, self.n, sy, sz, q, out),
+                }
+            };
             return;
         }
         for l in 0..8 {
@@ -201,11 +237,17 @@ impl<'a, T: Voxel> Sampler<'a, T> {
     #[inline]
     pub fn central_difference8(&self, q: &[[f32; 8]; 3]) -> [[f32; 8]; 3] {
         #[cfg(target_arch = "x86_64")]
-        if self.simd && std::mem::size_of::<T>() <= 2 {
+        if let Some(reads) = self.simd.filter(|_| std::mem::size_of::<T>() <= 2) {
             let (sy, sz) = (self.stride[1], self.stride[2]);
             // SAFETY: AVX2 is present, T is an 8- or 16-bit type and the indices fit in i32;
             // the kernel reads only where every lane is well inside the grid
-            if let Some(g) = unsafe { simd::central_difference8(self.data, self.n, sy, sz, q) } {
+            let g = unsafe {
+                match reads {
+                    Reads::Loads => simd::central_difference8::<T, false>(self.data, self.n, sy, sz, q),
+                    Reads::Gathers => simd::central_difference8::<T, true>(self.data, self.n, sy, sz, q),
+                }
+            };
+            if let Some(g) = g {
                 return g;
             }
         }

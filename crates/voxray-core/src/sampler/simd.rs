@@ -1,15 +1,18 @@
-//! Trilinear reconstruction of eight samples at once with AVX2 gathers, picked at run time
+//! Trilinear reconstruction of eight samples at once with AVX2, picked at run time
 //! (`is_x86_feature_detected!`); everywhere else the scalar loop runs. Same arithmetic as
 //! [`Sampler::trilinear`](super::Sampler): clamp, truncate, the same seven lerps in the same
 //! order, no fused multiply-adds, so the results are bit-identical to the scalar filter.
+//! Each kernel reads its voxels by gathers or by scalar loads (`G`; `reads.rs` measures
+//! which this CPU does faster): the same bytes, so the same results.
 //!
-//! Narrow voxel types need only four gathers for eight corners: one 32-bit read at a voxel
-//! also holds its +x neighbour (two int16, or the first two of four bytes).
+//! Narrow voxel types need only four reads per lane for eight corners: one 32-bit read at a
+//! voxel also holds its +x neighbour (two int16, or the first two of four bytes).
 
 #![cfg(target_arch = "x86_64")]
 
 use std::arch::x86_64::*;
 
+use super::reads::{read32, read_f32_pairs};
 use crate::volume::Voxel;
 
 /// Whether the kernel handles this voxel type.
@@ -18,7 +21,7 @@ pub(super) fn supported<T: Voxel>() -> bool {
 }
 
 /// The voxel at each lane's flat index `idx` and its +x neighbour, widened to f32: one 32-bit
-/// gather for the 8- and 16-bit types (a 32-bit read at a voxel also holds its neighbour), two
+/// read for the 8- and 16-bit types (a 32-bit read at a voxel also holds its neighbour), two
 /// for float32.
 ///
 /// # Safety
@@ -26,18 +29,13 @@ pub(super) fn supported<T: Voxel>() -> bool {
 /// from each index, or both floats) must lie inside `data`.
 #[target_feature(enable = "avx2")]
 #[inline]
-unsafe fn pair<T: Voxel>(data: &[T], idx: __m256i) -> (__m256, __m256) {
-    let p = data.as_ptr() as *const i32;
+unsafe fn pair<T: Voxel, const G: bool>(data: &[T], idx: __m256i) -> (__m256, __m256) {
+    let p = data.as_ptr() as *const u8;
     match std::mem::size_of::<T>() {
-        2 => widen::<T>(_mm256_i32gather_epi32::<2>(p, idx)),
-        1 => widen::<T>(_mm256_i32gather_epi32::<1>(p, idx)),
-        _ => {
-            // float32: two gathers per row
-            let f = data.as_ptr() as *const f32;
-            let lo = _mm256_i32gather_ps::<4>(f, idx);
-            let hi = _mm256_i32gather_ps::<4>(f, _mm256_add_epi32(idx, _mm256_set1_epi32(1)));
-            (lo, hi)
-        }
+        2 => widen::<T>(read32::<G, 2>(p, idx)),
+        1 => widen::<T>(read32::<G, 1>(p, idx)),
+        // float32: two floats per lane
+        _ => read_f32_pairs::<G>(data.as_ptr() as *const f32, idx),
     }
 }
 
@@ -83,14 +81,14 @@ unsafe fn widen<T: Voxel>(v: __m256i) -> (__m256, __m256) {
 /// As [`pair`], except that a byte type's read may reach up to two bytes past the data's end.
 #[target_feature(enable = "avx2")]
 #[inline]
-unsafe fn pair_at_end<T: Voxel>(data: &[T], idx: __m256i) -> (__m256, __m256) {
+unsafe fn pair_at_end<T: Voxel, const G: bool>(data: &[T], idx: __m256i) -> (__m256, __m256) {
     if std::mem::size_of::<T>() != 1 {
-        return pair::<T>(data, idx);
+        return pair::<T, G>(data, idx);
     }
     // (a grid has at least 2 × 2 × 2 voxels, so four bytes)
     let at = _mm256_min_epi32(idx, _mm256_set1_epi32(data.len() as i32 - 4));
     let shift = _mm256_slli_epi32::<3>(_mm256_sub_epi32(idx, at));
-    widen::<T>(_mm256_srlv_epi32(_mm256_i32gather_epi32::<1>(data.as_ptr() as *const i32, at), shift))
+    widen::<T>(_mm256_srlv_epi32(read32::<G, 1>(data.as_ptr() as *const u8, at), shift))
 }
 
 /// Eight lanes from memory the caller has just written, as two 16-byte halves.
@@ -140,7 +138,7 @@ unsafe fn axis(v: __m256, len: usize) -> (__m256i, __m256) {
 /// # Safety
 /// The CPU must have AVX2; `T` must be one of the [`supported`] types.
 #[target_feature(enable = "avx2")]
-pub(super) unsafe fn trilinear8<T: Voxel>(
+pub(super) unsafe fn trilinear8<T: Voxel, const G: bool>(
     data: &[T],
     n: [usize; 3],
     sy: usize,
@@ -160,8 +158,8 @@ pub(super) unsafe fn trilinear8<T: Voxel>(
     );
     let (vy, vz) = (_mm256_set1_epi32(sy as i32), _mm256_set1_epi32(sz as i32));
     let last = _mm256_add_epi32(b, _mm256_add_epi32(vy, vz));
-    let rows = [b, _mm256_add_epi32(b, vy), _mm256_add_epi32(b, vz)].map(|r| pair::<T>(data, r));
-    let rows = [rows[0], rows[1], rows[2], pair_at_end::<T>(data, last)];
+    let rows = [b, _mm256_add_epi32(b, vy), _mm256_add_epi32(b, vz)].map(|r| pair::<T, G>(data, r));
+    let rows = [rows[0], rows[1], rows[2], pair_at_end::<T, G>(data, last)];
     _mm256_storeu_ps(out.as_mut_ptr(), blend(rows, tx, ty, tz));
 }
 
@@ -187,8 +185,8 @@ unsafe fn blend(r: [(__m256, __m256); 4], tx: __m256, ty: __m256, tz: __m256) ->
 /// bit what six [`trilinear8`] calls at `q ± e_k` give (`0.5 · (f(q + e_k) − f(q − e_k))`),
 /// from the twelve rows of voxels those six samples share: the four rows around the cell are
 /// read four voxels wide (x − 1 … x + 2, which serve the x-shifted samples and, in the middle,
-/// the others), the eight rows beyond them two wide. Twelve gathers for byte types, sixteen
-/// for 16-bit ones, instead of twenty-four.
+/// the others), the eight rows beyond them two wide. Twelve reads per lane for byte types,
+/// sixteen for 16-bit ones, instead of twenty-four.
 ///
 /// `None` where some lane is not well inside the grid (within two voxels of a face, where
 /// the shifted samples clamp) or where a shifted coordinate rounds into a cell other than the
@@ -197,7 +195,7 @@ unsafe fn blend(r: [(__m256, __m256); 4], tx: __m256, ty: __m256, tz: __m256) ->
 /// # Safety
 /// As [`trilinear8`]; `T` must be one of the 8- or 16-bit types.
 #[target_feature(enable = "avx2")]
-pub(super) unsafe fn central_difference8<T: Voxel>(
+pub(super) unsafe fn central_difference8<T: Voxel, const G: bool>(
     data: &[T],
     n: [usize; 3],
     sy: usize,
@@ -247,9 +245,9 @@ pub(super) unsafe fn central_difference8<T: Voxel>(
             ),
         )
     };
-    let p = data.as_ptr() as *const i32;
+    let p = data.as_ptr() as *const u8;
     let wide = std::mem::size_of::<T>() == 2;
-    let two = |idx: __m256i| pair::<T>(data, idx);
+    let two = |idx: __m256i| pair::<T, G>(data, idx);
     // voxels x − 1 … x + 2 of a row (index at x)
     let four = |idx: __m256i| -> [__m256; 4] {
         if wide {
@@ -258,7 +256,7 @@ pub(super) unsafe fn central_difference8<T: Voxel>(
             [a, b, c, d]
         } else {
             // one read of four bytes from x − 1
-            let v = _mm256_i32gather_epi32::<1>(p, _mm256_sub_epi32(idx, ione));
+            let v = read32::<G, 1>(p, _mm256_sub_epi32(idx, ione));
             let byte = |s: i32| -> __m256 {
                 let b = match s {
                     0 => v,

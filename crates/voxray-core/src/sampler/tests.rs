@@ -157,10 +157,22 @@ fn catmull_rom_beats_trilinear_on_marschner_lobb() {
     assert!(bs > lin, "bspline {bs} vs trilinear {lin}");
 }
 
+/// The sampler reading by gathers and by loads (where it runs the AVX2 kernels), or itself.
+fn both_reads<T: Voxel>(s: Sampler<'_, T>) -> Vec<Sampler<'_, T>> {
+    #[cfg(target_arch = "x86_64")]
+    return vec![s.reading(super::Reads::Gathers), s.reading(super::Reads::Loads)];
+    #[cfg(not(target_arch = "x86_64"))]
+    vec![s]
+}
+
 #[test]
 fn batches_equal_single_samples_bit_for_bit() {
     fn check<T: Voxel>(v: &Volume<'_, T>) {
-        let s = Sampler::new(v, Filter::Trilinear);
+        for s in both_reads(Sampler::new(v, Filter::Trilinear)) {
+            check_with(v, &s);
+        }
+    }
+    fn check_with<T: Voxel>(v: &Volume<'_, T>, s: &Sampler<'_, T>) {
         let n = v.dims();
         let mut seed = 99u32;
         let mut r = || crate::testutil::lcg(&mut seed);
@@ -206,7 +218,11 @@ fn central_differences_eight_at_a_time_inside_the_grid_too() {
     // or a hair off voxel centres (where a shifted coordinate may round into another cell),
     // and batches with one lane near a face (where it must not run)
     fn check<T: Voxel>(v: &Volume<'_, T>) {
-        let s = Sampler::new(v, Filter::Trilinear);
+        for s in both_reads(Sampler::new(v, Filter::Trilinear)) {
+            check_with(v, &s);
+        }
+    }
+    fn check_with<T: Voxel>(v: &Volume<'_, T>, s: &Sampler<'_, T>) {
         let n = v.dims();
         let mut seed = 17u32;
         let mut r = || crate::testutil::lcg(&mut seed);

@@ -74,6 +74,17 @@ impl Classifier {
         self.tf2d.is_some()
     }
 
+    /// With a 2D transfer function, whether `value` can have an opacity above zero at some
+    /// gradient magnitude (false: at none, so its gradient need not be taken); true for 1D
+    /// transfer functions but NaN.
+    #[inline]
+    pub fn may_see(&self, value: f32) -> bool {
+        match &self.tf2d {
+            Some(t) => t.may_see(value),
+            None => !value.is_nan(),
+        }
+    }
+
     pub fn transfer_functions(&self) -> &[TransferFunction] {
         &self.tfs
     }

@@ -12,6 +12,8 @@ pub struct TransferFunction2D {
     ng: usize,
     value_range: (f32, f32),
     grad_range: (f32, f32),
+    /// Per value column: whether any gradient row has an opacity above zero.
+    seen: Vec<bool>,
 }
 
 impl TransferFunction2D {
@@ -37,7 +39,8 @@ impl TransferFunction2D {
         if let Some(i) = table.iter().position(|e| e.iter().any(|x| !(0.0..=1.0).contains(x))) {
             return invalid(format!("2D transfer function entry {i} has a value outside [0, 1]"));
         }
-        Ok(TransferFunction2D { table, nv, ng, value_range, grad_range })
+        let seen = (0..nv).map(|v| (0..ng).any(|g| table[g * nv + v][3] > 0.0)).collect();
+        Ok(TransferFunction2D { table, nv, ng, value_range, grad_range, seen })
     }
 
     #[inline]
@@ -65,6 +68,19 @@ impl TransferFunction2D {
             *o = a + tg * (b - a);
         }
         out
+    }
+
+    /// Whether some gradient magnitude gives `value` an opacity above zero: false where both
+    /// columns its lookup reads are transparent in every row (then every lookup of it gives
+    /// exactly 0), or for NaN. A table lookup, not a search: what DVR asks of each sample
+    /// before it takes the sample's gradient.
+    #[inline]
+    pub fn may_see(&self, value: f32) -> bool {
+        if value.is_nan() {
+            return false;
+        }
+        let (v0, v1, _) = Self::coord(value, self.value_range, self.nv);
+        self.seen[v0] || self.seen[v1]
     }
 
     /// Whether every gradient magnitude gives zero opacity for values in `[lo, hi]`.

@@ -304,6 +304,15 @@ fn dvr<T: Voxel, const COUNT: bool, const PATH: u8>(
             // Tabulated, a full segment's opacity and colour are looked up eight at a time
             // too (`step8`, bit for bit `step`).
             let batched = PATH != ANY || tabulated.is_some();
+            // A 2D transfer function (post-classification, no table) takes a batch's values
+            // at once too, passes the lanes whose value no gradient makes visible
+            // (`Classifier::may_see`), and takes the others' gradients together (the scalar
+            // path took each lane's value and gradient alone, for every sample of a visible
+            // cell): the same values, gradients and optics, bit for bit.
+            let grad2d = PATH == ANY
+                && tabulated.is_none()
+                && p.classification == Classification::Post
+                && cls.needs_gradient();
             // Shaded, the contributing samples wait in `lit` until eight have gathered: then
             // their gradients are taken together (`Sampler::central_difference8`, from the
             // voxel rows the eight share) and their shading is worked out side by side. The opacity, and so
@@ -344,10 +353,38 @@ fn dvr<T: Voxel, const COUNT: bool, const PATH: u8>(
                 shading_terms8(p, &g, view)
             };
             let mut sample8 = |q: &[[f32; LANES]; 3], vs: &mut [f32; LANES]| {
-                if PATH != ANY || tabulated.is_some() {
+                if PATH != ANY || tabulated.is_some() || grad2d {
                     s.sample8(q, vs);
                 }
             };
+            // (a 2D transfer function's lanes to composite and their gradient magnitudes)
+            let grad_lanes =
+                |m: usize, seg: &[(f32, f32); LANES], q: &[[f32; LANES]; 3], vs: &[f32; LANES]| {
+                    let mut lanes = 0u32;
+                    for i in 0..m {
+                        lanes |= u32::from(seg[i].1 > 0.0 && cls.may_see(vs[i])) << i;
+                    }
+                    let mut gm = [0.0f32; LANES];
+                    let mag = |g: [f32; 3]| (g[0] * g[0] + g[1] * g[1] + g[2] * g[2]).sqrt();
+                    match p.gradient {
+                        // (three or more: a batch of gradients, as the shading takes them)
+                        GradientSource::OnTheFly(scheme, frame) if lanes.count_ones() >= 3 => {
+                            let g = frame.to_world8(&index_gradient8(s, q, scheme));
+                            for (l, x) in gm.iter_mut().enumerate() {
+                                *x = mag([g[0][l], g[1][l], g[2][l]]);
+                            }
+                        }
+                        _ => {
+                            let mut b = lanes;
+                            while b != 0 {
+                                let l = b.trailing_zeros() as usize;
+                                b &= b - 1;
+                                gm[l] = mag(p.gradient.world(s, [q[0][l], q[1][l], q[2][l]]));
+                            }
+                        }
+                    }
+                    (lanes, gm)
+                };
             let mut composite =
                 |m: usize, seg: &[(f32, f32); LANES], q: &[[f32; LANES]; 3], vs: &[f32; LANES]| {
                     // (constants in the common cases, not captured values: see `integrate_dvr`)
@@ -360,10 +397,23 @@ fn dvr<T: Voxel, const COUNT: bool, const PATH: u8>(
                     }
                     // the lanes to composite, front to back
                     let (e, mut todo) = batch_optics(tabulated, vs, seg, m, full);
+                    let grad2d = PATH == ANY && grad2d;
+                    let mut gm = [0.0f32; LANES];
+                    if grad2d {
+                        (todo, gm) = grad_lanes(m, seg, q, vs);
+                    }
                     while todo != 0 {
                         let i = todo.trailing_zeros() as usize;
                         todo &= todo - 1;
-                        let (alpha, rgb, weight, t, qi) = if batched && !emission && seg[i].1 == full {
+                        let (alpha, rgb, weight, t, qi) = if grad2d {
+                            // (`classify_at` with this lane's value and gradient magnitude)
+                            let o = cls.optical(vs[i], gm[i]);
+                            if !(o.kappa > 0.0) {
+                                continue;
+                            }
+                            let (alpha, rgb, weight) = optical_terms(o, seg[i].1, emission);
+                            (alpha, rgb, weight, seg[i].0, [q[0][i], q[1][i], q[2][i]])
+                        } else if batched && !emission && seg[i].1 == full {
                             // (a full lane is in `todo` only where its α > 0)
                             let alpha = e[0][i];
                             (alpha, [e[1][i], e[2][i], e[3][i]], alpha, seg[i].0, [q[0][i], q[1][i], q[2][i]])
@@ -617,5 +667,105 @@ mod tests {
                 (0..LANES).map(|i| u32::from(alpha[i] > 0.0 || seg[i].1 != full) << i).fold(0, |a, b| a | b);
             assert_eq!(lanes_to_composite(&alpha, &seg, full), want, "{alpha:?} {seg:?}");
         }
+    }
+}
+
+#[cfg(test)]
+mod tf2d_tests {
+    use super::*;
+    use crate::classify::TransferFunction2D;
+    use crate::gradient::GradientFrame;
+    use crate::sampler::Filter;
+    use crate::testutil::lcg;
+    use crate::volume::{Geometry, Volume};
+
+    /// A 2D transfer function's batches (values together, the lanes no gradient makes visible
+    /// passed, the others' gradients together) give what one sample at a time through
+    /// `classify_at` gives, bit for bit: colour, opacity and depth, with early termination,
+    /// under every gradient scheme, through NaN voxels and partial segments.
+    #[test]
+    fn a_2d_transfer_function_composites_as_sample_by_sample() {
+        let mut seed = 9u32;
+        let g = Geometry::new(
+            [21, 17, 15],
+            [0.8, 1.1, 1.6],
+            [0.0; 3],
+            crate::math::rotation([0.2, 1.0, 0.3], 0.4),
+        )
+        .unwrap();
+        let v = Volume::from_fn(g.clone(), |x, y, z| {
+            let r = lcg(&mut seed);
+            if r < 0.003 {
+                f32::NAN
+            } else {
+                let d =
+                    ((x as f32 - 10.0).powi(2) + (y as f32 - 8.0).powi(2) + (z as f32 - 7.0).powi(2)).sqrt();
+                100.0 - 9.0 * d + 4.0 * r
+            }
+        });
+        // visible in a band of values, more so at high gradients; nothing elsewhere
+        let (nv, ng) = (32, 8);
+        let table: Vec<[f32; 4]> = (0..ng * nv)
+            .map(|i| {
+                let (gi, vi) = (i / nv, i % nv);
+                let a = if (12..18).contains(&vi) { 0.1 + 0.1 * gi as f32 } else { 0.0 };
+                [0.9, 0.6 - 0.01 * vi as f32, 0.3, a]
+            })
+            .collect();
+        let cls = Classifier::new_2d(
+            TransferFunction2D::new(table, nv, ng, (0.0, 100.0), (0.0, 12.0)).unwrap(),
+            1.0,
+        )
+        .unwrap();
+        let s = Sampler::new(&v, Filter::Trilinear);
+        let frame = GradientFrame::new(g.spacing, &g.direction);
+        let mut lit = 0;
+        for scheme in [GradientScheme::Central, GradientScheme::Sobel, GradientScheme::Forward] {
+            let p = DvrParams {
+                step: 0.37,
+                optical: OpticalModel::EmissionAbsorption,
+                compositing: Compositing::FrontToBack,
+                early_termination: 0.95,
+                classification: Classification::Post,
+                shading: Shading::NONE,
+                gradient: GradientSource::OnTheFly(scheme, frame),
+                light: [0.0, 0.0, 1.0],
+                grad_threshold: 0.0,
+                table: None,
+                pre_table: None,
+            };
+            for _ in 0..60 {
+                let q0 = [lcg(&mut seed) * 20.0, lcg(&mut seed) * 16.0, -2.0];
+                let dq = [lcg(&mut seed) - 0.5, lcg(&mut seed) - 0.5, 0.4 + lcg(&mut seed)];
+                let ray = IndexRay { q0, dq, t0: 1.0 + lcg(&mut seed), t1: 19.0 + 5.0 * lcg(&mut seed) };
+                let j = lcg(&mut seed).max(0.01);
+                let (got, depth, _) = integrate_dvr::<_, false>(&s, &cls, &ray, j, &p, None, [0.0, 0.0, 1.0]);
+                // one sample at a time
+                let segs = Segments::new(ray.t0, ray.t1, p.step, j);
+                let (mut c, mut a, mut d) = ([0.0f32; 3], 0.0f32, f32::INFINITY);
+                for k in 0..segs.count() {
+                    let (t, len) = segs.get(k);
+                    if !(len > 0.0) {
+                        continue;
+                    }
+                    let Some(o) = classify_at(&s, &cls, &p, ray.at(t)) else { continue };
+                    let (alpha, rgb, _) = optical_terms(o, len, false);
+                    d = if t < d { t } else { d };
+                    let w = 1.0 - a;
+                    for (ci, x) in c.iter_mut().zip(rgb) {
+                        *ci += w * x;
+                    }
+                    a += w * alpha;
+                    if a >= p.early_termination {
+                        break;
+                    }
+                }
+                let want = [c[0], c[1], c[2], a];
+                assert_eq!(got.map(f32::to_bits), want.map(f32::to_bits), "{scheme:?}: {got:?} vs {want:?}");
+                assert_eq!(depth.to_bits(), d.to_bits());
+                lit += usize::from(a > 0.05);
+            }
+        }
+        assert!(lit > 60, "the rays see something: {lit} of 180");
     }
 }

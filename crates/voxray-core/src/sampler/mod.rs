@@ -49,6 +49,8 @@ pub struct Sampler<'a, T: Voxel> {
     /// has it, the voxel type is one it reads, the i32 indices fit, and no axis is a single
     /// voxel.
     simd: Simd,
+    /// The same for Catmull–Rom and B-spline batches (`simd::cubic8`).
+    cubic: Simd,
 }
 
 impl<'a, T: Voxel> Sampler<'a, T> {
@@ -56,15 +58,19 @@ impl<'a, T: Voxel> Sampler<'a, T> {
         let n = volume.dims();
         let data = volume.data();
         #[cfg(target_arch = "x86_64")]
-        let simd = (filter == Filter::Trilinear
-            && !n.contains(&1)
-            && data.len() < (i32::MAX as usize) / 4
-            && simd::supported::<T>())
-        .then(reads::chosen)
-        .flatten();
+        let kernel = |wanted: bool| {
+            (wanted && !n.contains(&1) && data.len() < (i32::MAX as usize) / 4 && simd::supported::<T>())
+                .then(reads::chosen)
+                .flatten()
+        };
+        #[cfg(target_arch = "x86_64")]
+        let (simd, cubic) = (
+            kernel(filter == Filter::Trilinear),
+            kernel(matches!(filter, Filter::CatmullRom | Filter::BSpline)),
+        );
         #[cfg(not(target_arch = "x86_64"))]
-        let simd = None;
-        Sampler { data, n, stride: [1, n[0], n[0] * n[1]], filter, simd }
+        let (simd, cubic) = (None, None);
+        Sampler { data, n, stride: [1, n[0], n[0] * n[1]], filter, simd, cubic }
     }
 
     /// This sampler with its AVX2 kernels reading by `reads` (tests: both ways must give
@@ -72,6 +78,7 @@ impl<'a, T: Voxel> Sampler<'a, T> {
     #[cfg(all(test, target_arch = "x86_64"))]
     pub(crate) fn reading(mut self, reads: Reads) -> Self {
         self.simd = self.simd.map(|_| reads);
+        self.cubic = self.cubic.map(|_| reads);
         self
     }
 
@@ -171,7 +178,7 @@ impl<'a, T: Voxel> Sampler<'a, T> {
     pub fn sample_batch(&self, qs: &[[f32; 3]], out: &mut [f32]) {
         let n = qs.len().min(out.len());
         let mut i = 0;
-        if self.simd.is_some() {
+        if self.simd.is_some() || self.cubic.is_some() {
             while i + 8 <= n {
                 let mut c = [[0.0f32; 8]; 3];
                 for l in 0..8 {
@@ -208,6 +215,23 @@ impl<'a, T: Voxel> Sampler<'a, T> {
                 }
             };
             return;
+        }
+        #[cfg(target_arch = "x86_64")]
+        if let Some(reads) = self.cubic {
+            let (sy, sz) = (self.stride[1], self.stride[2]);
+            let bspline = self.filter == Filter::BSpline;
+            // SAFETY: AVX2 is present, T is supported and the indices fit in i32; the kernel
+            // reads only where every lane's stencil lies inside the grid
+            let got = unsafe {
+                match reads {
+                    Reads::Loads => simd::cubic8::<T, false>(self.data, self.n, sy, sz, q, bspline),
+                    Reads::Gathers => simd::cubic8::<T, true>(self.data, self.n, sy, sz, q, bspline),
+                }
+            };
+            if let Some(v) = got {
+                *out = v;
+                return;
+            }
         }
         for l in 0..8 {
             out[l] = self.sample([q[0][l], q[1][l], q[2][l]]);

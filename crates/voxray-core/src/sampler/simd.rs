@@ -163,6 +163,114 @@ pub(super) unsafe fn trilinear8<T: Voxel, const G: bool>(
     _mm256_storeu_ps(out.as_mut_ptr(), blend(rows, tx, ty, tz));
 }
 
+/// The cubic filters' four weights along one axis for eight positions `t` (the scalar
+/// `Filter::taps`, operation for operation), and each lane's floor as an integer.
+///
+/// # Safety
+/// The CPU must have AVX2.
+#[target_feature(enable = "avx2")]
+#[inline]
+unsafe fn cubic_axis(t: __m256, bspline: bool) -> (__m256i, [__m256; 4]) {
+    // `fast_floor`: truncate, one less where that rounded up
+    let i = _mm256_cvttps_epi32(t);
+    let fi = _mm256_cvtepi32_ps(i);
+    let up = _mm256_cmp_ps::<_CMP_GT_OQ>(fi, t);
+    let f = _mm256_blendv_ps(fi, _mm256_sub_ps(fi, _mm256_set1_ps(1.0)), up);
+    let i = _mm256_add_epi32(i, _mm256_castps_si256(up)); // (−1 where it rounded up)
+    let u = _mm256_sub_ps(t, f);
+    let (mul, add, sub) = (_mm256_mul_ps, _mm256_add_ps, _mm256_sub_ps);
+    let c = _mm256_set1_ps;
+    let u2 = mul(u, u);
+    let u3 = mul(mul(u, u), u);
+    let w = if bspline {
+        let v = sub(c(1.0), u);
+        let six = c(6.0);
+        [
+            _mm256_div_ps(mul(mul(v, v), v), six),
+            _mm256_div_ps(add(sub(mul(c(3.0), u3), mul(c(6.0), u2)), c(4.0)), six),
+            _mm256_div_ps(add(add(add(mul(c(-3.0), u3), mul(c(3.0), u2)), mul(c(3.0), u)), c(1.0)), six),
+            _mm256_div_ps(u3, six),
+        ]
+    } else {
+        let h = c(0.5);
+        [
+            mul(h, sub(add(_mm256_xor_ps(u3, c(-0.0)), mul(c(2.0), u2)), u)),
+            mul(h, add(sub(mul(c(3.0), u3), mul(c(5.0), u2)), c(2.0))),
+            mul(h, add(add(mul(c(-3.0), u3), mul(c(4.0), u2)), u)),
+            mul(h, sub(u3, u2)),
+        ]
+    };
+    (i, w)
+}
+
+/// Eight Catmull–Rom or B-spline samples (`bspline`) at `q`, bit for bit the scalar filter's
+/// sum over its 4 × 4 × 4 taps in its order, where every lane's stencil lies inside the grid
+/// (each row's four voxels read as two pairs); `None` where one does not (the caller takes
+/// the scalar path, which clamps the taps).
+///
+/// # Safety
+/// The CPU must have AVX2; `T` must be one of the [`supported`] types.
+#[target_feature(enable = "avx2")]
+#[allow(clippy::too_many_arguments)]
+pub(super) unsafe fn cubic8<T: Voxel, const G: bool>(
+    data: &[T],
+    n: [usize; 3],
+    sy: usize,
+    sz: usize,
+    q: &[[f32; 8]; 3],
+    bspline: bool,
+) -> Option<[f32; 8]> {
+    let mut cell = [_mm256_setzero_si256(); 3];
+    let mut w = [[_mm256_setzero_ps(); 4]; 3];
+    let mut ok = _mm256_set1_epi32(-1);
+    for k in 0..3 {
+        let (i, wk) = cubic_axis(load8(&q[k]), bspline);
+        // taps i − 1 … i + 2 inside the grid; along x a byte type's second pair (a 4-byte
+        // read at i + 1) must also stay inside, so two more voxels
+        let hi = n[k] as i32 - if k == 0 && std::mem::size_of::<T>() == 1 { 5 } else { 3 };
+        let inside = _mm256_and_si256(
+            _mm256_cmpgt_epi32(i, _mm256_setzero_si256()),
+            _mm256_cmpgt_epi32(_mm256_set1_epi32(hi + 1), i),
+        );
+        ok = _mm256_and_si256(ok, inside);
+        (cell[k], w[k]) = (i, wk);
+    }
+    if _mm256_movemask_epi8(ok) != -1 {
+        return None;
+    }
+    let (vy, vz) = (_mm256_set1_epi32(sy as i32), _mm256_set1_epi32(sz as i32));
+    // the flat index of voxel (i − 1, j − 1, k − 1) of each lane
+    let base = _mm256_sub_epi32(
+        _mm256_add_epi32(
+            cell[0],
+            _mm256_add_epi32(_mm256_mullo_epi32(cell[1], vy), _mm256_mullo_epi32(cell[2], vz)),
+        ),
+        _mm256_add_epi32(_mm256_set1_epi32(1), _mm256_add_epi32(vy, vz)),
+    );
+    let two = _mm256_set1_epi32(2);
+    let mut acc = _mm256_setzero_ps();
+    for c in 0..4 {
+        for b in 0..4 {
+            let wyz = _mm256_mul_ps(w[1][b], w[2][c]);
+            let row = _mm256_add_epi32(
+                base,
+                _mm256_add_epi32(
+                    _mm256_mullo_epi32(_mm256_set1_epi32(b as i32), vy),
+                    _mm256_mullo_epi32(_mm256_set1_epi32(c as i32), vz),
+                ),
+            );
+            let (v0, v1) = pair::<T, G>(data, row);
+            let (v2, v3) = pair::<T, G>(data, _mm256_add_epi32(row, two));
+            for (a, v) in [v0, v1, v2, v3].into_iter().enumerate() {
+                acc = _mm256_add_ps(acc, _mm256_mul_ps(v, _mm256_mul_ps(w[0][a], wyz)));
+            }
+        }
+    }
+    let mut out = [0.0f32; 8];
+    _mm256_storeu_ps(out.as_mut_ptr(), acc);
+    Some(out)
+}
+
 /// The trilinear blend of a cell's corners, given as rows (y, z), (y + 1, z), (y, z + 1),
 /// (y + 1, z + 1), each (voxel x, voxel x + 1): the scalar filter's seven lerps in its order.
 ///

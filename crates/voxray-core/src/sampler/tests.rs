@@ -258,3 +258,57 @@ fn central_differences_eight_at_a_time_inside_the_grid_too() {
     check(&Volume::from_fn(g.clone(), |x, y, z| (f(x, y, z) * 250.0) as u16));
     check(&Volume::from_fn(g, |x, y, z| (f(x, y, z) * 120.0 - 15000.0) as i16));
 }
+
+#[test]
+fn cubic_batches_equal_single_samples_bit_for_bit() {
+    // whole batches inside the grid (where the AVX2 kernel runs), some with a lane on or
+    // past a face (where the scalar path, which clamps, must take them), on and off voxel
+    // centres, for both cubic filters, both ways of reading and every voxel type
+    fn check<T: Voxel>(v: &Volume<'_, T>) {
+        let n = v.dims();
+        for filter in [Filter::CatmullRom, Filter::BSpline] {
+            for s in both_reads(Sampler::new(v, filter)) {
+                let mut seed = 23u32;
+                let mut r = || crate::testutil::lcg(&mut seed);
+                let mut inside = 0;
+                for b in 0..2000 {
+                    let mut q = [[0.0f32; 8]; 3];
+                    for (k, qk) in q.iter_mut().enumerate() {
+                        for (l, x) in qk.iter_mut().enumerate() {
+                            let inner = 1.0 + r() * (n[k] as f32 - 5.0);
+                            *x = match (b + l) % 4 {
+                                0 => inner.floor(),
+                                1 => inner.floor() - f32::EPSILON * inner,
+                                _ => inner,
+                            };
+                        }
+                    }
+                    if b % 5 == 0 {
+                        q[b % 3][b % 8] = [-0.7, 0.5, n[b % 3] as f32 - 2.5, n[b % 3] as f32 + 0.3][b % 4];
+                    } else {
+                        inside += 1;
+                    }
+                    let mut out = [0.0f32; 8];
+                    s.sample8(&q, &mut out);
+                    for l in 0..8 {
+                        let want = s.sample([q[0][l], q[1][l], q[2][l]]);
+                        assert_eq!(
+                            out[l].to_bits(),
+                            want.to_bits(),
+                            "{} {filter:?} lane {l} of {q:?}",
+                            T::NAME
+                        );
+                    }
+                }
+                assert!(inside > 1000);
+            }
+        }
+    }
+    let g = Geometry::unit([23, 19, 17]);
+    let f = |x: usize, y: usize, z: usize| ((x * 37 + y * 101 + z * 13 + x * y * 7) % 251) as f32;
+    check(&Volume::from_fn(g.clone(), |x, y, z| f(x, y, z) as u8));
+    check(&Volume::from_fn(g.clone(), |x, y, z| (f(x, y, z) - 125.0) as i8));
+    check(&Volume::from_fn(g.clone(), |x, y, z| (f(x, y, z) * 250.0) as u16));
+    check(&Volume::from_fn(g.clone(), |x, y, z| (f(x, y, z) * 120.0 - 15000.0) as i16));
+    check(&Volume::from_fn(g, |x, y, z| f(x, y, z) * 0.37 - 20.0));
+}

@@ -49,8 +49,10 @@ pub struct Sampler<'a, T: Voxel> {
     /// has it, the voxel type is one it reads, the i32 indices fit, and no axis is a single
     /// voxel.
     simd: Simd,
-    /// The same for Catmull–Rom and B-spline batches (`simd::cubic8`).
+    /// The same for Catmull–Rom and B-spline batches (`simd::cubic8`), and for nearest ones
+    /// (`simd::nearest8`).
     cubic: Simd,
+    nearest: Simd,
 }
 
 impl<'a, T: Voxel> Sampler<'a, T> {
@@ -64,13 +66,14 @@ impl<'a, T: Voxel> Sampler<'a, T> {
                 .flatten()
         };
         #[cfg(target_arch = "x86_64")]
-        let (simd, cubic) = (
+        let (simd, cubic, nearest) = (
             kernel(filter == Filter::Trilinear),
             kernel(matches!(filter, Filter::CatmullRom | Filter::BSpline)),
+            kernel(filter == Filter::Nearest),
         );
         #[cfg(not(target_arch = "x86_64"))]
-        let (simd, cubic) = (None, None);
-        Sampler { data, n, stride: [1, n[0], n[0] * n[1]], filter, simd, cubic }
+        let (simd, cubic, nearest) = (None, None, None);
+        Sampler { data, n, stride: [1, n[0], n[0] * n[1]], filter, simd, cubic, nearest }
     }
 
     /// This sampler with its AVX2 kernels reading by `reads` (tests: both ways must give
@@ -79,6 +82,7 @@ impl<'a, T: Voxel> Sampler<'a, T> {
     pub(crate) fn reading(mut self, reads: Reads) -> Self {
         self.simd = self.simd.map(|_| reads);
         self.cubic = self.cubic.map(|_| reads);
+        self.nearest = self.nearest.map(|_| reads);
         self
     }
 
@@ -178,7 +182,7 @@ impl<'a, T: Voxel> Sampler<'a, T> {
     pub fn sample_batch(&self, qs: &[[f32; 3]], out: &mut [f32]) {
         let n = qs.len().min(out.len());
         let mut i = 0;
-        if self.simd.is_some() || self.cubic.is_some() {
+        if self.simd.is_some() || self.cubic.is_some() || self.nearest.is_some() {
             while i + 8 <= n {
                 let mut c = [[0.0f32; 8]; 3];
                 for l in 0..8 {
@@ -212,6 +216,20 @@ impl<'a, T: Voxel> Sampler<'a, T> {
                 match reads {
                     Reads::Loads => simd::trilinear8::<T, false>(self.data, self.n, sy, sz, q, out),
                     Reads::Gathers => simd::trilinear8::<T, true>(self.data, self.n, sy, sz, q, out),
+                }
+            };
+            return;
+        }
+        #[cfg(target_arch = "x86_64")]
+        if let Some(reads) = self.nearest {
+            let (sy, sz) = (self.stride[1], self.stride[2]);
+            // SAFETY: AVX2 is present, T is supported and the indices fit in i32; every index
+            // is clamped into the grid, and a narrow type's read from its last voxel is taken
+            // from the data's last four bytes
+            unsafe {
+                match reads {
+                    Reads::Loads => simd::nearest8::<T, false>(self.data, self.n, sy, sz, q, out),
+                    Reads::Gathers => simd::nearest8::<T, true>(self.data, self.n, sy, sz, q, out),
                 }
             };
             return;

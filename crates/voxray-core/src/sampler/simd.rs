@@ -163,6 +163,56 @@ pub(super) unsafe fn trilinear8<T: Voxel, const G: bool>(
     _mm256_storeu_ps(out.as_mut_ptr(), blend(rows, tx, ty, tz));
 }
 
+/// Eight nearest-voxel samples at `q`: the scalar `nearest`, lane by lane (round half up by
+/// truncating q + ½ after clamping it into the grid; NaN goes to voxel 0 as there).
+///
+/// # Safety
+/// The CPU must have AVX2; `T` must be one of the [`supported`] types.
+#[target_feature(enable = "avx2")]
+pub(super) unsafe fn nearest8<T: Voxel, const G: bool>(
+    data: &[T],
+    n: [usize; 3],
+    sy: usize,
+    sz: usize,
+    q: &[[f32; 8]; 3],
+    out: &mut [f32; 8],
+) {
+    let mut i = [_mm256_setzero_si256(); 3];
+    for k in 0..3 {
+        let x = _mm256_max_ps(_mm256_add_ps(load8(&q[k]), _mm256_set1_ps(0.5)), _mm256_setzero_ps());
+        // (clamped as a float first: the truncation of a clamped value is the clamped truncation)
+        i[k] = _mm256_cvttps_epi32(_mm256_min_ps(x, _mm256_set1_ps((n[k] - 1) as f32)));
+    }
+    let idx = _mm256_add_epi32(
+        i[0],
+        _mm256_add_epi32(
+            _mm256_mullo_epi32(i[1], _mm256_set1_epi32(sy as i32)),
+            _mm256_mullo_epi32(i[2], _mm256_set1_epi32(sz as i32)),
+        ),
+    );
+    let v = match std::mem::size_of::<T>() {
+        4 => _mm256_castsi256_ps(read32::<G, 4>(data.as_ptr() as *const u8, idx)),
+        size => {
+            // a 4-byte read from the voxel, or from the data's last four bytes where that would
+            // pass the end, shifted down to the voxel
+            let per = (4 / size) as i32;
+            let at = _mm256_min_epi32(idx, _mm256_set1_epi32(data.len() as i32 - per));
+            let scale = if size == 1 { 1 } else { 2 };
+            let raw = if scale == 1 {
+                read32::<G, 1>(data.as_ptr() as *const u8, at)
+            } else {
+                read32::<G, 2>(data.as_ptr() as *const u8, at)
+            };
+            let shift = _mm256_slli_epi32::<3>(_mm256_mullo_epi32(
+                _mm256_sub_epi32(idx, at),
+                _mm256_set1_epi32(size as i32),
+            ));
+            widen::<T>(_mm256_srlv_epi32(raw, shift)).0
+        }
+    };
+    _mm256_storeu_ps(out.as_mut_ptr(), v);
+}
+
 /// The cubic filters' four weights along one axis for eight positions `t` (the scalar
 /// `Filter::taps`, operation for operation), and each lane's floor as an integer.
 ///

@@ -260,14 +260,25 @@ fn central_differences_eight_at_a_time_inside_the_grid_too() {
 }
 
 #[test]
-fn cubic_batches_equal_single_samples_bit_for_bit() {
-    // whole batches inside the grid (where the AVX2 kernel runs), some with a lane on or
-    // past a face (where the scalar path, which clamps, must take them), on and off voxel
-    // centres, for both cubic filters, both ways of reading and every voxel type
+fn cubic_and_nearest_batches_equal_single_samples_bit_for_bit() {
+    // whole batches inside the grid (where the cubic AVX2 kernel runs), some with a lane on
+    // or past a face (where the scalar path, which clamps, must take them), on and off voxel
+    // centres, for both cubic filters and nearest, both ways of reading and every voxel type
     fn check<T: Voxel>(v: &Volume<'_, T>) {
         let n = v.dims();
-        for filter in [Filter::CatmullRom, Filter::BSpline] {
+        for filter in [Filter::CatmullRom, Filter::BSpline, Filter::Nearest] {
             for s in both_reads(Sampler::new(v, filter)) {
+                // (the grid's last voxel and its neighbours, where a wide read would pass the
+                // data's end)
+                let corner: [[f32; 8]; 3] = [0, 1, 2].map(|k| {
+                    std::array::from_fn(|l| n[k] as f32 - 1.0 - 0.3 * (l % 3) as f32 + 0.4 * (l / 7) as f32)
+                });
+                let mut out = [0.0f32; 8];
+                s.sample8(&corner, &mut out);
+                for l in 0..8 {
+                    let want = s.sample([corner[0][l], corner[1][l], corner[2][l]]);
+                    assert_eq!(out[l].to_bits(), want.to_bits(), "{} {filter:?} corner lane {l}", T::NAME);
+                }
                 let mut seed = 23u32;
                 let mut r = || crate::testutil::lcg(&mut seed);
                 let mut inside = 0;

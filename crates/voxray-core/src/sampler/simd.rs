@@ -131,6 +131,22 @@ unsafe fn axis(v: __m256, len: usize) -> (__m256i, __m256) {
     (i, _mm256_sub_ps(c, _mm256_cvtepi32_ps(i)))
 }
 
+/// The flat index `x + y·sy + z·sz` of each lane's voxel.
+///
+/// # Safety
+/// The CPU must have AVX2.
+#[target_feature(enable = "avx2")]
+#[inline]
+unsafe fn flat(x: __m256i, y: __m256i, z: __m256i, sy: usize, sz: usize) -> __m256i {
+    _mm256_add_epi32(
+        x,
+        _mm256_add_epi32(
+            _mm256_mullo_epi32(y, _mm256_set1_epi32(sy as i32)),
+            _mm256_mullo_epi32(z, _mm256_set1_epi32(sz as i32)),
+        ),
+    )
+}
+
 /// Eight trilinear samples at `(q[0][i], q[1][i], q[2][i])` (finite, in voxel index units) of the grid
 /// `data` with dims `n` (all ≥ 2) and y/z strides `sy`, `sz`. `data.len()` must fit in an i32
 /// index with room for a 4-byte read past the last cell's corner (the caller checks).
@@ -149,13 +165,7 @@ pub(super) unsafe fn trilinear8<T: Voxel, const G: bool>(
     let (ix, tx) = axis(load8(&q[0]), n[0]);
     let (iy, ty) = axis(load8(&q[1]), n[1]);
     let (iz, tz) = axis(load8(&q[2]), n[2]);
-    let b = _mm256_add_epi32(
-        ix,
-        _mm256_add_epi32(
-            _mm256_mullo_epi32(iy, _mm256_set1_epi32(sy as i32)),
-            _mm256_mullo_epi32(iz, _mm256_set1_epi32(sz as i32)),
-        ),
-    );
+    let b = flat(ix, iy, iz, sy, sz);
     let (vy, vz) = (_mm256_set1_epi32(sy as i32), _mm256_set1_epi32(sz as i32));
     let last = _mm256_add_epi32(b, _mm256_add_epi32(vy, vz));
     let rows = [b, _mm256_add_epi32(b, vy), _mm256_add_epi32(b, vz)].map(|r| pair::<T, G>(data, r));
@@ -183,13 +193,7 @@ pub(super) unsafe fn nearest8<T: Voxel, const G: bool>(
         // (clamped as a float first: the truncation of a clamped value is the clamped truncation)
         i[k] = _mm256_cvttps_epi32(_mm256_min_ps(x, _mm256_set1_ps((n[k] - 1) as f32)));
     }
-    let idx = _mm256_add_epi32(
-        i[0],
-        _mm256_add_epi32(
-            _mm256_mullo_epi32(i[1], _mm256_set1_epi32(sy as i32)),
-            _mm256_mullo_epi32(i[2], _mm256_set1_epi32(sz as i32)),
-        ),
-    );
+    let idx = flat(i[0], i[1], i[2], sy, sz);
     let v = match std::mem::size_of::<T>() {
         4 => _mm256_castsi256_ps(read32::<G, 4>(data.as_ptr() as *const u8, idx)),
         size => {
@@ -291,10 +295,7 @@ pub(super) unsafe fn cubic8<T: Voxel, const G: bool>(
     let (vy, vz) = (_mm256_set1_epi32(sy as i32), _mm256_set1_epi32(sz as i32));
     // the flat index of voxel (i − 1, j − 1, k − 1) of each lane
     let base = _mm256_sub_epi32(
-        _mm256_add_epi32(
-            cell[0],
-            _mm256_add_epi32(_mm256_mullo_epi32(cell[1], vy), _mm256_mullo_epi32(cell[2], vz)),
-        ),
+        flat(cell[0], cell[1], cell[2], sy, sz),
         _mm256_add_epi32(_mm256_set1_epi32(1), _mm256_add_epi32(vy, vz)),
     );
     let two = _mm256_set1_epi32(2);
@@ -389,10 +390,7 @@ pub(super) unsafe fn central_difference8<T: Voxel, const G: bool>(
         return None;
     }
     let (vy, vz) = (_mm256_set1_epi32(sy as i32), _mm256_set1_epi32(sz as i32));
-    let base = _mm256_add_epi32(
-        cell[0],
-        _mm256_add_epi32(_mm256_mullo_epi32(cell[1], vy), _mm256_mullo_epi32(cell[2], vz)),
-    );
+    let base = flat(cell[0], cell[1], cell[2], sy, sz);
     // the flat index of voxel (x, y + dy, z + dz) of each lane's cell
     let row = |dy: i32, dz: i32| {
         _mm256_add_epi32(

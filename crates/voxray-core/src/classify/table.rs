@@ -55,6 +55,30 @@ fn tabulate(
     Some(((1.0 / h) as f32, entries))
 }
 
+/// Where a first channel (α) above zero can come out of `lerp`, in table positions: between
+/// entries i and i + 1 for an entry i or i + 1 with α > 0, so within (i − 1, i + 1) of each
+/// such entry, merged; `None` where there are more than `SEEN` such intervals.
+fn seen_intervals(entries: &[[f32; 4]]) -> Option<Vec<(f32, f32)>> {
+    let mut seen: Vec<(f32, f32)> = Vec::new();
+    for (i, e) in entries.iter().enumerate() {
+        if e[0] > 0.0 {
+            let (a, b) = (i as f32 - 1.0, i as f32 + 1.0);
+            match seen.last_mut() {
+                Some(last) if last.1 >= a => last.1 = b,
+                _ => seen.push((a, b)),
+            }
+        }
+    }
+    (seen.len() <= SEEN).then_some(seen)
+}
+
+fn has_avx2() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    return std::arch::is_x86_feature_detected!("avx2");
+    #[cfg(not(target_arch = "x86_64"))]
+    false
+}
+
 /// Per entry `i`, how many of the entries before it have a first channel (κ or α) above 0.
 fn counts(entries: &[[f32; 4]]) -> Vec<u32> {
     let mut opaque = Vec::with_capacity(entries.len() + 1);
@@ -92,24 +116,8 @@ impl OpticalTable {
             })
             .collect();
         let opaque = counts(&optical);
-        // where α > 0 can come out of `lerp`: between entries i and i + 1 for an entry i or
-        // i + 1 with α > 0, so within (i − 1, i + 1) of each such entry
-        let mut seen: Vec<(f32, f32)> = Vec::new();
-        for (i, e) in step.iter().enumerate() {
-            if e[0] > 0.0 {
-                let (a, b) = (i as f32 - 1.0, i as f32 + 1.0);
-                match seen.last_mut() {
-                    Some(last) if last.1 >= a => last.1 = b,
-                    _ => seen.push((a, b)),
-                }
-            }
-        }
-        let seen = (seen.len() <= SEEN).then_some(seen);
-        #[cfg(target_arch = "x86_64")]
-        let avx2 = std::arch::is_x86_feature_detected!("avx2");
-        #[cfg(not(target_arch = "x86_64"))]
-        let avx2 = false;
-        Some(OpticalTable { lo, scale, optical, step, opaque, seen, avx2 })
+        let seen = seen_intervals(&step);
+        Some(OpticalTable { lo, scale, optical, step, opaque, seen, avx2: has_avx2() })
     }
 
     /// Whether every value in `[lo, hi]` looks up κ = 0: then so does every sample there.
@@ -179,67 +187,85 @@ impl OpticalTable {
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
     unsafe fn step8_avx2(&self, v: &[f32; 8]) -> [[f32; 8]; 4] {
-        use std::arch::x86_64::*;
-        let last = self.step.len() - 1;
-        let x = _mm256_loadu_ps(v.as_ptr());
-        let valid = _mm256_cmp_ps::<_CMP_ORD_Q>(x, x);
-        // exactly `lerp`: clamp, truncate, the same two products and sums (no fused ones)
-        let x = _mm256_mul_ps(_mm256_sub_ps(x, _mm256_set1_ps(self.lo)), _mm256_set1_ps(self.scale));
-        let x = _mm256_min_ps(_mm256_max_ps(x, _mm256_setzero_ps()), _mm256_set1_ps(last as f32));
-        let i = _mm256_min_epi32(_mm256_cvttps_epi32(x), _mm256_set1_epi32(last.saturating_sub(1) as i32));
-        let u = _mm256_sub_ps(x, _mm256_cvtepi32_ps(i));
-        // Most batches see nothing: where no lane lies in an interval of values with
-        // anything to see, both entries of every lane have α = 0, so every lerp gives +0
-        // (and a NaN lane 0 anyway): skip all the table reads.
-        if let Some(seen) = &self.seen {
-            let mut any = _mm256_setzero_ps();
-            for &(a, b) in seen {
-                let inside = _mm256_and_ps(
-                    _mm256_cmp_ps::<_CMP_GT_OQ>(x, _mm256_set1_ps(a)),
-                    _mm256_cmp_ps::<_CMP_LT_OQ>(x, _mm256_set1_ps(b)),
-                );
-                any = _mm256_or_ps(any, inside);
-            }
-            if _mm256_movemask_ps(_mm256_and_ps(any, valid)) == 0 {
-                return [[0.0f32; 8]; 4];
-            }
-        }
-        if last == 0 {
-            // (one entry: both of a lerp's entries are that one)
-            let e = self.step[0];
-            return std::array::from_fn(|c| std::array::from_fn(|l| if v[l].is_nan() { 0.0 } else { e[c] }));
-        }
-        // Each lane's two entries, i and i + 1 (i ≤ last − 1, so both are in the table),
-        // lie side by side: eight plain 16-byte loads per entry and a 4 × 4 transpose in each
-        // half of the registers give them by channel, instead of eight gathers (each a
-        // microcoded load per lane on some CPUs).
-        let mut ix = [0i32; 8];
-        _mm256_storeu_si256(ix.as_mut_ptr() as *mut __m256i, i);
-        let base = self.step.as_ptr() as *const f32;
-        // entry i + k of lanes l (low half) and l + 4 (high half)
-        let row = |l: usize, k: usize| {
-            _mm256_loadu2_m128(base.add((ix[l + 4] as usize + k) * 4), base.add((ix[l] as usize + k) * 4))
-        };
-        let by_channel = |k: usize| -> [__m256; 4] {
-            let (r0, r1, r2, r3) = (row(0, k), row(1, k), row(2, k), row(3, k));
-            let (t0, t1) = (_mm256_unpacklo_ps(r0, r1), _mm256_unpacklo_ps(r2, r3));
-            let (t2, t3) = (_mm256_unpackhi_ps(r0, r1), _mm256_unpackhi_ps(r2, r3));
-            [
-                _mm256_shuffle_ps::<0x44>(t0, t1),
-                _mm256_shuffle_ps::<0xEE>(t0, t1),
-                _mm256_shuffle_ps::<0x44>(t2, t3),
-                _mm256_shuffle_ps::<0xEE>(t2, t3),
-            ]
-        };
-        let (ea, eb) = (by_channel(0), by_channel(1));
-        let mut out = [[0.0f32; 8]; 4];
-        for (c, o) in out.iter_mut().enumerate() {
-            let (a, b) = (ea[c], eb[c]);
-            let r = _mm256_and_ps(_mm256_add_ps(a, _mm256_mul_ps(u, _mm256_sub_ps(b, a))), valid);
-            _mm256_storeu_ps(o.as_mut_ptr(), r);
-        }
-        out
+        lerp8_avx2(&self.step, self.lo, self.scale, self.seen.as_deref(), v)
     }
+}
+
+/// `lerp` of eight values at once (`(v − lo) · scale` into `entries`), laid out by channel;
+/// bit for bit the scalar lerp, and all zero where a value is NaN, or for every lane where none
+/// lies in one of the `seen` intervals (see [`seen_intervals`]).
+///
+/// # Safety
+/// The CPU must have AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn lerp8_avx2(
+    entries: &[[f32; 4]],
+    lo: f32,
+    scale: f32,
+    seen: Option<&[(f32, f32)]>,
+    v: &[f32; 8],
+) -> [[f32; 8]; 4] {
+    use std::arch::x86_64::*;
+    let last = entries.len() - 1;
+    let x = _mm256_loadu_ps(v.as_ptr());
+    let valid = _mm256_cmp_ps::<_CMP_ORD_Q>(x, x);
+    // exactly `lerp`: clamp, truncate, the same two products and sums (no fused ones)
+    let x = _mm256_mul_ps(_mm256_sub_ps(x, _mm256_set1_ps(lo)), _mm256_set1_ps(scale));
+    let x = _mm256_min_ps(_mm256_max_ps(x, _mm256_setzero_ps()), _mm256_set1_ps(last as f32));
+    let i = _mm256_min_epi32(_mm256_cvttps_epi32(x), _mm256_set1_epi32(last.saturating_sub(1) as i32));
+    let u = _mm256_sub_ps(x, _mm256_cvtepi32_ps(i));
+    // Most batches see nothing: where no lane lies in an interval of values with
+    // anything to see, both entries of every lane have α = 0, so every lerp gives +0
+    // (and a NaN lane 0 anyway): skip all the table reads.
+    if let Some(seen) = seen {
+        let mut any = _mm256_setzero_ps();
+        for &(a, b) in seen {
+            let inside = _mm256_and_ps(
+                _mm256_cmp_ps::<_CMP_GT_OQ>(x, _mm256_set1_ps(a)),
+                _mm256_cmp_ps::<_CMP_LT_OQ>(x, _mm256_set1_ps(b)),
+            );
+            any = _mm256_or_ps(any, inside);
+        }
+        if _mm256_movemask_ps(_mm256_and_ps(any, valid)) == 0 {
+            return [[0.0f32; 8]; 4];
+        }
+    }
+    if last == 0 {
+        // (one entry: both of a lerp's entries are that one)
+        let e = entries[0];
+        return std::array::from_fn(|c| std::array::from_fn(|l| if v[l].is_nan() { 0.0 } else { e[c] }));
+    }
+    // Each lane's two entries, i and i + 1 (i ≤ last − 1, so both are in the table),
+    // lie side by side: eight plain 16-byte loads per entry and a 4 × 4 transpose in each
+    // half of the registers give them by channel, instead of eight gathers (each a
+    // microcoded load per lane on some CPUs).
+    let mut ix = [0i32; 8];
+    _mm256_storeu_si256(ix.as_mut_ptr() as *mut __m256i, i);
+    let base = entries.as_ptr() as *const f32;
+    // entry i + k of lanes l (low half) and l + 4 (high half)
+    let row = |l: usize, k: usize| {
+        _mm256_loadu2_m128(base.add((ix[l + 4] as usize + k) * 4), base.add((ix[l] as usize + k) * 4))
+    };
+    let by_channel = |k: usize| -> [__m256; 4] {
+        let (r0, r1, r2, r3) = (row(0, k), row(1, k), row(2, k), row(3, k));
+        let (t0, t1) = (_mm256_unpacklo_ps(r0, r1), _mm256_unpacklo_ps(r2, r3));
+        let (t2, t3) = (_mm256_unpackhi_ps(r0, r1), _mm256_unpackhi_ps(r2, r3));
+        [
+            _mm256_shuffle_ps::<0x44>(t0, t1),
+            _mm256_shuffle_ps::<0xEE>(t0, t1),
+            _mm256_shuffle_ps::<0x44>(t2, t3),
+            _mm256_shuffle_ps::<0xEE>(t2, t3),
+        ]
+    };
+    let (ea, eb) = (by_channel(0), by_channel(1));
+    let mut out = [[0.0f32; 8]; 4];
+    for (c, o) in out.iter_mut().enumerate() {
+        let (a, b) = (ea[c], eb[c]);
+        let r = _mm256_and_ps(_mm256_add_ps(a, _mm256_mul_ps(u, _mm256_sub_ps(b, a))), valid);
+        _mm256_storeu_ps(o.as_mut_ptr(), r);
+    }
+    out
 }
 
 #[cfg(test)]
@@ -343,6 +369,9 @@ pub struct PreTable {
     entries: Vec<[f32; 4]>,
     /// `opaque[i]`: how many of the entries before `i` have α > 0.
     opaque: Vec<u32>,
+    /// Where α > 0 can come out (see `seen_intervals`), and whether the CPU has AVX2.
+    seen: Option<Vec<(f32, f32)>>,
+    avx2: bool,
 }
 
 impl PreTable {
@@ -353,7 +382,8 @@ impl PreTable {
             [a, c[0], c[1], c[2]]
         })?;
         let opaque = counts(&entries);
-        Some(PreTable { lo, scale, entries, opaque })
+        let seen = seen_intervals(&entries);
+        Some(PreTable { lo, scale, entries, opaque, seen, avx2: has_avx2() })
     }
 
     /// Whether every value in `[lo, hi]` looks up α = 0, so that every tap there, and every
@@ -369,6 +399,33 @@ impl PreTable {
     pub fn alpha_color(&self, v: f32) -> (f32, [f32; 3]) {
         let [a, r, g, b] = OpticalTable::lerp(&self.entries, (v - self.lo) * self.scale);
         (a, [r, g, b])
+    }
+
+    /// [`alpha_color`](Self::alpha_color) of eight values, by channel `[α, r, g, b]`, bit for
+    /// bit, and all zero where a value is NaN.
+    #[inline]
+    pub fn alpha_color8(&self, v: &[f32; 8]) -> [[f32; 8]; 4] {
+        #[cfg(target_arch = "x86_64")]
+        if self.avx2 {
+            // SAFETY: AVX2 is present; every index is clamped into the table
+            return unsafe { self.alpha_color8_avx2(v) };
+        }
+        let mut out = [[0.0f32; 8]; 4];
+        for (l, &x) in v.iter().enumerate() {
+            if !x.is_nan() {
+                let (a, c) = self.alpha_color(x);
+                (out[0][l], out[1][l], out[2][l], out[3][l]) = (a, c[0], c[1], c[2]);
+            }
+        }
+        out
+    }
+
+    /// # Safety
+    /// The CPU must have AVX2.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn alpha_color8_avx2(&self, v: &[f32; 8]) -> [[f32; 8]; 4] {
+        lerp8_avx2(&self.entries, self.lo, self.scale, self.seen.as_deref(), v)
     }
 
     /// Bytes the table holds.

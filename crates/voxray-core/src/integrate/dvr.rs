@@ -313,6 +313,29 @@ fn dvr<T: Voxel, const COUNT: bool, const PATH: u8>(
                 && tabulated.is_none()
                 && p.classification == Classification::Post
                 && cls.needs_gradient();
+            // Pre-classification through its table likewise: a batch's eight taps per lane read
+            // together (`Sampler::trilinear_taps8`, trilinear only), looked up eight at a
+            // time (`PreTable::alpha_color8`) and summed per lane in `classify_at`'s order.
+            let pre8 = p.pre_table.filter(|_| PATH == ANY && p.classification == Classification::Pre);
+            // (a pre-classified batch's interpolated opacity and opacity-weighted colour, or
+            // None where the sampler has no batched taps)
+            let pre_lanes = |q: &[[f32; LANES]; 3]| -> Option<([f32; LANES], [[f32; LANES]; 3])> {
+                let (vals, ws) = s.trilinear_taps8(q)?;
+                let t = pre8?;
+                let (mut a, mut ac) = ([0.0f32; LANES], [[0.0f32; LANES]; 3]);
+                for (v, w) in vals.iter().zip(&ws) {
+                    // (a NaN tap looks up all zero, which adds exactly nothing, as skipping it)
+                    let e = t.alpha_color8(v);
+                    for l in 0..LANES {
+                        let wa = w[l] * e[0][l];
+                        a[l] += wa;
+                        for k in 0..3 {
+                            ac[k][l] += wa * e[1 + k][l];
+                        }
+                    }
+                }
+                Some((a, ac))
+            };
             // Shaded, the contributing samples wait in `lit` until eight have gathered: then
             // their gradients are taken together (`Sampler::central_difference8`, from the
             // voxel rows the eight share) and their shading is worked out side by side. The opacity, and so
@@ -402,10 +425,27 @@ fn dvr<T: Voxel, const COUNT: bool, const PATH: u8>(
                     if grad2d {
                         (todo, gm) = grad_lanes(m, seg, q, vs);
                     }
+                    let pre = if PATH == ANY && pre8.is_some() { pre_lanes(q) } else { None };
                     while todo != 0 {
                         let i = todo.trailing_zeros() as usize;
                         todo &= todo - 1;
-                        let (alpha, rgb, weight, t, qi) = if grad2d {
+                        let (alpha, rgb, weight, t, qi) = if let Some((pa, pc)) = &pre {
+                            // (`classify_at`'s pre-classification tail, with this lane's sums)
+                            if !(seg[i].1 > 0.0) {
+                                continue;
+                            }
+                            let a = pa[i].clamp(0.0, 1.0);
+                            if a <= 0.0 {
+                                continue;
+                            }
+                            let color = [0, 1, 2].map(|k| (pc[k][i] / a).clamp(0.0, 1.0));
+                            let o = Optical { kappa: cls.kappa_of(a), color };
+                            if !(o.kappa > 0.0) {
+                                continue;
+                            }
+                            let (alpha, rgb, weight) = optical_terms(o, seg[i].1, emission);
+                            (alpha, rgb, weight, seg[i].0, [q[0][i], q[1][i], q[2][i]])
+                        } else if grad2d {
                             // (`classify_at` with this lane's value and gradient magnitude)
                             let o = cls.optical(vs[i], gm[i]);
                             if !(o.kappa > 0.0) {
@@ -767,5 +807,88 @@ mod tf2d_tests {
             }
         }
         assert!(lit > 60, "the rays see something: {lit} of 180");
+    }
+}
+
+#[cfg(test)]
+mod pre_tests {
+    use super::*;
+    use crate::classify::{PreTable, TransferFunction};
+    use crate::gradient::GradientFrame;
+    use crate::sampler::Filter;
+    use crate::testutil::lcg;
+    use crate::volume::{Geometry, Volume};
+
+    /// Pre-classified batches (the taps of eight lanes read and looked up together) give what
+    /// one sample at a time through `classify_at` gives, bit for bit, NaN voxels and faces
+    /// included.
+    #[test]
+    fn pre_classification_composites_as_sample_by_sample() {
+        let mut seed = 13u32;
+        let g = Geometry::unit([19, 16, 14]);
+        let v = Volume::from_fn(g.clone(), |x, y, z| {
+            let r = lcg(&mut seed);
+            if r < 0.004 {
+                f32::NAN
+            } else {
+                ((x * 7 + y * 3 + z * 5) % 40) as f32 * 2.5 + 10.0 * r
+            }
+        });
+        let tf = TransferFunction::new(
+            vec![(0.0, [0.1, 0.2, 0.9]), (60.0, [0.9, 0.7, 0.2]), (110.0, [1.0, 1.0, 1.0])],
+            vec![(0.0, 0.0), (30.0, 0.0), (50.0, 0.4), (70.0, 0.0), (90.0, 0.2), (110.0, 0.9)],
+        )
+        .unwrap();
+        let cls = Classifier::new(vec![tf], 1.0).unwrap();
+        let pre = PreTable::new(&cls, 0.0, 110.0).unwrap();
+        let s = Sampler::new(&v, Filter::Trilinear);
+        let p = DvrParams {
+            step: 0.41,
+            optical: OpticalModel::EmissionAbsorption,
+            compositing: Compositing::FrontToBack,
+            early_termination: 0.97,
+            classification: Classification::Pre,
+            shading: Shading::NONE,
+            gradient: GradientSource::OnTheFly(
+                GradientScheme::Central,
+                GradientFrame::new(g.spacing, &g.direction),
+            ),
+            light: [0.0, 0.0, 1.0],
+            grad_threshold: 0.0,
+            table: None,
+            pre_table: Some(&pre),
+        };
+        let mut lit = 0;
+        for _ in 0..120 {
+            let q0 = [lcg(&mut seed) * 20.0 - 1.0, lcg(&mut seed) * 17.0 - 1.0, -1.0];
+            let dq = [lcg(&mut seed) - 0.5, lcg(&mut seed) - 0.5, 0.3 + lcg(&mut seed)];
+            let ray = IndexRay { q0, dq, t0: 0.5 + lcg(&mut seed), t1: 14.0 + 6.0 * lcg(&mut seed) };
+            let j = lcg(&mut seed).max(0.01);
+            let (got, depth, _) = integrate_dvr::<_, false>(&s, &cls, &ray, j, &p, None, [0.0, 0.0, 1.0]);
+            let segs = Segments::new(ray.t0, ray.t1, p.step, j);
+            let (mut c, mut a, mut d) = ([0.0f32; 3], 0.0f32, f32::INFINITY);
+            for k in 0..segs.count() {
+                let (t, len) = segs.get(k);
+                if !(len > 0.0) {
+                    continue;
+                }
+                let Some(o) = classify_at(&s, &cls, &p, ray.at(t)) else { continue };
+                let (alpha, rgb, _) = optical_terms(o, len, false);
+                d = if t < d { t } else { d };
+                let w = 1.0 - a;
+                for (ci, x) in c.iter_mut().zip(rgb) {
+                    *ci += w * x;
+                }
+                a += w * alpha;
+                if a >= p.early_termination {
+                    break;
+                }
+            }
+            let want = [c[0], c[1], c[2], a];
+            assert_eq!(got.map(f32::to_bits), want.map(f32::to_bits), "{got:?} vs {want:?}");
+            assert_eq!(depth.to_bits(), d.to_bits());
+            lit += usize::from(a > 0.05);
+        }
+        assert!(lit > 40, "the rays see something: {lit} of 120");
     }
 }

@@ -31,6 +31,9 @@ pub fn batch_kernel() -> &'static str {
     "scalar"
 }
 
+/// The eight trilinear taps of eight positions: `(values, weights)`, each `[tap][lane]`.
+pub type Taps8 = ([[f32; 8]; 8], [[f32; 8]; 8]);
+
 /// The AVX2 kernels' way of reading voxels, where a sampler may use them.
 #[cfg(target_arch = "x86_64")]
 type Simd = Option<Reads>;
@@ -254,6 +257,27 @@ impl<'a, T: Voxel> Sampler<'a, T> {
         for l in 0..8 {
             out[l] = self.sample([q[0][l], q[1][l], q[2][l]]);
         }
+    }
+
+    /// The taps [`for_each_tap`](Self::for_each_tap) gives at eight positions laid out by
+    /// axis, bit for bit, as `(values, weights)` indexed `[tap][lane]`: where this is a
+    /// trilinear sampler with the AVX2 kernels; else `None`.
+    #[inline]
+    pub fn trilinear_taps8(&self, q: &[[f32; 8]; 3]) -> Option<Taps8> {
+        #[cfg(target_arch = "x86_64")]
+        if let Some(reads) = self.simd {
+            let (sy, sz) = (self.stride[1], self.stride[2]);
+            // SAFETY: AVX2 is present, T is supported and the indices fit in i32; every tap is
+            // clamped into the grid
+            return Some(unsafe {
+                match reads {
+                    Reads::Loads => simd::taps8::<T, false>(self.data, self.n, sy, sz, q),
+                    Reads::Gathers => simd::taps8::<T, true>(self.data, self.n, sy, sz, q),
+                }
+            });
+        }
+        let _ = q;
+        None
     }
 
     /// Calls `f(value, weight)` for every voxel in the filter's stencil at `q`. The weights sum

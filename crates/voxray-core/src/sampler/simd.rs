@@ -194,27 +194,78 @@ pub(super) unsafe fn nearest8<T: Voxel, const G: bool>(
         i[k] = _mm256_cvttps_epi32(_mm256_min_ps(x, _mm256_set1_ps((n[k] - 1) as f32)));
     }
     let idx = flat(i[0], i[1], i[2], sy, sz);
-    let v = match std::mem::size_of::<T>() {
+    _mm256_storeu_ps(out.as_mut_ptr(), one::<T, G>(data, idx));
+}
+
+/// The voxel at each lane's flat index `idx` (inside the data), widened to f32.
+///
+/// # Safety
+/// The CPU must have AVX2; `T` must be one of the [`supported`] types.
+#[target_feature(enable = "avx2")]
+#[inline]
+unsafe fn one<T: Voxel, const G: bool>(data: &[T], idx: __m256i) -> __m256 {
+    match std::mem::size_of::<T>() {
         4 => _mm256_castsi256_ps(read32::<G, 4>(data.as_ptr() as *const u8, idx)),
         size => {
             // a 4-byte read from the voxel, or from the data's last four bytes where that would
             // pass the end, shifted down to the voxel
             let per = (4 / size) as i32;
             let at = _mm256_min_epi32(idx, _mm256_set1_epi32(data.len() as i32 - per));
-            let scale = if size == 1 { 1 } else { 2 };
-            let raw = if scale == 1 {
+            let raw = if size == 1 {
                 read32::<G, 1>(data.as_ptr() as *const u8, at)
             } else {
                 read32::<G, 2>(data.as_ptr() as *const u8, at)
             };
-            let shift = _mm256_slli_epi32::<3>(_mm256_mullo_epi32(
-                _mm256_sub_epi32(idx, at),
-                _mm256_set1_epi32(size as i32),
-            ));
-            widen::<T>(_mm256_srlv_epi32(raw, shift)).0
+            let bytes = _mm256_mullo_epi32(_mm256_sub_epi32(idx, at), _mm256_set1_epi32(size as i32));
+            widen::<T>(_mm256_srlv_epi32(raw, _mm256_slli_epi32::<3>(bytes))).0
         }
-    };
-    _mm256_storeu_ps(out.as_mut_ptr(), v);
+    }
+}
+
+/// The eight taps of `Sampler::for_each_tap` under the trilinear filter at each of eight
+/// positions, in its order (z, then y, then x outermost to innermost): each tap's voxel
+/// (clamped into the grid) and weight `wx · (wy · wz)`, operation for operation.
+///
+/// # Safety
+/// The CPU must have AVX2; `T` must be one of the [`supported`] types.
+#[target_feature(enable = "avx2")]
+pub(super) unsafe fn taps8<T: Voxel, const G: bool>(
+    data: &[T],
+    n: [usize; 3],
+    sy: usize,
+    sz: usize,
+    q: &[[f32; 8]; 3],
+) -> ([[f32; 8]; 8], [[f32; 8]; 8]) {
+    let mut ix = [[_mm256_setzero_si256(); 2]; 3];
+    let mut w = [[_mm256_setzero_ps(); 2]; 3];
+    for k in 0..3 {
+        // `Filter::taps`: floor, the fraction, weights 1 − u and u at i and i + 1
+        let t = load8(&q[k]);
+        let i = _mm256_cvttps_epi32(t);
+        let fi = _mm256_cvtepi32_ps(i);
+        let up = _mm256_cmp_ps::<_CMP_GT_OQ>(fi, t);
+        let f = _mm256_blendv_ps(fi, _mm256_sub_ps(fi, _mm256_set1_ps(1.0)), up);
+        let i = _mm256_add_epi32(i, _mm256_castps_si256(up));
+        let u = _mm256_sub_ps(t, f);
+        w[k] = [_mm256_sub_ps(_mm256_set1_ps(1.0), u), u];
+        // (`Sampler::at`: each tap clamped into the grid)
+        let hi = _mm256_set1_epi32(n[k] as i32 - 1);
+        let clamp = |x: __m256i| _mm256_min_epi32(_mm256_max_epi32(x, _mm256_setzero_si256()), hi);
+        ix[k] = [clamp(i), clamp(_mm256_add_epi32(i, _mm256_set1_epi32(1)))];
+    }
+    let (mut v, mut wt) = ([[0.0f32; 8]; 8], [[0.0f32; 8]; 8]);
+    for c in 0..2 {
+        for b in 0..2 {
+            let wyz = _mm256_mul_ps(w[1][b], w[2][c]);
+            for a in 0..2 {
+                let t = (c * 2 + b) * 2 + a;
+                let idx = flat(ix[0][a], ix[1][b], ix[2][c], sy, sz);
+                _mm256_storeu_ps(v[t].as_mut_ptr(), one::<T, G>(data, idx));
+                _mm256_storeu_ps(wt[t].as_mut_ptr(), _mm256_mul_ps(w[0][a], wyz));
+            }
+        }
+    }
+    (v, wt)
 }
 
 /// The cubic filters' four weights along one axis for eight positions `t` (the scalar

@@ -719,6 +719,38 @@ mod tf2d_tests {
     use crate::testutil::lcg;
     use crate::volume::{Geometry, Volume};
 
+    /// Unshaded front-to-back emission–absorption along `ray`, one sample at a time through
+    /// `classify_at`: what the batched paths must give, bit for bit (colour and opacity, and
+    /// the depth of the first contributing sample).
+    pub(super) fn sample_by_sample<T: Voxel>(
+        s: &Sampler<'_, T>,
+        cls: &Classifier,
+        p: &DvrParams<'_>,
+        ray: &IndexRay,
+        j: f32,
+    ) -> ([f32; 4], f32) {
+        let segs = Segments::new(ray.t0, ray.t1, p.step, j);
+        let (mut c, mut a, mut d) = ([0.0f32; 3], 0.0f32, f32::INFINITY);
+        for k in 0..segs.count() {
+            let (t, len) = segs.get(k);
+            if !(len > 0.0) {
+                continue;
+            }
+            let Some(o) = classify_at(s, cls, p, ray.at(t)) else { continue };
+            let (alpha, rgb, _) = optical_terms(o, len, false);
+            d = if t < d { t } else { d };
+            let w = 1.0 - a;
+            for (ci, x) in c.iter_mut().zip(rgb) {
+                *ci += w * x;
+            }
+            a += w * alpha;
+            if a >= p.early_termination {
+                break;
+            }
+        }
+        ([c[0], c[1], c[2], a], d)
+    }
+
     /// A 2D transfer function's batches (values together, the lanes no gradient makes visible
     /// passed, the others' gradients together) give what one sample at a time through
     /// `classify_at` gives, bit for bit: colour, opacity and depth, with early termination,
@@ -780,30 +812,10 @@ mod tf2d_tests {
                 let ray = IndexRay { q0, dq, t0: 1.0 + lcg(&mut seed), t1: 19.0 + 5.0 * lcg(&mut seed) };
                 let j = lcg(&mut seed).max(0.01);
                 let (got, depth, _) = integrate_dvr::<_, false>(&s, &cls, &ray, j, &p, None, [0.0, 0.0, 1.0]);
-                // one sample at a time
-                let segs = Segments::new(ray.t0, ray.t1, p.step, j);
-                let (mut c, mut a, mut d) = ([0.0f32; 3], 0.0f32, f32::INFINITY);
-                for k in 0..segs.count() {
-                    let (t, len) = segs.get(k);
-                    if !(len > 0.0) {
-                        continue;
-                    }
-                    let Some(o) = classify_at(&s, &cls, &p, ray.at(t)) else { continue };
-                    let (alpha, rgb, _) = optical_terms(o, len, false);
-                    d = if t < d { t } else { d };
-                    let w = 1.0 - a;
-                    for (ci, x) in c.iter_mut().zip(rgb) {
-                        *ci += w * x;
-                    }
-                    a += w * alpha;
-                    if a >= p.early_termination {
-                        break;
-                    }
-                }
-                let want = [c[0], c[1], c[2], a];
+                let (want, d) = sample_by_sample(&s, &cls, &p, &ray, j);
                 assert_eq!(got.map(f32::to_bits), want.map(f32::to_bits), "{scheme:?}: {got:?} vs {want:?}");
                 assert_eq!(depth.to_bits(), d.to_bits());
-                lit += usize::from(a > 0.05);
+                lit += usize::from(want[3] > 0.05);
             }
         }
         assert!(lit > 60, "the rays see something: {lit} of 180");
@@ -865,29 +877,10 @@ mod pre_tests {
             let ray = IndexRay { q0, dq, t0: 0.5 + lcg(&mut seed), t1: 14.0 + 6.0 * lcg(&mut seed) };
             let j = lcg(&mut seed).max(0.01);
             let (got, depth, _) = integrate_dvr::<_, false>(&s, &cls, &ray, j, &p, None, [0.0, 0.0, 1.0]);
-            let segs = Segments::new(ray.t0, ray.t1, p.step, j);
-            let (mut c, mut a, mut d) = ([0.0f32; 3], 0.0f32, f32::INFINITY);
-            for k in 0..segs.count() {
-                let (t, len) = segs.get(k);
-                if !(len > 0.0) {
-                    continue;
-                }
-                let Some(o) = classify_at(&s, &cls, &p, ray.at(t)) else { continue };
-                let (alpha, rgb, _) = optical_terms(o, len, false);
-                d = if t < d { t } else { d };
-                let w = 1.0 - a;
-                for (ci, x) in c.iter_mut().zip(rgb) {
-                    *ci += w * x;
-                }
-                a += w * alpha;
-                if a >= p.early_termination {
-                    break;
-                }
-            }
-            let want = [c[0], c[1], c[2], a];
+            let (want, d) = super::tf2d_tests::sample_by_sample(&s, &cls, &p, &ray, j);
             assert_eq!(got.map(f32::to_bits), want.map(f32::to_bits), "{got:?} vs {want:?}");
             assert_eq!(depth.to_bits(), d.to_bits());
-            lit += usize::from(a > 0.05);
+            lit += usize::from(want[3] > 0.05);
         }
         assert!(lit > 40, "the rays see something: {lit} of 120");
     }

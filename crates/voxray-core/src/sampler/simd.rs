@@ -241,11 +241,7 @@ pub(super) unsafe fn taps8<T: Voxel, const G: bool>(
     for k in 0..3 {
         // `Filter::taps`: floor, the fraction, weights 1 − u and u at i and i + 1
         let t = load8(&q[k]);
-        let i = _mm256_cvttps_epi32(t);
-        let fi = _mm256_cvtepi32_ps(i);
-        let up = _mm256_cmp_ps::<_CMP_GT_OQ>(fi, t);
-        let f = _mm256_blendv_ps(fi, _mm256_sub_ps(fi, _mm256_set1_ps(1.0)), up);
-        let i = _mm256_add_epi32(i, _mm256_castps_si256(up));
+        let (i, f) = floor8(t);
         let u = _mm256_sub_ps(t, f);
         w[k] = [_mm256_sub_ps(_mm256_set1_ps(1.0), u), u];
         // (`Sampler::at`: each tap clamped into the grid)
@@ -268,6 +264,22 @@ pub(super) unsafe fn taps8<T: Voxel, const G: bool>(
     (v, wt)
 }
 
+/// `fast_floor` of eight values, as an integer and as a float: truncate, one less where that
+/// rounded up.
+///
+/// # Safety
+/// The CPU must have AVX2.
+#[target_feature(enable = "avx2")]
+#[inline]
+unsafe fn floor8(t: __m256) -> (__m256i, __m256) {
+    let i = _mm256_cvttps_epi32(t);
+    let fi = _mm256_cvtepi32_ps(i);
+    let up = _mm256_cmp_ps::<_CMP_GT_OQ>(fi, t);
+    let f = _mm256_blendv_ps(fi, _mm256_sub_ps(fi, _mm256_set1_ps(1.0)), up);
+    // (−1 where it rounded up)
+    (_mm256_add_epi32(i, _mm256_castps_si256(up)), f)
+}
+
 /// The cubic filters' four weights along one axis for eight positions `t` (the scalar
 /// `Filter::taps`, operation for operation), and each lane's floor as an integer.
 ///
@@ -276,12 +288,7 @@ pub(super) unsafe fn taps8<T: Voxel, const G: bool>(
 #[target_feature(enable = "avx2")]
 #[inline]
 unsafe fn cubic_axis(t: __m256, bspline: bool) -> (__m256i, [__m256; 4]) {
-    // `fast_floor`: truncate, one less where that rounded up
-    let i = _mm256_cvttps_epi32(t);
-    let fi = _mm256_cvtepi32_ps(i);
-    let up = _mm256_cmp_ps::<_CMP_GT_OQ>(fi, t);
-    let f = _mm256_blendv_ps(fi, _mm256_sub_ps(fi, _mm256_set1_ps(1.0)), up);
-    let i = _mm256_add_epi32(i, _mm256_castps_si256(up)); // (−1 where it rounded up)
+    let (i, f) = floor8(t);
     let u = _mm256_sub_ps(t, f);
     let (mul, add, sub) = (_mm256_mul_ps, _mm256_add_ps, _mm256_sub_ps);
     let c = _mm256_set1_ps;

@@ -320,8 +320,8 @@ fn dvr<T: Voxel, const COUNT: bool, const PATH: u8>(
             // (a pre-classified batch's interpolated opacity and opacity-weighted colour, or
             // None where the sampler has no batched taps)
             let pre_lanes = |q: &[[f32; LANES]; 3]| -> Option<([f32; LANES], [[f32; LANES]; 3])> {
-                let (vals, ws) = s.trilinear_taps8(q)?;
                 let t = pre8?;
+                let (vals, ws) = s.trilinear_taps8(q)?;
                 let (mut a, mut ac) = ([0.0f32; LANES], [[0.0f32; LANES]; 3]);
                 for (v, w) in vals.iter().zip(&ws) {
                     // (a NaN tap looks up all zero, which adds exactly nothing, as skipping it)

@@ -48,14 +48,21 @@ pub struct Sampler<'a, T: Voxel> {
     /// Elements between neighbours along x, y, z.
     stride: [usize; 3],
     filter: Filter,
-    /// How trilinear batches read voxels in the AVX2 kernel, where they may use it: the CPU
-    /// has it, the voxel type is one it reads, the i32 indices fit, and no axis is a single
-    /// voxel.
+    /// How batches read voxels in the AVX2 kernel of this filter (`simd::nearest8`,
+    /// `trilinear8` or `cubic8`), where they may use it: the CPU has it, the voxel type is one
+    /// it reads, the i32 indices fit, and no axis is a single voxel.
     simd: Simd,
-    /// The same for Catmull–Rom and B-spline batches (`simd::cubic8`), and for nearest ones
-    /// (`simd::nearest8`).
-    cubic: Simd,
-    nearest: Simd,
+}
+
+/// `simd::$kernel` for the way of reading `$reads` (a const generic of every kernel).
+#[cfg(target_arch = "x86_64")]
+macro_rules! by_reads {
+    ($reads:expr, $kernel:ident($($arg:expr),* $(,)?)) => {
+        match $reads {
+            Reads::Loads => simd::$kernel::<T, false>($($arg),*),
+            Reads::Gathers => simd::$kernel::<T, true>($($arg),*),
+        }
+    };
 }
 
 impl<'a, T: Voxel> Sampler<'a, T> {
@@ -63,20 +70,12 @@ impl<'a, T: Voxel> Sampler<'a, T> {
         let n = volume.dims();
         let data = volume.data();
         #[cfg(target_arch = "x86_64")]
-        let kernel = |wanted: bool| {
-            (wanted && !n.contains(&1) && data.len() < (i32::MAX as usize) / 4 && simd::supported::<T>())
-                .then(reads::chosen)
-                .flatten()
-        };
-        #[cfg(target_arch = "x86_64")]
-        let (simd, cubic, nearest) = (
-            kernel(filter == Filter::Trilinear),
-            kernel(matches!(filter, Filter::CatmullRom | Filter::BSpline)),
-            kernel(filter == Filter::Nearest),
-        );
+        let simd = (!n.contains(&1) && data.len() < (i32::MAX as usize) / 4 && simd::supported::<T>())
+            .then(reads::chosen)
+            .flatten();
         #[cfg(not(target_arch = "x86_64"))]
-        let (simd, cubic, nearest) = (None, None, None);
-        Sampler { data, n, stride: [1, n[0], n[0] * n[1]], filter, simd, cubic, nearest }
+        let simd = None;
+        Sampler { data, n, stride: [1, n[0], n[0] * n[1]], filter, simd }
     }
 
     /// This sampler with its AVX2 kernels reading by `reads` (tests: both ways must give
@@ -84,8 +83,6 @@ impl<'a, T: Voxel> Sampler<'a, T> {
     #[cfg(all(test, target_arch = "x86_64"))]
     pub(crate) fn reading(mut self, reads: Reads) -> Self {
         self.simd = self.simd.map(|_| reads);
-        self.cubic = self.cubic.map(|_| reads);
-        self.nearest = self.nearest.map(|_| reads);
         self
     }
 
@@ -185,7 +182,7 @@ impl<'a, T: Voxel> Sampler<'a, T> {
     pub fn sample_batch(&self, qs: &[[f32; 3]], out: &mut [f32]) {
         let n = qs.len().min(out.len());
         let mut i = 0;
-        if self.simd.is_some() || self.cubic.is_some() || self.nearest.is_some() {
+        if self.simd.is_some() {
             while i + 8 <= n {
                 let mut c = [[0.0f32; 8]; 3];
                 for l in 0..8 {
@@ -205,53 +202,30 @@ impl<'a, T: Voxel> Sampler<'a, T> {
     }
 
     /// `out[l] = self.sample([q[0][l], q[1][l], q[2][l]])`, bit for bit: eight positions laid
-    /// out by axis (what a ray's batch of samples computes directly), with AVX2 for
-    /// trilinear where the CPU has them.
+    /// out by axis (what a ray's batch of samples computes directly), with the filter's AVX2
+    /// kernel where the CPU has it.
     #[inline(always)]
     pub fn sample8(&self, q: &[[f32; 8]; 3], out: &mut [f32; 8]) {
         #[cfg(target_arch = "x86_64")]
         if let Some(reads) = self.simd {
-            let (sy, sz) = (self.stride[1], self.stride[2]);
-            // SAFETY: AVX2 is present, T is supported and the indices fit in i32; every read
-            // lies inside the data (clamped cells; a byte type's last row is read from the
-            // data's last four bytes where its read would pass the end)
+            let (data, n, sy, sz) = (self.data, self.n, self.stride[1], self.stride[2]);
+            // SAFETY: AVX2 is present, T is supported and the indices fit in i32. Every read
+            // lies inside the data: trilinear cells and nearest voxels are clamped into the
+            // grid (a byte type's last row, or a narrow type's last voxel, read from the data's
+            // last four bytes where a read would pass the end); the cubic kernel reads only
+            // where every lane's stencil lies inside the grid, and gives None elsewhere.
             unsafe {
-                match reads {
-                    Reads::Loads => simd::trilinear8::<T, false>(self.data, self.n, sy, sz, q, out),
-                    Reads::Gathers => simd::trilinear8::<T, true>(self.data, self.n, sy, sz, q, out),
+                match self.filter {
+                    Filter::Trilinear => return by_reads!(reads, trilinear8(data, n, sy, sz, q, out)),
+                    Filter::Nearest => return by_reads!(reads, nearest8(data, n, sy, sz, q, out)),
+                    Filter::CatmullRom | Filter::BSpline => {
+                        let bspline = self.filter == Filter::BSpline;
+                        if let Some(v) = by_reads!(reads, cubic8(data, n, sy, sz, q, bspline)) {
+                            *out = v;
+                            return;
+                        }
+                    }
                 }
-            };
-            return;
-        }
-        #[cfg(target_arch = "x86_64")]
-        if let Some(reads) = self.nearest {
-            let (sy, sz) = (self.stride[1], self.stride[2]);
-            // SAFETY: AVX2 is present, T is supported and the indices fit in i32; every index
-            // is clamped into the grid, and a narrow type's read from its last voxel is taken
-            // from the data's last four bytes
-            unsafe {
-                match reads {
-                    Reads::Loads => simd::nearest8::<T, false>(self.data, self.n, sy, sz, q, out),
-                    Reads::Gathers => simd::nearest8::<T, true>(self.data, self.n, sy, sz, q, out),
-                }
-            };
-            return;
-        }
-        #[cfg(target_arch = "x86_64")]
-        if let Some(reads) = self.cubic {
-            let (sy, sz) = (self.stride[1], self.stride[2]);
-            let bspline = self.filter == Filter::BSpline;
-            // SAFETY: AVX2 is present, T is supported and the indices fit in i32; the kernel
-            // reads only where every lane's stencil lies inside the grid
-            let got = unsafe {
-                match reads {
-                    Reads::Loads => simd::cubic8::<T, false>(self.data, self.n, sy, sz, q, bspline),
-                    Reads::Gathers => simd::cubic8::<T, true>(self.data, self.n, sy, sz, q, bspline),
-                }
-            };
-            if let Some(v) = got {
-                *out = v;
-                return;
             }
         }
         for l in 0..8 {
@@ -265,16 +239,11 @@ impl<'a, T: Voxel> Sampler<'a, T> {
     #[inline]
     pub fn trilinear_taps8(&self, q: &[[f32; 8]; 3]) -> Option<Taps8> {
         #[cfg(target_arch = "x86_64")]
-        if let Some(reads) = self.simd {
+        if let Some(reads) = self.simd.filter(|_| self.filter == Filter::Trilinear) {
             let (sy, sz) = (self.stride[1], self.stride[2]);
             // SAFETY: AVX2 is present, T is supported and the indices fit in i32; every tap is
             // clamped into the grid
-            return Some(unsafe {
-                match reads {
-                    Reads::Loads => simd::taps8::<T, false>(self.data, self.n, sy, sz, q),
-                    Reads::Gathers => simd::taps8::<T, true>(self.data, self.n, sy, sz, q),
-                }
-            });
+            return Some(unsafe { by_reads!(reads, taps8(self.data, self.n, sy, sz, q)) });
         }
         let _ = q;
         None
@@ -303,16 +272,13 @@ impl<'a, T: Voxel> Sampler<'a, T> {
     #[inline]
     pub fn central_difference8(&self, q: &[[f32; 8]; 3]) -> [[f32; 8]; 3] {
         #[cfg(target_arch = "x86_64")]
-        if let Some(reads) = self.simd.filter(|_| std::mem::size_of::<T>() <= 2) {
+        if let Some(reads) =
+            self.simd.filter(|_| self.filter == Filter::Trilinear && std::mem::size_of::<T>() <= 2)
+        {
             let (sy, sz) = (self.stride[1], self.stride[2]);
             // SAFETY: AVX2 is present, T is an 8- or 16-bit type and the indices fit in i32;
             // the kernel reads only where every lane is well inside the grid
-            let g = unsafe {
-                match reads {
-                    Reads::Loads => simd::central_difference8::<T, false>(self.data, self.n, sy, sz, q),
-                    Reads::Gathers => simd::central_difference8::<T, true>(self.data, self.n, sy, sz, q),
-                }
-            };
+            let g = unsafe { by_reads!(reads, central_difference8(self.data, self.n, sy, sz, q)) };
             if let Some(g) = g {
                 return g;
             }

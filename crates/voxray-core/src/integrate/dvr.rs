@@ -348,32 +348,8 @@ fn dvr<T: Voxel, const COUNT: bool, const PATH: u8>(
             // walk through empty space)
             let mut lit: Option<Deferred> = None;
             let shade8 = |q: &[[f32; LANES]; 3], n: usize| -> [(f32, f32); LANES] {
-                let g = match p.gradient {
-                    // (three or more take the batch: its shared-row kernel costs about
-                    // three single gradients; fastest of 3, 6 on both bench scenes)
-                    GradientSource::OnTheFly(GradientScheme::Central, frame) if n >= 3 => {
-                        frame.to_world8(&s.central_difference8(q))
-                    }
-                    // (the other schemes' shifted samples a batch each for the eight: Sobel's
-                    // 27 batches against 27 single samples per lane)
-                    GradientSource::OnTheFly(scheme, frame)
-                        if scheme != GradientScheme::Central && n >= 2 =>
-                    {
-                        frame.to_world8(&index_gradient8(s, q, scheme))
-                    }
-                    _ => {
-                        let mut g = [[0.0f32; LANES]; 3];
-                        for l in 0..n {
-                            let gl = p.gradient.world(s, [q[0][l], q[1][l], q[2][l]]);
-                            for k in 0..3 {
-                                g[k][l] = gl[k];
-                            }
-                        }
-                        g
-                    }
-                };
                 // (lanes past n: whatever they hold, unused)
-                shading_terms8(p, &g, view)
+                shading_terms8(p, &world_gradients8(s, p, q, (1u32 << n) - 1), view)
             };
             let mut sample8 = |q: &[[f32; LANES]; 3], vs: &mut [f32; LANES]| {
                 if PATH != ANY || tabulated.is_some() || grad2d {
@@ -387,25 +363,10 @@ fn dvr<T: Voxel, const COUNT: bool, const PATH: u8>(
                     for i in 0..m {
                         lanes |= u32::from(seg[i].1 > 0.0 && cls.may_see(vs[i])) << i;
                     }
-                    let mut gm = [0.0f32; LANES];
-                    let mag = |g: [f32; 3]| (g[0] * g[0] + g[1] * g[1] + g[2] * g[2]).sqrt();
-                    match p.gradient {
-                        // (three or more: a batch of gradients, as the shading takes them)
-                        GradientSource::OnTheFly(scheme, frame) if lanes.count_ones() >= 3 => {
-                            let g = frame.to_world8(&index_gradient8(s, q, scheme));
-                            for (l, x) in gm.iter_mut().enumerate() {
-                                *x = mag([g[0][l], g[1][l], g[2][l]]);
-                            }
-                        }
-                        _ => {
-                            let mut b = lanes;
-                            while b != 0 {
-                                let l = b.trailing_zeros() as usize;
-                                b &= b - 1;
-                                gm[l] = mag(p.gradient.world(s, [q[0][l], q[1][l], q[2][l]]));
-                            }
-                        }
-                    }
+                    let g = world_gradients8(s, p, q, lanes);
+                    let gm: [f32; LANES] = std::array::from_fn(|l| {
+                        (g[0][l] * g[0][l] + g[1][l] * g[1][l] + g[2][l] * g[2][l]).sqrt()
+                    });
                     (lanes, gm)
                 };
             let mut composite =
@@ -629,6 +590,41 @@ fn lanes_to_composite(alpha: &[f32; LANES], seg: &[(f32, f32); LANES], full: f32
             keep |= (u32::from(alpha[i] > 0.0) | u32::from(seg[i].1 != full)) << i;
         }
         keep
+    }
+}
+
+/// The world gradients at a batch's positions for the lanes in `lanes` (the others: whatever
+/// they come out as, unused), bit for bit `p.gradient.world` lane by lane: on the fly, from
+/// batches of the scheme's shifted samples (`index_gradient8`) where enough lanes want one —
+/// three for central differences, whose shared-row kernel costs about three single gradients
+/// (fastest of 3 and 6 on both bench scenes), two for the others (Sobel: 27 batches against
+/// 27 single samples per lane) — else one lane at a time.
+#[inline(always)]
+fn world_gradients8<T: Voxel>(
+    s: &Sampler<'_, T>,
+    p: &DvrParams<'_>,
+    q: &[[f32; LANES]; 3],
+    lanes: u32,
+) -> [[f32; LANES]; 3] {
+    match p.gradient {
+        GradientSource::OnTheFly(scheme, frame)
+            if lanes.count_ones() >= if scheme == GradientScheme::Central { 3 } else { 2 } =>
+        {
+            frame.to_world8(&index_gradient8(s, q, scheme))
+        }
+        _ => {
+            let mut g = [[0.0f32; LANES]; 3];
+            let mut b = lanes;
+            while b != 0 {
+                let l = b.trailing_zeros() as usize;
+                b &= b - 1;
+                let gl = p.gradient.world(s, [q[0][l], q[1][l], q[2][l]]);
+                for k in 0..3 {
+                    g[k][l] = gl[k];
+                }
+            }
+            g
+        }
     }
 }
 

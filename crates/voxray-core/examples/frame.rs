@@ -71,6 +71,7 @@ fn run<T: voxray_core::volume::Voxel>(vol: &Volume<'_, T>, a: &[String], hu: imp
         "dvr" | "dvr-empty" => {}
         "dvr-shaded" => st.shading = Shading::phong(),
         "mip" => st.mode = Mode::Projection(ProjectionKind::Max),
+        "average" => st.mode = Mode::Projection(ProjectionKind::Average),
         "iso" => {
             st.mode = Mode::Iso;
             st.shading = Shading::lambert();

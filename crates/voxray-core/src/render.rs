@@ -421,10 +421,22 @@ pub fn render_prepared<T: Voxel>(
         pre_table: None,
     };
     let bg = st.background;
-    let use_grid = st.empty_space_skipping && st.mode != Mode::Projection(ProjectionKind::Average);
+    // (the average skips no sample, but sums stretches of one value in closed form, and
+    // only nearest and trilinear samples of equal voxels are that value to the bit)
+    let use_grid = st.empty_space_skipping
+        && (st.mode != Mode::Projection(ProjectionKind::Average)
+            || matches!(st.filter, Filter::Nearest | Filter::Trilinear));
     let filter = if st.mode == Mode::Iso { Filter::Trilinear } else { st.filter };
     let grid = use_grid.then(|| prepared.grid(volume, filter));
     let grid = grid.as_deref();
+    // the greatest magnitude a finite sample can take, for the average's fixed-point sums
+    let bound = match st.mode {
+        Mode::Projection(ProjectionKind::Average) => {
+            let (lo, hi) = prepared.value_range(volume).0.unwrap_or((0.0, 0.0));
+            (lo.abs().max(hi.abs()) + f64::from(st.filter.overshoot()) * (hi - lo)) as f32
+        }
+        _ => 0.0,
+    };
     // DVR's classification, kept across frames that share the transfer function and step
     // (see `Classified`): 1D transfer functions tabulated over every value a sample can
     // take, one flag per macrocell (nothing in it can be seen) and the leap distances
@@ -568,9 +580,9 @@ pub fn render_prepared<T: Voxel>(
                 }
                 Mode::Projection(kind) => {
                     let (v, n) = if count {
-                        integrate_projection::<T, true>(&sampler, &ray, j, step, kind, grid, guess)
+                        integrate_projection::<T, true>(&sampler, &ray, j, step, kind, grid, guess, bound)
                     } else {
-                        integrate_projection::<T, false>(&sampler, &ray, j, step, kind, grid, guess)
+                        integrate_projection::<T, false>(&sampler, &ray, j, step, kind, grid, guess, bound)
                     };
                     match v {
                         None => ((behind, geo_depth), None, n, true),

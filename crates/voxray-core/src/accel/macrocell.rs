@@ -4,7 +4,7 @@ use std::sync::OnceLock;
 
 use rayon::prelude::*;
 
-use super::Ladder;
+use super::{EmptySpace, Ladder};
 
 use crate::classify::Classifier;
 use crate::sampler::Filter;
@@ -38,8 +38,29 @@ pub struct MacroGrid {
     /// every visit of a walk (a MIP frame visits 3.5 M cells).
     min: Vec<f32>,
     max: Vec<f32>,
+    /// Per cell, true where every voxel its samples read holds one value (min = max, no
+    /// NaN), so that every sample in it *is* that value, to the bit: a nearest sample reads
+    /// one of those voxels, and a trilinear blend of equal corners `a + t·(a − a)` is `a`.
+    /// Kept for those two filters only (a cubic filter's weighted sum of equal taps can
+    /// round off it); empty for the others.
+    constant: Vec<bool>,
     /// The projections' leap ladders (MIP, MinIP), built on first use.
     ladders: [OnceLock<Ladder>; 2],
+    /// The average projection's leaps through its most common constant value, built on
+    /// first use.
+    uniform: OnceLock<Option<Uniform>>,
+}
+
+/// The cells whose samples are all one value `value` (the value most constant cells hold:
+/// the air or the padding around a scan), with leap distances into and out of them, so that
+/// an average projection crosses them in closed form (see `integrate::average`).
+#[derive(Debug, Clone)]
+pub struct Uniform {
+    pub value: f32,
+    /// Per cell: the distance to the nearest cell *not* of `value` (0 for such a cell).
+    pub within: EmptySpace,
+    /// Per cell: the distance to the nearest cell of `value` (0 for such a cell).
+    pub outside: EmptySpace,
 }
 
 impl MacroGrid {
@@ -56,17 +77,20 @@ impl MacroGrid {
             let hi = (c * MACROCELL + MACROCELL + r).min(n[axis] - 1);
             (lo, hi)
         };
-        let per_slab: Vec<(Vec<f32>, Vec<f32>)> = (0..cells[2])
+        let exact = matches!(filter, Filter::Nearest | Filter::Trilinear);
+        let per_slab: Vec<(Vec<f32>, Vec<f32>, Vec<bool>)> = (0..cells[2])
             .into_par_iter()
             .map(|cz| {
                 let mut mn = vec![f32::INFINITY; cells[0] * cells[1]];
                 let mut mx = vec![f32::NEG_INFINITY; cells[0] * cells[1]];
+                let mut one = vec![false; if exact { cells[0] * cells[1] } else { 0 }];
                 let (z0, z1) = span(cz, 2);
                 for cy in 0..cells[1] {
                     let (y0, y1) = span(cy, 1);
                     for cx in 0..cells[0] {
                         let (x0, x1) = span(cx, 0);
                         let (mut a, mut b) = (f32::INFINITY, f32::NEG_INFINITY);
+                        let mut nan = false;
                         for z in z0..=z1 {
                             for y in y0..=y1 {
                                 let row = &volume.data()[(z * n[1] + y) * n[0]..][..n[0]];
@@ -79,19 +103,27 @@ impl MacroGrid {
                                     if v > b {
                                         b = v;
                                     }
+                                    // (never true for the integer types, whose test the
+                                    // compiler drops)
+                                    nan |= v.is_nan();
                                 }
                             }
                         }
                         mn[cy * cells[0] + cx] = a;
                         mx[cy * cells[0] + cx] = b;
+                        if exact {
+                            one[cy * cells[0] + cx] = a == b && !nan;
+                        }
                     }
                 }
-                (mn, mx)
+                (mn, mx, one)
             })
             .collect();
         let mut min = Vec::with_capacity(cells[0] * cells[1] * cells[2]);
         let mut max = Vec::with_capacity(min.capacity());
-        for (a, b) in per_slab {
+        let mut constant = Vec::with_capacity(if exact { min.capacity() } else { 0 });
+        for (a, b, one) in per_slab {
+            constant.extend(one);
             for (a, b) in a.into_iter().zip(b) {
                 // (a cell of NaN only keeps ∞ and −∞, a > b, which every test reads as
                 // "nothing here": widened, 0 · ∞ would have made them NaN)
@@ -100,7 +132,7 @@ impl MacroGrid {
                 max.push(b + o);
             }
         }
-        MacroGrid { cells, min, max, ladders: Default::default() }
+        MacroGrid { cells, min, max, constant, ladders: Default::default(), uniform: OnceLock::new() }
     }
 
     pub fn cells(&self) -> [usize; 3] {
@@ -110,12 +142,64 @@ impl MacroGrid {
     /// Bytes this structure holds (with the ladders built so far).
     pub fn nbytes(&self) -> usize {
         let ladders: usize = self.ladders.iter().filter_map(|l| l.get()).map(|l| l.nbytes()).sum();
-        (self.min.len() + self.max.len()) * std::mem::size_of::<f32>() + ladders
+        let uniform = match self.uniform.get() {
+            Some(Some(u)) => u.within.nbytes() + u.outside.nbytes(),
+            _ => 0,
+        };
+        (self.min.len() + self.max.len()) * std::mem::size_of::<f32>()
+            + self.constant.len()
+            + ladders
+            + uniform
     }
 
     /// Macrocells in all.
     pub fn cell_count(&self) -> usize {
         self.min.len()
+    }
+
+    /// The cells of the most common constant value, with their leap distances, built on
+    /// first use; `None` where no cell is constant, or the grid is for a cubic filter.
+    pub fn uniform(&self) -> Option<&Uniform> {
+        self.uniform
+            .get_or_init(|| {
+                // the most common value among the constant cells (ties: the one whose bits
+                // sort first, so that the choice is the same on every run)
+                let mut values: Vec<u32> = (self.constant.iter().enumerate())
+                    .filter(|&(_, &c)| c)
+                    .map(|(i, _)| self.min[i].to_bits())
+                    .collect();
+                values.sort_unstable();
+                let (mut best, mut best_n, mut i) = (None, 0usize, 0usize);
+                while i < values.len() {
+                    let j = i + values[i..].iter().take_while(|&&v| v == values[i]).count();
+                    if j - i > best_n {
+                        (best, best_n) = (Some(values[i]), j - i);
+                    }
+                    i = j;
+                }
+                let value = f32::from_bits(best?);
+                let is: Vec<bool> = (0..self.min.len())
+                    .map(|i| self.constant[i] && self.min[i].to_bits() == value.to_bits())
+                    .collect();
+                let not: Vec<bool> = is.iter().map(|&b| !b).collect();
+                Some(Uniform {
+                    value,
+                    within: EmptySpace::symmetric_only(self.cells, &is),
+                    outside: EmptySpace::symmetric_only(self.cells, &not),
+                })
+            })
+            .as_ref()
+    }
+
+    /// Cell `i`'s coordinates in the grid.
+    #[inline]
+    pub fn coords(&self, i: usize) -> [usize; 3] {
+        // (in 32 bits, which a grid's cells fit many times over: a 64-bit division takes
+        // about three times as long, and this sits on the average projection's walk)
+        debug_assert!(self.min.len() <= u32::MAX as usize);
+        let [nx, ny, _] = self.cells.map(|c| c as u32);
+        let (i, row) = (i as u32, (i as u32) / nx);
+        [(i - row * nx) as usize, (row % ny) as usize, (row / ny) as usize]
     }
 
     /// The leap ladder for MIP (`max`) or MinIP, built on first use.
@@ -438,6 +522,11 @@ mod tests {
         let v = Volume::from_fn(Geometry::unit([24, 8, 8]), |x, _, _| if x < 12 { 0u8 } else { 100 });
         let m = MacroGrid::build(&v, Filter::Trilinear);
         assert_eq!(m.classify(&c), vec![true, false, false]);
-        assert_eq!(m.nbytes(), 3 * 8);
+        // (min and max, and a flag for cells of one value)
+        assert_eq!(m.nbytes(), 3 * 8 + 3);
+        assert_eq!(m.constant, vec![true, false, true]);
+        // two cells of one value each: the tie goes to the one whose bits sort first
+        assert_eq!(m.uniform().map(|u| u.value), Some(0.0));
+        assert_eq!(MacroGrid::build(&v, Filter::CatmullRom).uniform().map(|u| u.value), None);
     }
 }

@@ -22,5 +22,5 @@ mod prepared;
 
 pub use footprint::{Footprint, BLOCK as FOOTPRINT_BLOCK};
 pub use leap::{EmptySpace, Ladder};
-pub use macrocell::{MacroGrid, Visit, MACROCELL};
+pub use macrocell::{MacroGrid, Uniform, Visit, MACROCELL};
 pub use prepared::{Classified, ClassifiedKey, Prepared};

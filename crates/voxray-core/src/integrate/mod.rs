@@ -6,6 +6,7 @@
 //! and weighted by its exact length, so the partial first and last segments count correctly
 //! and a constant medium integrates exactly whatever the step and the jitter.
 
+mod average;
 mod dvr;
 mod iso;
 mod projection;

@@ -2,6 +2,7 @@
 
 use std::cell::Cell;
 
+use super::average::integrate_average;
 use super::{for_each_batch, IndexRay, Segments, LANES};
 use crate::accel::{EmptySpace, MacroGrid, Visit};
 use crate::sampler::Sampler;
@@ -23,6 +24,11 @@ pub enum ProjectionKind {
 ///
 /// With `COUNT` it also returns how many samples it reconstructed (see
 /// [`integrate_dvr`](super::integrate_dvr)).
+///
+/// `bound` (the average only) is the greatest magnitude a finite sample can take: the
+/// volume's finite value range widened by the filter's overshoot. The average's sums are
+/// exact in fixed point at a scale it sets (see `integrate/average.rs`).
+#[allow(clippy::too_many_arguments)]
 pub fn integrate_projection<T: Voxel, const COUNT: bool>(
     s: &Sampler<'_, T>,
     ray: &IndexRay,
@@ -31,17 +37,18 @@ pub fn integrate_projection<T: Voxel, const COUNT: bool>(
     kind: ProjectionKind,
     grid: Option<&MacroGrid>,
     guess: Option<f32>,
+    bound: f32,
 ) -> (Option<f32>, u64) {
     // (one instance per kind, so that every test of the kind, and of whether a value beats
     // the running extreme, is decided at compile time: 1.3 % fewer instructions a MIP frame)
     match kind {
         ProjectionKind::Max => project::<T, COUNT, 0>(s, ray, jitter, step, grid, guess),
         ProjectionKind::Min => project::<T, COUNT, 1>(s, ray, jitter, step, grid, guess),
-        ProjectionKind::Average => project::<T, COUNT, 2>(s, ray, jitter, step, grid, guess),
+        ProjectionKind::Average => integrate_average::<T, COUNT>(s, ray, jitter, step, grid, bound),
     }
 }
 
-/// [`integrate_projection`] of the kind `K` (0 Max, 1 Min, 2 Average).
+/// [`integrate_projection`] of the kind `K` (0 Max, 1 Min).
 #[inline(always)]
 fn project<T: Voxel, const COUNT: bool, const K: u8>(
     s: &Sampler<'_, T>,
@@ -51,20 +58,12 @@ fn project<T: Voxel, const COUNT: bool, const K: u8>(
     grid: Option<&MacroGrid>,
     guess: Option<f32>,
 ) -> (Option<f32>, u64) {
-    let kind = match K {
-        0 => ProjectionKind::Max,
-        1 => ProjectionKind::Min,
-        _ => ProjectionKind::Average,
-    };
+    let kind = if K == 0 { ProjectionKind::Max } else { ProjectionKind::Min };
     let taken = Cell::new(0u64);
     let segs = Segments::new(ray.t0, ray.t1, step, jitter);
-    let mut best = match kind {
-        ProjectionKind::Max => f32::NEG_INFINITY,
-        ProjectionKind::Min => f32::INFINITY,
-        ProjectionKind::Average => 0.0,
-    };
+    let mut best = if K == 0 { f32::NEG_INFINITY } else { f32::INFINITY };
     let mut weight = 0.0f32;
-    if kind != ProjectionKind::Average && ray.t1 > ray.t0 {
+    if ray.t1 > ray.t0 {
         // The extremes of a ray often sit where it enters or leaves the box (a ramp, a cut
         // object), which segment midpoints never reach: look there too.
         for t in [ray.t0, ray.t1] {
@@ -81,7 +80,7 @@ fn project<T: Voxel, const COUNT: bool, const K: u8>(
     // (inside the closures the kind is tested as `K`, never as the captured `kind`: a closure
     // the compiler does not inline sees a captured value at run time, and tested it on every
     // batch; `K` is a constant in every instance)
-    let (max, average) = (K == 0, K == 2);
+    let max = K == 0;
     // `a` would raise the running extreme past `b` (a plain comparison: neither value is
     // ever NaN here, an extreme being ±∞ before the first)
     let beats = move |a: f32, b: f32| if max { a > b } else { a < b };
@@ -99,31 +98,27 @@ fn project<T: Voxel, const COUNT: bool, const K: u8>(
                     taken.set(taken.get() + m as u64);
                 }
                 #[cfg(target_arch = "x86_64")]
-                if K != 2 {
+                {
                     // (lanes past m repeat lane m − 1, so they change no extreme)
                     let (x, w) = extreme8(vs, seg, K == 0);
                     *weight += w;
                     *best = pick(x, *best);
-                    return true;
                 }
+                #[cfg(not(target_arch = "x86_64"))]
                 for i in 0..m {
                     let (v, len) = (vs[i], seg[i].1);
                     if len <= 0.0 || v.is_nan() {
                         continue;
                     }
                     *weight += len;
-                    match K {
-                        0 => *best = best.max(v),
-                        1 => *best = best.min(v),
-                        _ => *best += v * len,
-                    }
+                    *best = if K == 0 { best.max(v) } else { best.min(v) };
                 }
                 true
             },
         );
     };
     match grid {
-        Some(g) if !average => {
+        Some(g) => {
             // first only the cells that could beat the guess; if the extreme found does not
             // reach it, the cells between the two (and only those) too (one call site, so
             // that the walk's visit is inlined into it)
@@ -142,7 +137,7 @@ fn project<T: Voxel, const COUNT: bool, const K: u8>(
     if weight <= 0.0 {
         return (None, taken.get());
     }
-    (Some(if kind == ProjectionKind::Average { best / weight } else { best }), taken.get())
+    (Some(best), taken.get())
 }
 
 /// The maximum (`max`) or minimum of a batch's values over its lanes with a segment of
@@ -319,8 +314,9 @@ mod tests {
             let ray = IndexRay { q0, dq, t0: 1.0, t1: 40.0 };
             let j = lcg(&mut seed).max(0.01);
             for kind in [ProjectionKind::Max, ProjectionKind::Min] {
-                let plain = integrate_projection::<_, false>(&s, &ray, j, 0.7, kind, None, None).0;
-                let skipped = integrate_projection::<_, false>(&s, &ray, j, 0.7, kind, Some(&grid), None).0;
+                let plain = integrate_projection::<_, false>(&s, &ray, j, 0.7, kind, None, None, 0.0).0;
+                let skipped =
+                    integrate_projection::<_, false>(&s, &ray, j, 0.7, kind, Some(&grid), None, 0.0).0;
                 assert_eq!(plain.map(f32::to_bits), skipped.map(f32::to_bits));
                 // (and guesses just past the answer, either side, where a cell that holds it
                 // has a bound the guess passes: the second pass must take it)
@@ -328,8 +324,17 @@ mod tests {
                 for guess in
                     [-1e9f32, -5.0, 0.0, 25.0, 45.0, 61.0, 85.0, 1e9, f32::NAN].into_iter().chain(near)
                 {
-                    let r =
-                        integrate_projection::<_, false>(&s, &ray, j, 0.7, kind, Some(&grid), Some(guess)).0;
+                    let r = integrate_projection::<_, false>(
+                        &s,
+                        &ray,
+                        j,
+                        0.7,
+                        kind,
+                        Some(&grid),
+                        Some(guess),
+                        0.0,
+                    )
+                    .0;
                     assert_eq!(
                         plain.map(f32::to_bits),
                         r.map(f32::to_bits),

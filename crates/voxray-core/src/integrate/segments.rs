@@ -48,8 +48,7 @@ impl Segments {
         // baseline x86-64 target those take four instructions each for NaN's sake)
         let larger = |x: f32, y: f32| if x > y { x } else { y };
         let smaller = |x: f32, y: f32| if x < y { x } else { y };
-        let (a0, b0) =
-            (self.t0 + (self.jitter + kf - 1.0) * self.step, self.t0 + (self.jitter + kf) * self.step);
+        let (a0, b0) = self.ends(kf);
         let a = larger(a0, self.t0);
         let b = smaller(b0, self.t1);
         let a = smaller(a, b);
@@ -60,6 +59,35 @@ impl Segments {
         // step took twice the time per sample of a 0.5 mm one)
         let len = if a0 >= self.t0 && b0 <= self.t1 { self.step } else { b - a };
         (0.5 * (a + b), len)
+    }
+
+    /// Segment `kf`'s ends before clipping to `[t0, t1]`.
+    #[inline(always)]
+    fn ends(&self, kf: f32) -> (f32, f32) {
+        (self.t0 + (self.jitter + kf - 1.0) * self.step, self.t0 + (self.jitter + kf) * self.step)
+    }
+
+    /// The step.
+    #[inline(always)]
+    pub fn step(&self) -> f32 {
+        self.step
+    }
+
+    /// `[f0, f1)`: the segments that neither end of the span cuts, whose length
+    /// [`get`](Self::get) gives as the step exactly. Both of the conditions (start ≥ `t0`, end
+    /// ≤ `t1`) are monotone in `k`, so these form one range: at most the first segment and
+    /// the last few lie outside it.
+    pub fn full_range(&self) -> (usize, usize) {
+        let full = |k: usize| {
+            let (a0, b0) = self.ends(k as f32);
+            a0 >= self.t0 && b0 <= self.t1
+        };
+        let f0 = usize::from(self.count > 0 && !full(0)).min(self.count);
+        let mut f1 = self.count;
+        while f1 > f0 && !full(f1 - 1) {
+            f1 -= 1;
+        }
+        (f0, f1)
     }
 }
 
@@ -303,6 +331,29 @@ mod tests {
                         assert_eq!(q[k][i].to_bits(), p[k].to_bits(), "lane {i} axis {k}");
                     }
                 }
+            }
+        }
+    }
+
+    #[test]
+    fn the_full_range_holds_the_segments_of_exactly_one_step() {
+        // inside it every length is the step to the bit; outside it only the first segment
+        // and the last few, each cut by an end of the span
+        use crate::testutil::lcg;
+        let mut seed = 17u32;
+        for i in 0..3000 {
+            let t0 = 3.0 * lcg(&mut seed) - 1.0;
+            let t1 = t0 + [0.0, 0.2, 5.0, 300.0][i % 4] * lcg(&mut seed);
+            let step = [1.0, 0.5, 0.45, 0.7, 1.3][i % 5] * (0.2 + lcg(&mut seed));
+            let j = if i % 6 == 0 { 1.0 } else { lcg(&mut seed).max(1e-3) };
+            let s = Segments::new(t0, t1, step, j);
+            let (f0, f1) = s.full_range();
+            assert!(f0 <= 1 && f0 <= s.count().max(f0) && f1 <= s.count(), "{f0}..{f1} of {}", s.count());
+            for k in f0..f1 {
+                assert_eq!(s.get(k).1.to_bits(), step.to_bits(), "segment {k} of {}", s.count());
+            }
+            if f1 > f0 {
+                assert!(s.count() - f1 <= 3, "{f0}..{f1} of {}", s.count());
             }
         }
     }

@@ -477,3 +477,47 @@ def test_bench_images_put_each_case_beside_its_reference(tmp_path):
         "phantom-24-u8-mip.png",
         "times.png",
     }
+
+
+def _tooth_like(bg=77, obj=200, n=40, seed=0):
+    """A bright object in a background that is not the minimum (a few 0 voxels), with noise:
+    what the Open SciVis tooth CT looks like to a transfer function."""
+    rng = np.random.default_rng(seed)
+    a = rng.normal(bg, 3.0, (n, n, n))
+    z, y, x = np.mgrid[:n, :n, :n]
+    a[(x - n / 2) ** 2 + (y - n / 2) ** 2 + (z - n / 2) ** 2 < (n / 5) ** 2] = obj
+    a[0, 0, :5] = 0
+    return voxray.Volume(np.clip(a, 0, 255).astype(np.uint8))
+
+
+def test_auto_transfer_function_keeps_the_background_clear():
+    vol = _tooth_like()
+    tf = voxray.transfer.auto(vol)
+    th = tf.opacity[1][0]
+    assert 85 < th < 195, tf.opacity  # between the background (77 ± 3) and the object (200)
+    _, alpha = tf([77.0, 90.0, 200.0])
+    assert alpha[0] == 0 and alpha[1] == 0 and alpha[2] > 0.3
+    assert voxray.transfer.auto(vol) is tf  # kept on the volume
+    vol.modified()
+    assert voxray.transfer.auto(vol) is not tf
+    # the default render: a ray through background only is clear, the object is seen; the
+    # old default (a ramp over the whole range) fogs the box
+    kw = dict(size=(32, 32), camera=voxray.Camera.orbit(vol, zoom=1.0), progress=False)
+    auto_img = voxray.render(vol, **kw)
+    ramp_img = voxray.render(vol, tf="grey-ramp", **kw)
+    assert np.array_equal(auto_img, voxray.render(vol, tf="auto", **kw))
+    box = ramp_img[..., 3] > 0.05  # the box's image, fogged
+    seen = auto_img[..., 3] > 0.05  # the object's
+    assert auto_img[16, 16, 3] > 0.9
+    assert seen.sum() < 0.6 * box.sum(), (seen.sum(), box.sum())
+    # beside the object, inside the box's image, nothing
+    assert auto_img[box & ~seen][..., 3].max() <= 0.05
+    assert ramp_img[box & ~seen][..., 3].mean() > 0.1
+
+
+def test_auto_transfer_function_of_flat_or_empty_data_is_a_ramp():
+    for a in (np.full((4, 4, 4), 7, np.uint8), np.full((3, 3, 3), np.nan, np.float32)):
+        vol = voxray.Volume(a)
+        tf = voxray.transfer.auto(vol)
+        assert tf.name == "grey-ramp"
+        voxray.render(vol, size=(8, 8), progress=False)  # and renders

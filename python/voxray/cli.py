@@ -286,6 +286,7 @@ def _presets(args) -> int:
     for name, tf in presets.items():
         kind = f"{len(tf)} combined" if isinstance(tf, TransferFunctionSet) else tf.domain
         print(f"{name:16s} {kind}")
+    print(f"{'auto':16s} from the volume's histogram (the default for data not in HU)")
     return 0
 
 

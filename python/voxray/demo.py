@@ -65,10 +65,14 @@ def exercise_views(vol, cam, size):
     if vol.unit == "HU":
         iso, tf, what = SKIN_HU, "ct-bone-skin", f"skin at {SKIN_HU:g} HU"
     else:
-        lo, hi = vol.range
-        iso = lo + 0.3 * (hi - lo)
-        tf = "mr-default" if vol.modality == "MR" else "grey-ramp"
-        what = f"iso-value {iso:g} (30% of the range)"
+        # (Otsu's threshold between background and object, which `auto` also starts at: 30 %
+        # of the range, as before, lies in the background of data whose background is not
+        # the minimum, and the surface was the volume's box)
+        from .transfer import auto
+
+        iso = auto(vol).opacity[1][0]
+        tf = "mr-default" if vol.modality == "MR" else "auto"
+        what = f"iso-value {iso:g} (Otsu's threshold)"
     return [
         (
             "a_skin_iso.png",

@@ -212,7 +212,8 @@ def render(
     * ``mode``: ``"dvr"`` (the volume rendering integral), ``"mip"``, ``"minip"``, ``"average"``.
     * ``tf``: a preset name (see ``voxray.presets``), a :class:`TransferFunction`, a list of
       them (combined), a :class:`TransferFunction2D` or a JSON path. DVR defaults to
-      ``ct-bone-skin`` for data in HU and ``grey-ramp`` otherwise; projections map through
+      ``ct-bone-skin`` for data in HU and ``"auto"`` otherwise (transparent up to Otsu's
+      threshold of the histogram, then a grey ramp: see ``voxray.transfer.auto``); projections map through
       window/level to grey unless a `tf` supplies a colour map.
     * ``step``: world-space sample distance in mm (default half the smallest spacing).
     * ``opacity_unit_distance``: the length (mm) a TF opacity refers to (default the

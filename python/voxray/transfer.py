@@ -353,11 +353,70 @@ class _Presets(Mapping):
 presets = _Presets()
 
 
+# The most voxels `auto` reads to make its histogram (every k-th one beyond this).
+_AUTO_SAMPLE = 2_000_000
+
+
+def _otsu(values: np.ndarray, lo: float, hi: float, bins: int = 256) -> float:
+    """Otsu's threshold: the value that splits the histogram into two classes of the most
+    between-class variance (Otsu 1979)."""
+    h, edges = np.histogram(values, bins=bins, range=(lo, hi))
+    p = h / max(h.sum(), 1)
+    c = 0.5 * (edges[:-1] + edges[1:])
+    w = np.cumsum(p)
+    mu = np.cumsum(p * c)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        between = (mu[-1] * w - mu) ** 2 / (w * (1.0 - w))
+    between[~np.isfinite(between)] = -1.0
+    # (the upper edge of the chosen bin: every value of the lower class lies below it)
+    return float(edges[int(np.argmax(between)) + 1])
+
+
+def auto(volume) -> TransferFunction:
+    """A transfer function made from `volume`'s histogram: transparent up to Otsu's threshold
+    between background and object, then a grey ramp to the 99th percentile of the values
+    above it (opacity 0.6 per unit distance there).
+
+    The default for data not in HU. A ramp over the whole value range (``grey-ramp``) gives
+    the background some opacity wherever it is not the minimum (a tooth CT's background of
+    77 in 0 … 255) or carries noise, and the volume's box shows as fog; the threshold keeps
+    the background clear whatever its level. Kept on the volume until
+    ``volume.modified()``."""
+    cached = getattr(volume, "_auto_tf", None)
+    if cached is not None:
+        return cached
+    lo, hi = volume.range
+    a = np.asarray(volume.array)
+    a = a.ravel()[:: max(1, a.size // _AUTO_SAMPLE)]
+    if a.dtype.kind == "f":
+        a = a[np.isfinite(a)]
+    if not (math.isfinite(lo) and math.isfinite(hi)) or hi <= lo or a.size == 0:
+        tf = presets["grey-ramp"].for_volume(volume)
+    else:
+        th = min(max(_otsu(a, lo, hi), lo), hi)
+        above = a[a > th]
+        top = float(np.percentile(above, 99)) if above.size else hi
+        if not top > th:
+            th, top = lo, hi
+        tf = TransferFunction(
+            [(th, 0.35, 0.35, 0.35), (top, 1.0, 1.0, 1.0)],
+            [(lo, 0.0), (th, 0.0), (top, 0.6)],
+            name="auto",
+        )
+    try:
+        volume._auto_tf = tf
+    except AttributeError:
+        pass  # (not a voxray.Volume: nothing to keep it on)
+    return tf
+
+
 def resolve(tf, volume):
-    """Whatever the user passed as `tf` (None, a preset name, a path to JSON, a TF, a set of
-    TFs or a 2D TF) → the engine's inputs: ``(list of 1D TFs, 2D TF or None)``."""
+    """Whatever the user passed as `tf` (None, a preset name, ``"auto"``, a path to JSON, a
+    TF, a set of TFs or a 2D TF) → the engine's inputs: ``(list of 1D TFs, 2D TF or None)``."""
     if tf is None:
-        tf = "ct-bone-skin" if getattr(volume, "unit", "") == "HU" else "grey-ramp"
+        tf = "ct-bone-skin" if getattr(volume, "unit", "") == "HU" else "auto"
+    if isinstance(tf, str) and _normalise(tf) == "auto":
+        return [auto(volume)], None
     if isinstance(tf, str):
         if tf.lower().endswith(".json") or Path(tf).exists():
             tf = TransferFunction.from_json(tf)

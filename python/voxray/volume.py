@@ -89,6 +89,7 @@ class Volume:
         self.metadata = dict(metadata or {})
         self._range = None
         self._nan_count = None
+        self._auto_tf = None  # (`transfer.auto`, made on first use)
         self._prepared = None
 
     def modified(self):
@@ -98,6 +99,7 @@ class Volume:
         compare a hash of 4096 voxels), but not every one."""
         self._range = None
         self._nan_count = None
+        self._auto_tf = None
         if self._prepared is not None:
             self._prepared.clear()
 

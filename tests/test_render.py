@@ -515,6 +515,18 @@ def test_auto_transfer_function_keeps_the_background_clear():
     assert ramp_img[box & ~seen][..., 3].mean() > 0.1
 
 
+def test_auto_transfer_function_of_a_bright_background_shows_the_dark_object():
+    vol = _tooth_like(bg=200, obj=60)
+    tf = voxray.transfer.auto(vol)
+    _, alpha = tf([60.0, 200.0, 255.0])
+    assert alpha[0] > 0.3 and alpha[1] == 0 and alpha[2] == 0, tf.opacity
+    img = voxray.render(
+        vol, size=(32, 32), camera=voxray.Camera.orbit(vol, zoom=1.0), progress=False
+    )
+    seen = img[..., 3] > 0.05
+    assert img[16, 16, 3] > 0.9 and seen.sum() < 0.3 * seen.size
+
+
 def test_auto_transfer_function_of_flat_or_empty_data_is_a_ramp():
     for a in (np.full((4, 4, 4), 7, np.uint8), np.full((3, 3, 3), np.nan, np.float32)):
         vol = voxray.Volume(a)

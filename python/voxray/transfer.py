@@ -375,7 +375,9 @@ def _otsu(values: np.ndarray, lo: float, hi: float, bins: int = 256) -> float:
 def auto(volume) -> TransferFunction:
     """A transfer function made from `volume`'s histogram: transparent up to Otsu's threshold
     between background and object, then a grey ramp to the 99th percentile of the values
-    above it (opacity 0.6 per unit distance there).
+    above it (opacity 0.6 per unit distance there). Where three quarters of the box's faces
+    lie above the threshold (a bright background) it is the other way round: opaque below it,
+    down to the 1st percentile of the values there.
 
     The default for data not in HU. A ramp over the whole value range (``grey-ramp``) gives
     the background some opacity wherever it is not the minimum (a tooth CT's background of
@@ -394,15 +396,34 @@ def auto(volume) -> TransferFunction:
         tf = presets["grey-ramp"].for_volume(volume)
     else:
         th = min(max(_otsu(a, lo, hi), lo), hi)
-        above = a[a > th]
-        top = float(np.percentile(above, 99)) if above.size else hi
-        if not top > th:
-            th, top = lo, hi
-        tf = TransferFunction(
-            [(th, 0.35, 0.35, 0.35), (top, 1.0, 1.0, 1.0)],
-            [(lo, 0.0), (th, 0.0), (top, 0.6)],
-            name="auto",
+        # which class is the background: the one the box's faces mostly lie in (a bright
+        # background, as in brightfield microscopy, makes the darker class the object)
+        v = np.asarray(volume.array)
+        faces = np.concatenate(
+            [f.ravel() for f in (v[0], v[-1], v[:, 0], v[:, -1], v[..., 0], v[..., -1])]
         )
+        faces = faces[np.isfinite(faces)] if faces.dtype.kind == "f" else faces
+        dark_object = faces.size > 0 and float(np.mean(faces > th)) > 0.75
+        side = a[a < th] if dark_object else a[a > th]
+        top = (
+            float(np.percentile(side, 1 if dark_object else 99))
+            if side.size
+            else (lo if dark_object else hi)
+        )
+        if dark_object and top < th:
+            tf = TransferFunction(
+                [(top, 1.0, 1.0, 1.0), (th, 0.35, 0.35, 0.35)],
+                [(top, 0.6), (th, 0.0), (hi, 0.0)],
+                name="auto",
+            )
+        else:
+            if not top > th:
+                th, top = lo, hi
+            tf = TransferFunction(
+                [(th, 0.35, 0.35, 0.35), (top, 1.0, 1.0, 1.0)],
+                [(lo, 0.0), (th, 0.0), (top, 0.6)],
+                name="auto",
+            )
     try:
         volume._auto_tf = tf
     except AttributeError:

@@ -20,6 +20,16 @@ fn frames(c: &mut Criterion) {
         ("dvr-shaded", RenderSettings { shading: Shading::phong(), ..base.clone() }),
         ("dvr-step-0.7", RenderSettings { step: Some(0.7), ..base.clone() }),
         ("mip", RenderSettings { mode: Mode::Projection(ProjectionKind::Max), ..base.clone() }),
+        // (one-valued stretches summed in closed form, against everything sampled)
+        ("average", RenderSettings { mode: Mode::Projection(ProjectionKind::Average), ..base.clone() }),
+        (
+            "average-sampling-all",
+            RenderSettings {
+                mode: Mode::Projection(ProjectionKind::Average),
+                empty_space_skipping: false,
+                ..base.clone()
+            },
+        ),
         (
             "iso",
             RenderSettings {

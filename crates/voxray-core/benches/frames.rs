@@ -20,16 +20,7 @@ fn frames(c: &mut Criterion) {
         ("dvr-shaded", RenderSettings { shading: Shading::phong(), ..base.clone() }),
         ("dvr-step-0.7", RenderSettings { step: Some(0.7), ..base.clone() }),
         ("mip", RenderSettings { mode: Mode::Projection(ProjectionKind::Max), ..base.clone() }),
-        // (one-valued stretches summed in closed form, against everything sampled)
         ("average", RenderSettings { mode: Mode::Projection(ProjectionKind::Average), ..base.clone() }),
-        (
-            "average-sampling-all",
-            RenderSettings {
-                mode: Mode::Projection(ProjectionKind::Average),
-                empty_space_skipping: false,
-                ..base.clone()
-            },
-        ),
         (
             "iso",
             RenderSettings {
@@ -44,6 +35,21 @@ fn frames(c: &mut Criterion) {
     for (name, st) in cases {
         g.bench_function(BenchmarkId::from_parameter(name), |b| {
             b.iter(|| render_prepared(&v, &cam, Some(&cls), &st, None, &prepared).unwrap())
+        });
+    }
+    g.finish();
+    // the average with the air padded to one value: its stretches summed in closed form,
+    // against every sample reconstructed
+    let padded = common::padded(&v);
+    let average = RenderSettings { mode: Mode::Projection(ProjectionKind::Average), ..base.clone() };
+    let mut g = c.benchmark_group("frame/128³ int16 padded air @256²");
+    for (name, st) in [
+        ("average", average.clone()),
+        ("average-sampling-all", RenderSettings { empty_space_skipping: false, ..average }),
+    ] {
+        let prepared = Prepared::new();
+        g.bench_function(BenchmarkId::from_parameter(name), |b| {
+            b.iter(|| render_prepared(&padded, &cam, None, &st, None, &prepared).unwrap())
         });
     }
     g.finish();

@@ -25,6 +25,13 @@ pub fn phantom_hu(n: usize) -> Volume<'static, i16> {
     })
 }
 
+/// The phantom with its air set to one value, −1024 HU: what a scanner's padding outside
+/// the field of view looks like (57 % of the ankle CT's macrocells hold one value).
+pub fn padded(v: &Volume<'_, i16>) -> Volume<'static, i16> {
+    let d = v.data().iter().map(|&h| if h < -900 { -1024 } else { h }).collect::<Vec<_>>();
+    Volume::new(d, v.geometry().clone()).unwrap()
+}
+
 pub fn to_u8(v: &Volume<'_, i16>) -> Volume<'static, u8> {
     let d = v.data().iter().map(|&h| (h as f32 / 8.0 + 128.0).clamp(0.0, 255.0) as u8).collect::<Vec<_>>();
     Volume::new(d, v.geometry().clone()).unwrap()

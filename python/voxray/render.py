@@ -231,7 +231,9 @@ def render(
       z))``, the direction toward the light; ``material``: ambient, diffuse, specular,
       shininess. In DVR the shading fades out below ``gradient_threshold`` (value per mm).
     * ``gradient_cache``: precompute the gradient once (6 bytes per voxel: an octahedral
-      normal and a bfloat16 magnitude) instead of computing it at every sample.
+      normal and a bfloat16 magnitude) instead of computing it at every sample. It pays for
+      ``sobel`` (27 taps a gradient: the shaded bench phantom at 512², 128 → 100 ms); central
+      and one-sided differences are faster from the voxels (63 against 83 ms, 79 against 104).
     * ``clip_planes``: ``[(point, normal), ...]`` in world mm; the side the normal points to is
       kept. ``crop``: ``(xmin, xmax, ymin, ymax, zmin, zmax)`` world mm; only its inside is drawn.
     * ``geometry``: objects drawn inside the volume at their correct depth:

@@ -429,8 +429,13 @@ fn empty_space_skipping_never_changes_the_image() {
     let cls = Classifier::new(vec![tf], 1.0).unwrap();
     let cam = Camera::orbit(v.geometry(), 25.0, 15.0, 0.0, 1.0, true).unwrap();
     for filter in [Filter::Nearest, Filter::Trilinear, Filter::CatmullRom, Filter::BSpline] {
-        for mode in [Mode::Dvr, Mode::Projection(ProjectionKind::Max), Mode::Projection(ProjectionKind::Min)]
-        {
+        // (the average skips nothing, but sums the air's stretches in closed form)
+        for mode in [
+            Mode::Dvr,
+            Mode::Projection(ProjectionKind::Max),
+            Mode::Projection(ProjectionKind::Min),
+            Mode::Projection(ProjectionKind::Average),
+        ] {
             for classification in [Classification::Post, Classification::Pre] {
                 let st = RenderSettings {
                     width: 32,
@@ -586,6 +591,7 @@ fn leaping_over_wide_empty_space_never_changes_the_image() {
             (Mode::Dvr, Compositing::FrontToBack, Shading::phong()),
             (Mode::Projection(ProjectionKind::Max), Compositing::FrontToBack, Shading::NONE),
             (Mode::Projection(ProjectionKind::Min), Compositing::FrontToBack, Shading::NONE),
+            (Mode::Projection(ProjectionKind::Average), Compositing::FrontToBack, Shading::NONE),
         ];
         for (mode, compositing, shading) in modes {
             let st =

@@ -313,17 +313,17 @@ fn dvr<T: Voxel, const COUNT: bool, const PATH: u8>(
                 && tabulated.is_none()
                 && p.classification == Classification::Post
                 && cls.needs_gradient();
-            // Pre-classification through its table likewise: a batch's eight taps per lane read
-            // together (`Sampler::trilinear_taps8`, trilinear only), looked up eight at a
-            // time (`PreTable::alpha_color8`) and summed per lane in `classify_at`'s order.
+            // Pre-classification through its table likewise: a batch's taps per lane read
+            // together (`Sampler::for_each_tap8`: the trilinear kernel's eight, or any
+            // filter's stencil lane by lane), looked up eight at a time
+            // (`PreTable::alpha_color8`) and summed per lane in `classify_at`'s order.
             let pre8 = p.pre_table.filter(|_| PATH == ANY && p.classification == Classification::Pre);
             // (a pre-classified batch's interpolated opacity and opacity-weighted colour, or
-            // None where the sampler has no batched taps)
+            // None where there is no table)
             let pre_lanes = |q: &[[f32; LANES]; 3]| -> Option<([f32; LANES], [[f32; LANES]; 3])> {
                 let t = pre8?;
-                let (vals, ws) = s.trilinear_taps8(q)?;
                 let (mut a, mut ac) = ([0.0f32; LANES], [[0.0f32; LANES]; 3]);
-                for (v, w) in vals.iter().zip(&ws) {
+                s.for_each_tap8(q, |v, w| {
                     // (a NaN tap looks up all zero, which adds exactly nothing, as skipping it)
                     let e = t.alpha_color8(v);
                     for l in 0..LANES {
@@ -333,7 +333,7 @@ fn dvr<T: Voxel, const COUNT: bool, const PATH: u8>(
                             ac[k][l] += wa * e[1 + k][l];
                         }
                     }
-                }
+                });
                 Some((a, ac))
             };
             // Shaded, the contributing samples wait in `lit` until eight have gathered: then
@@ -849,7 +849,21 @@ mod pre_tests {
         .unwrap();
         let cls = Classifier::new(vec![tf], 1.0).unwrap();
         let pre = PreTable::new(&cls, 0.0, 110.0).unwrap();
-        let s = Sampler::new(&v, Filter::Trilinear);
+        // (every filter: the trilinear kernel's taps, and the others' read lane by lane)
+        for filter in [Filter::Trilinear, Filter::Nearest, Filter::CatmullRom, Filter::BSpline] {
+            composites_as_sample_by_sample(&v, &cls, &pre, filter, &mut seed);
+        }
+    }
+
+    fn composites_as_sample_by_sample(
+        v: &Volume<'_, f32>,
+        cls: &Classifier,
+        pre: &PreTable,
+        filter: Filter,
+        seed: &mut u32,
+    ) {
+        let g = v.geometry();
+        let s = Sampler::new(v, filter);
         let p = DvrParams {
             step: 0.41,
             optical: OpticalModel::EmissionAbsorption,
@@ -864,20 +878,20 @@ mod pre_tests {
             light: [0.0, 0.0, 1.0],
             grad_threshold: 0.0,
             table: None,
-            pre_table: Some(&pre),
+            pre_table: Some(pre),
         };
         let mut lit = 0;
         for _ in 0..120 {
-            let q0 = [lcg(&mut seed) * 20.0 - 1.0, lcg(&mut seed) * 17.0 - 1.0, -1.0];
-            let dq = [lcg(&mut seed) - 0.5, lcg(&mut seed) - 0.5, 0.3 + lcg(&mut seed)];
-            let ray = IndexRay { q0, dq, t0: 0.5 + lcg(&mut seed), t1: 14.0 + 6.0 * lcg(&mut seed) };
-            let j = lcg(&mut seed).max(0.01);
-            let (got, depth, _) = integrate_dvr::<_, false>(&s, &cls, &ray, j, &p, None, [0.0, 0.0, 1.0]);
-            let (want, d) = super::tf2d_tests::sample_by_sample(&s, &cls, &p, &ray, j);
-            assert_eq!(got.map(f32::to_bits), want.map(f32::to_bits), "{got:?} vs {want:?}");
+            let q0 = [lcg(seed) * 20.0 - 1.0, lcg(seed) * 17.0 - 1.0, -1.0];
+            let dq = [lcg(seed) - 0.5, lcg(seed) - 0.5, 0.3 + lcg(seed)];
+            let ray = IndexRay { q0, dq, t0: 0.5 + lcg(seed), t1: 14.0 + 6.0 * lcg(seed) };
+            let j = lcg(seed).max(0.01);
+            let (got, depth, _) = integrate_dvr::<_, false>(&s, cls, &ray, j, &p, None, [0.0, 0.0, 1.0]);
+            let (want, d) = super::tf2d_tests::sample_by_sample(&s, cls, &p, &ray, j);
+            assert_eq!(got.map(f32::to_bits), want.map(f32::to_bits), "{filter:?}: {got:?} vs {want:?}");
             assert_eq!(depth.to_bits(), d.to_bits());
             lit += usize::from(want[3] > 0.05);
         }
-        assert!(lit > 40, "the rays see something: {lit} of 120");
+        assert!(lit > 40, "{filter:?}: the rays see something: {lit} of 120");
     }
 }

@@ -249,6 +249,37 @@ impl<'a, T: Voxel> Sampler<'a, T> {
         None
     }
 
+    /// [`for_each_tap`](Self::for_each_tap) at eight positions laid out by axis: calls
+    /// `f(values, weights)` for each tap of the stencil, in its order, each lane's values and
+    /// weights bit for bit those of `for_each_tap` at that lane's position. Trilinear taps
+    /// come from the AVX2 kernel where there is one; the others are read lane by lane (what
+    /// a batch gains is looking them up eight at a time).
+    #[inline]
+    pub fn for_each_tap8(&self, q: &[[f32; 8]; 3], mut f: impl FnMut(&[f32; 8], &[f32; 8])) {
+        if let Some((vals, ws)) = self.trilinear_taps8(q) {
+            for (v, w) in vals.iter().zip(&ws) {
+                f(v, w);
+            }
+            return;
+        }
+        let axis = |k: usize| -> [([isize; 4], [f32; 4], usize); 8] {
+            std::array::from_fn(|l| self.filter.taps(q[k][l]))
+        };
+        let (tx, ty, tz) = (axis(0), axis(1), axis(2));
+        // (a filter's tap count is the same at every position)
+        let (nx, ny, nz) = (tx[0].2, ty[0].2, tz[0].2);
+        for c in 0..nz {
+            for b in 0..ny {
+                let wyz: [f32; 8] = std::array::from_fn(|l| ty[l].1[b] * tz[l].1[c]);
+                for a in 0..nx {
+                    let v = std::array::from_fn(|l| self.at(tx[l].0[a], ty[l].0[b], tz[l].0[c]));
+                    let w = std::array::from_fn(|l| tx[l].1[a] * wyz[l]);
+                    f(&v, &w);
+                }
+            }
+        }
+    }
+
     /// Calls `f(value, weight)` for every voxel in the filter's stencil at `q`. The weights sum
     /// to one. Pre-classification uses this to classify the voxels before interpolating.
     #[inline]

@@ -21,7 +21,7 @@
 //! segment index per axis, so the segments inside the cube's voxel box are one range,
 //! found from its two ends.
 
-use super::{for_each_batch, IndexRay, Segments, LANES};
+use super::{for_each_sampled, IndexRay, Segments, LANES};
 use crate::accel::{MacroGrid, Visit, MACROCELL};
 use crate::sampler::{Filter, Sampler};
 use crate::volume::Voxel;
@@ -40,22 +40,9 @@ pub(super) fn integrate_average<T: Voxel, const COUNT: bool>(
 ) -> (Option<f32>, u64) {
     let segs = Segments::new(ray.t0, ray.t1, step, jitter);
     let mut sum = ExactSum::new(bound, ray.t1 - ray.t0);
-    let mut taken = 0u64;
-    let mut take = |ka: usize, kb: usize, sum: &mut ExactSum| {
-        for_each_batch(
-            &segs,
-            ray,
-            ka,
-            kb,
-            |q, vs| s.sample8(q, vs),
-            |m, seg, _, vs| {
-                if COUNT {
-                    taken += m as u64;
-                }
-                sum.add8(vs, seg, m);
-                true
-            },
-        );
+    let taken = std::cell::Cell::new(0u64);
+    let take = |ka: usize, kb: usize, sum: &mut ExactSum| {
+        for_each_sampled::<T, COUNT>(s, &segs, ray, (ka, kb), &taken, |m, seg, vs| sum.add8(vs, seg, m));
     };
     // (a grid for a cubic filter keeps no constant cells; a trilinear one given with a cubic
     // sampler would be a caller's mistake, and is not trusted)
@@ -64,7 +51,7 @@ pub(super) fn integrate_average<T: Voxel, const COUNT: bool>(
     let uniform = grid.filter(|_| exact && n.iter().all(|&k| k >= 2)).and_then(|g| Some((g, g.uniform()?)));
     let Some((g, u)) = uniform else {
         take(0, segs.count(), &mut sum);
-        return (sum.result(), taken);
+        return (sum.result(), taken.get());
     };
     let (within, outside) = (u.within.dist(), u.outside.dist());
     let (f0, f1) = segs.full_range();
@@ -127,7 +114,7 @@ pub(super) fn integrate_average<T: Voxel, const COUNT: bool>(
         }
     });
     take(next, segs.count(), &mut sum);
-    (sum.result(), taken)
+    (sum.result(), taken.get())
 }
 
 /// Σ v·len and Σ len over a ray's valid samples (length > 0, not NaN), in fixed point: the

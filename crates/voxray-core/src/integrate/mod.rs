@@ -17,6 +17,9 @@ pub use iso::{integrate_iso, iso_span, misses_span, IsoParams, IsoSurface};
 pub use projection::{integrate_projection, ProjectionKind};
 pub use segments::Segments;
 
+use crate::sampler::Sampler;
+use crate::volume::Voxel;
+
 /// A ray expressed in continuous index space: the sample at world distance `t` is
 /// `q0 + t · dq`, for `t` in `[t0, t1]` (the part inside the volume's box).
 #[derive(Debug, Clone, Copy)]
@@ -101,6 +104,34 @@ pub(crate) fn for_each_batch(
         }
         cur = next;
     }
+}
+
+/// [`for_each_batch`] of the sampler's own samples, for integrators that need nothing of a
+/// batch but its segments and values (the projections): `f(m, seg, vs)`, and with `COUNT`
+/// each batch's `m` added to `taken`.
+#[inline(always)]
+pub(crate) fn for_each_sampled<T: Voxel, const COUNT: bool>(
+    s: &Sampler<'_, T>,
+    segs: &Segments,
+    ray: &IndexRay,
+    (ka, kb): (usize, usize),
+    taken: &std::cell::Cell<u64>,
+    mut f: impl FnMut(usize, &[(f32, f32); LANES], &[f32; LANES]),
+) {
+    for_each_batch(
+        segs,
+        ray,
+        ka,
+        kb,
+        |q, vs| s.sample8(q, vs),
+        |m, seg, _, vs| {
+            if COUNT {
+                taken.set(taken.get() + m as u64);
+            }
+            f(m, seg, vs);
+            true
+        },
+    );
 }
 
 /// A batch's segments, positions and sampled values, and how many of its lanes count.

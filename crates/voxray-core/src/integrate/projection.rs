@@ -3,7 +3,7 @@
 use std::cell::Cell;
 
 use super::average::integrate_average;
-use super::{for_each_batch, IndexRay, Segments, LANES};
+use super::{for_each_sampled, IndexRay, Segments, LANES};
 use crate::accel::{EmptySpace, MacroGrid, Visit};
 use crate::sampler::Sampler;
 use crate::volume::Voxel;
@@ -87,35 +87,24 @@ fn project<T: Voxel, const COUNT: bool, const K: u8>(
     let pick = move |a: f32, b: f32| if beats(a, b) { a } else { b };
     let take = |ka: usize, kb: usize, best: &mut f32, weight: &mut f32| {
         // reconstruct a batch of samples at a time (vectorised), then reduce in order
-        for_each_batch(
-            &segs,
-            ray,
-            ka,
-            kb,
-            |q, vs| s.sample8(q, vs),
-            |m, seg, _, vs| {
-                if COUNT {
-                    taken.set(taken.get() + m as u64);
+        for_each_sampled::<T, COUNT>(s, &segs, ray, (ka, kb), &taken, |_m, seg, vs| {
+            #[cfg(target_arch = "x86_64")]
+            {
+                // (lanes past m repeat lane m − 1, so they change no extreme)
+                let (x, w) = extreme8(vs, seg, K == 0);
+                *weight += w;
+                *best = pick(x, *best);
+            }
+            #[cfg(not(target_arch = "x86_64"))]
+            for i in 0.._m {
+                let (v, len) = (vs[i], seg[i].1);
+                if len <= 0.0 || v.is_nan() {
+                    continue;
                 }
-                #[cfg(target_arch = "x86_64")]
-                {
-                    // (lanes past m repeat lane m − 1, so they change no extreme)
-                    let (x, w) = extreme8(vs, seg, K == 0);
-                    *weight += w;
-                    *best = pick(x, *best);
-                }
-                #[cfg(not(target_arch = "x86_64"))]
-                for i in 0..m {
-                    let (v, len) = (vs[i], seg[i].1);
-                    if len <= 0.0 || v.is_nan() {
-                        continue;
-                    }
-                    *weight += len;
-                    *best = if K == 0 { best.max(v) } else { best.min(v) };
-                }
-                true
-            },
-        );
+                *weight += len;
+                *best = if K == 0 { best.max(v) } else { best.min(v) };
+            }
+        });
     };
     match grid {
         Some(g) => {

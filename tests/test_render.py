@@ -527,6 +527,16 @@ def test_auto_transfer_function_of_a_bright_background_shows_the_dark_object():
     assert img[16, 16, 3] > 0.9 and seen.sum() < 0.3 * seen.size
 
 
+def test_cli_says_what_the_auto_transfer_function_chose(tmp_path, capsys):
+    from voxray.cli import main
+
+    raw = tmp_path / "blob_40x40x40_uint8.raw"
+    _tooth_like().array.tofile(raw)
+    assert main(["render", str(raw), "--size", "16x16", "-o", str(tmp_path / "a.png")]) == 0
+    th = voxray.transfer.auto(_tooth_like()).opacity[1][0]
+    assert f"tf auto: clear up to {th:.4g}, a ramp to" in capsys.readouterr().out
+
+
 def test_auto_transfer_function_of_flat_or_empty_data_is_a_ramp():
     for a in (np.full((4, 4, 4), 7, np.uint8), np.full((3, 3, 3), np.nan, np.float32)):
         vol = voxray.Volume(a)

@@ -224,7 +224,17 @@ def _render(args) -> int:
         shading=args.shading,
     )
     save_image(img, out)
-    print(f"wrote {out} ({args.size[0]}×{args.size[1]}, {args.mode})")
+    note = ""
+    if args.mode == "dvr" and tf is None and getattr(vol, "unit", "") != "HU":
+        # (say what the data-driven default chose, so that a user can start from it)
+        from .transfer import auto
+
+        o = auto(vol).opacity
+        if o[0][1] > 0:  # (a dark object on a bright background)
+            note = f", tf auto: a ramp from {o[0][0]:.4g} down to clear at {o[1][0]:.4g}"
+        else:
+            note = f", tf auto: clear up to {o[1][0]:.4g}, a ramp to {o[2][0]:.4g}"
+    print(f"wrote {out} ({args.size[0]}×{args.size[1]}, {args.mode}{note})")
     return 0
 
 

@@ -318,7 +318,9 @@ mod tests {
         // average equals the one of sampling everything, to the bit, while the closed form
         // takes most of the samples
         let mut seed = 9u32;
-        for (round, dims) in [[61usize, 45, 50], [40, 70, 33], [33, 33, 90]].into_iter().enumerate() {
+        for (round, dims) in
+            [[61usize, 45, 50], [40, 70, 33], [33, 33, 90], [9, 17, 130]].into_iter().enumerate()
+        {
             let v = Volume::from_fn(Geometry::unit(dims), |x, y, z| {
                 let block = (x / 16 + 2 * (y / 24) + 3 * (z / 16)) % 7;
                 let r = lcg(&mut seed);
@@ -346,8 +348,15 @@ mod tests {
                         [n[0] * lcg(&mut seed), n[1] * lcg(&mut seed), -3.0]
                     };
                     let mut dq = [lcg(&mut seed) - 0.5, lcg(&mut seed) - 0.5, 0.2 + lcg(&mut seed)];
+                    let mut q0 = q0;
                     if i % 7 == 0 {
                         dq = [0.0, 0.0, 1.0];
+                    }
+                    if i % 11 == 0 {
+                        // along the cells' faces: on planes x = 8a, y = 8b exactly
+                        let face = |x: f32| (x / 8.0).floor() * 8.0;
+                        (q0[0], q0[1]) = (face(q0[0]), face(q0[1]));
+                        dq = [0.0, if i % 2 == 0 { 0.0 } else { 0.3 }, 1.0];
                     }
                     let t1 = if i % 3 == 0 { 1e3 } else { 60.0 };
                     let world = crate::camera::Ray { origin: q0.map(f64::from), dir: dq.map(f64::from) };

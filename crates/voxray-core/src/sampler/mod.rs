@@ -86,6 +86,13 @@ impl<'a, T: Voxel> Sampler<'a, T> {
         self
     }
 
+    /// What the AVX2 kernels read.
+    #[cfg(target_arch = "x86_64")]
+    #[inline(always)]
+    fn grid(&self) -> simd::Grid<'a, T> {
+        simd::Grid { data: self.data, n: self.n, sy: self.stride[1], sz: self.stride[2] }
+    }
+
     pub fn filter(&self) -> Filter {
         self.filter
     }
@@ -208,7 +215,7 @@ impl<'a, T: Voxel> Sampler<'a, T> {
     pub fn sample8(&self, q: &[[f32; 8]; 3], out: &mut [f32; 8]) {
         #[cfg(target_arch = "x86_64")]
         if let Some(reads) = self.simd {
-            let (data, n, sy, sz) = (self.data, self.n, self.stride[1], self.stride[2]);
+            let g = self.grid();
             // SAFETY: AVX2 is present, T is supported and the indices fit in i32. Every read
             // lies inside the data: trilinear cells and nearest voxels are clamped into the
             // grid (a byte type's last row, or a narrow type's last voxel, read from the data's
@@ -216,11 +223,11 @@ impl<'a, T: Voxel> Sampler<'a, T> {
             // where every lane's stencil lies inside the grid, and gives None elsewhere.
             unsafe {
                 match self.filter {
-                    Filter::Trilinear => return by_reads!(reads, trilinear8(data, n, sy, sz, q, out)),
-                    Filter::Nearest => return by_reads!(reads, nearest8(data, n, sy, sz, q, out)),
+                    Filter::Trilinear => return by_reads!(reads, trilinear8(g, q, out)),
+                    Filter::Nearest => return by_reads!(reads, nearest8(g, q, out)),
                     Filter::CatmullRom | Filter::BSpline => {
                         let bspline = self.filter == Filter::BSpline;
-                        if let Some(v) = by_reads!(reads, cubic8(data, n, sy, sz, q, bspline)) {
+                        if let Some(v) = by_reads!(reads, cubic8(g, q, bspline)) {
                             *out = v;
                             return;
                         }
@@ -240,10 +247,9 @@ impl<'a, T: Voxel> Sampler<'a, T> {
     pub fn trilinear_taps8(&self, q: &[[f32; 8]; 3]) -> Option<Taps8> {
         #[cfg(target_arch = "x86_64")]
         if let Some(reads) = self.simd.filter(|_| self.filter == Filter::Trilinear) {
-            let (sy, sz) = (self.stride[1], self.stride[2]);
             // SAFETY: AVX2 is present, T is supported and the indices fit in i32; every tap is
             // clamped into the grid
-            return Some(unsafe { by_reads!(reads, taps8(self.data, self.n, sy, sz, q)) });
+            return Some(unsafe { by_reads!(reads, taps8(self.grid(), q)) });
         }
         let _ = q;
         None
@@ -306,10 +312,9 @@ impl<'a, T: Voxel> Sampler<'a, T> {
         if let Some(reads) =
             self.simd.filter(|_| self.filter == Filter::Trilinear && std::mem::size_of::<T>() <= 2)
         {
-            let (sy, sz) = (self.stride[1], self.stride[2]);
             // SAFETY: AVX2 is present, T is an 8- or 16-bit type and the indices fit in i32;
             // the kernel reads only where every lane is well inside the grid
-            let g = unsafe { by_reads!(reads, central_difference8(self.data, self.n, sy, sz, q)) };
+            let g = unsafe { by_reads!(reads, central_difference8(self.grid(), q)) };
             if let Some(g) = g {
                 return g;
             }

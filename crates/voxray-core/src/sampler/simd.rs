@@ -147,6 +147,15 @@ unsafe fn flat(x: __m256i, y: __m256i, z: __m256i, sy: usize, sz: usize) -> __m2
     )
 }
 
+/// The grid a kernel reads: the voxels, the dims (all ≥ 2) and the y and z strides.
+#[derive(Clone, Copy)]
+pub(super) struct Grid<'a, T> {
+    pub data: &'a [T],
+    pub n: [usize; 3],
+    pub sy: usize,
+    pub sz: usize,
+}
+
 /// Eight trilinear samples at `(q[0][i], q[1][i], q[2][i])` (finite, in voxel index units) of the grid
 /// `data` with dims `n` (all ≥ 2) and y/z strides `sy`, `sz`. `data.len()` must fit in an i32
 /// index with room for a 4-byte read past the last cell's corner (the caller checks).
@@ -155,13 +164,11 @@ unsafe fn flat(x: __m256i, y: __m256i, z: __m256i, sy: usize, sz: usize) -> __m2
 /// The CPU must have AVX2; `T` must be one of the [`supported`] types.
 #[target_feature(enable = "avx2")]
 pub(super) unsafe fn trilinear8<T: Voxel, const G: bool>(
-    data: &[T],
-    n: [usize; 3],
-    sy: usize,
-    sz: usize,
+    g: Grid<'_, T>,
     q: &[[f32; 8]; 3],
     out: &mut [f32; 8],
 ) {
+    let Grid { data, n, sy, sz } = g;
     let (ix, tx) = axis(load8(&q[0]), n[0]);
     let (iy, ty) = axis(load8(&q[1]), n[1]);
     let (iz, tz) = axis(load8(&q[2]), n[2]);
@@ -180,13 +187,11 @@ pub(super) unsafe fn trilinear8<T: Voxel, const G: bool>(
 /// The CPU must have AVX2; `T` must be one of the [`supported`] types.
 #[target_feature(enable = "avx2")]
 pub(super) unsafe fn nearest8<T: Voxel, const G: bool>(
-    data: &[T],
-    n: [usize; 3],
-    sy: usize,
-    sz: usize,
+    g: Grid<'_, T>,
     q: &[[f32; 8]; 3],
     out: &mut [f32; 8],
 ) {
+    let Grid { data, n, sy, sz } = g;
     let mut i = [_mm256_setzero_si256(); 3];
     for k in 0..3 {
         let x = _mm256_max_ps(_mm256_add_ps(load8(&q[k]), _mm256_set1_ps(0.5)), _mm256_setzero_ps());
@@ -230,12 +235,10 @@ unsafe fn one<T: Voxel, const G: bool>(data: &[T], idx: __m256i) -> __m256 {
 /// The CPU must have AVX2; `T` must be one of the [`supported`] types.
 #[target_feature(enable = "avx2")]
 pub(super) unsafe fn taps8<T: Voxel, const G: bool>(
-    data: &[T],
-    n: [usize; 3],
-    sy: usize,
-    sz: usize,
+    g: Grid<'_, T>,
     q: &[[f32; 8]; 3],
 ) -> ([[f32; 8]; 8], [[f32; 8]; 8]) {
+    let Grid { data, n, sy, sz } = g;
     let mut ix = [[_mm256_setzero_si256(); 2]; 3];
     let mut w = [[_mm256_setzero_ps(); 2]; 3];
     for k in 0..3 {
@@ -325,13 +328,11 @@ unsafe fn cubic_axis(t: __m256, bspline: bool) -> (__m256i, [__m256; 4]) {
 #[target_feature(enable = "avx2")]
 #[allow(clippy::too_many_arguments)]
 pub(super) unsafe fn cubic8<T: Voxel, const G: bool>(
-    data: &[T],
-    n: [usize; 3],
-    sy: usize,
-    sz: usize,
+    g: Grid<'_, T>,
     q: &[[f32; 8]; 3],
     bspline: bool,
 ) -> Option<[f32; 8]> {
+    let Grid { data, n, sy, sz } = g;
     let mut cell = [_mm256_setzero_si256(); 3];
     let mut w = [[_mm256_setzero_ps(); 4]; 3];
     let mut ok = _mm256_set1_epi32(-1);
@@ -413,12 +414,10 @@ unsafe fn blend(r: [(__m256, __m256); 4], tx: __m256, ty: __m256, tz: __m256) ->
 /// As [`trilinear8`]; `T` must be one of the 8- or 16-bit types.
 #[target_feature(enable = "avx2")]
 pub(super) unsafe fn central_difference8<T: Voxel, const G: bool>(
-    data: &[T],
-    n: [usize; 3],
-    sy: usize,
-    sz: usize,
+    g: Grid<'_, T>,
     q: &[[f32; 8]; 3],
 ) -> Option<[[f32; 8]; 3]> {
+    let Grid { data, n, sy, sz } = g;
     let one = _mm256_set1_ps(1.0);
     let ione = _mm256_set1_epi32(1);
     let mut cell = [_mm256_setzero_si256(); 3];

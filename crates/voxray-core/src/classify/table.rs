@@ -170,16 +170,7 @@ impl OpticalTable {
             // SAFETY: AVX2 is present; every index is clamped into the table
             return unsafe { self.step8_avx2(v) };
         }
-        let mut out = [[0.0f32; 8]; 4];
-        for (l, &x) in v.iter().enumerate() {
-            if !x.is_nan() {
-                let e = self.step(x);
-                for c in 0..4 {
-                    out[c][l] = e[c];
-                }
-            }
-        }
-        out
+        by_lane(v, |x| self.step(x))
     }
 
     /// # Safety
@@ -410,14 +401,10 @@ impl PreTable {
             // SAFETY: AVX2 is present; every index is clamped into the table
             return unsafe { self.alpha_color8_avx2(v) };
         }
-        let mut out = [[0.0f32; 8]; 4];
-        for (l, &x) in v.iter().enumerate() {
-            if !x.is_nan() {
-                let (a, c) = self.alpha_color(x);
-                (out[0][l], out[1][l], out[2][l], out[3][l]) = (a, c[0], c[1], c[2]);
-            }
-        }
-        out
+        by_lane(v, |x| {
+            let (a, c) = self.alpha_color(x);
+            [a, c[0], c[1], c[2]]
+        })
     }
 
     /// # Safety
@@ -432,4 +419,19 @@ impl PreTable {
     pub fn nbytes(&self) -> usize {
         self.entries.len() * 16 + self.opaque.len() * 4
     }
+}
+
+/// The eight-lane lookups without AVX2: `f` of each lane's value laid out by channel, all
+/// zero where the value is NaN.
+fn by_lane(v: &[f32; 8], f: impl Fn(f32) -> [f32; 4]) -> [[f32; 8]; 4] {
+    let mut out = [[0.0f32; 8]; 4];
+    for (l, &x) in v.iter().enumerate() {
+        if !x.is_nan() {
+            let e = f(x);
+            for c in 0..4 {
+                out[c][l] = e[c];
+            }
+        }
+    }
+    out
 }

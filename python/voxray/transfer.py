@@ -388,8 +388,8 @@ def auto(volume) -> TransferFunction:
     if cached is not None:
         return cached
     lo, hi = volume.range
-    a = np.asarray(volume.array)
-    a = a.ravel()[:: max(1, a.size // _AUTO_SAMPLE)]
+    v = np.asarray(volume.array)
+    a = v.ravel()[:: max(1, v.size // _AUTO_SAMPLE)]
     if a.dtype.kind == "f":
         a = a[np.isfinite(a)]
     if not (math.isfinite(lo) and math.isfinite(hi)) or hi <= lo or a.size == 0:
@@ -398,7 +398,6 @@ def auto(volume) -> TransferFunction:
         th = min(max(_otsu(a, lo, hi), lo), hi)
         # which class is the background: the one the box's faces mostly lie in (a bright
         # background, as in brightfield microscopy, makes the darker class the object)
-        v = np.asarray(volume.array)
         faces = np.concatenate(
             [f.ravel() for f in (v[0], v[-1], v[:, 0], v[:, -1], v[..., 0], v[..., -1])]
         )

@@ -389,7 +389,10 @@ def auto(volume) -> TransferFunction:
         return cached
     lo, hi = volume.range
     v = np.asarray(volume.array)
-    a = v.ravel()[:: max(1, v.size // _AUTO_SAMPLE)]
+    # (every k-th voxel; through `flat` where the array is not contiguous, which `ravel`
+    # would copy whole)
+    k = max(1, v.size // _AUTO_SAMPLE)
+    a = v.ravel()[::k] if v.flags.c_contiguous else v.flat[::k]
     if a.dtype.kind == "f":
         a = a[np.isfinite(a)]
     if not (math.isfinite(lo) and math.isfinite(hi)) or hi <= lo or a.size == 0:

@@ -424,8 +424,7 @@ pub fn render_prepared<T: Voxel>(
     // (the average skips no sample, but sums stretches of one value in closed form, and
     // only nearest and trilinear samples of equal voxels are that value to the bit)
     let use_grid = st.empty_space_skipping
-        && (st.mode != Mode::Projection(ProjectionKind::Average)
-            || matches!(st.filter, Filter::Nearest | Filter::Trilinear));
+        && (st.mode != Mode::Projection(ProjectionKind::Average) || st.filter.keeps_constants());
     let filter = if st.mode == Mode::Iso { Filter::Trilinear } else { st.filter };
     let grid = use_grid.then(|| prepared.grid(volume, filter));
     let grid = grid.as_deref();

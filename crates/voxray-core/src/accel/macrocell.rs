@@ -41,8 +41,8 @@ pub struct MacroGrid {
     /// Per cell, true where every voxel its samples read holds one value (min = max, no
     /// NaN), so that every sample in it *is* that value, to the bit: a nearest sample reads
     /// one of those voxels, and a trilinear blend of equal corners `a + t·(a − a)` is `a`.
-    /// Kept for those two filters only (a cubic filter's weighted sum of equal taps can
-    /// round off it); empty for the others.
+    /// Kept for those two filters only (`Filter::keeps_constants`: a cubic filter's weighted
+    /// sum of equal taps can round off it); empty for the others.
     constant: Vec<bool>,
     /// The projections' leap ladders (MIP, MinIP), built on first use.
     ladders: [OnceLock<Ladder>; 2],
@@ -77,7 +77,7 @@ impl MacroGrid {
             let hi = (c * MACROCELL + MACROCELL + r).min(n[axis] - 1);
             (lo, hi)
         };
-        let exact = matches!(filter, Filter::Nearest | Filter::Trilinear);
+        let exact = filter.keeps_constants();
         let per_slab: Vec<(Vec<f32>, Vec<f32>, Vec<bool>)> = (0..cells[2])
             .into_par_iter()
             .map(|cz| {

@@ -23,7 +23,7 @@
 
 use super::{for_each_sampled, IndexRay, Segments, LANES};
 use crate::accel::{MacroGrid, Visit, MACROCELL};
-use crate::sampler::{Filter, Sampler};
+use crate::sampler::Sampler;
 use crate::volume::Voxel;
 
 /// The average along `ray`, and with `COUNT` how many samples were reconstructed (not
@@ -46,7 +46,7 @@ pub(super) fn integrate_average<T: Voxel, const COUNT: bool>(
     };
     // (a grid for a cubic filter keeps no constant cells; a trilinear one given with a cubic
     // sampler would be a caller's mistake, and is not trusted)
-    let exact = matches!(s.filter(), Filter::Nearest | Filter::Trilinear);
+    let exact = s.filter().keeps_constants();
     let n = s.dims();
     let uniform = grid.filter(|_| exact && n.iter().all(|&k| k >= 2)).and_then(|g| Some((g, g.uniform()?)));
     let Some((g, u)) = uniform else {
@@ -298,6 +298,7 @@ impl ExactSum {
 mod tests {
     use super::*;
     use crate::integrate::{integrate_projection, ProjectionKind};
+    use crate::sampler::Filter;
     use crate::testutil::lcg;
     use crate::volume::{Geometry, Volume};
 

@@ -57,6 +57,14 @@ impl Filter {
         }
     }
 
+    /// Whether every sample among voxels of one value is that value, to the bit: a nearest
+    /// sample reads one of them, and a trilinear blend of equal corners `a + t·(a − a)` is `a`;
+    /// a cubic filter's weighted sum of equal taps can round off it. (What lets the average
+    /// sum a stretch of one value in closed form.)
+    pub fn keeps_constants(self) -> bool {
+        matches!(self, Filter::Nearest | Filter::Trilinear)
+    }
+
     /// How far a sample can leave the range of the voxels it reads, as a fraction of that
     /// range: Catmull–Rom's negative lobes overshoot by up to (1.25³ − 1)/2; the other filters
     /// have non-negative weights and never leave it.

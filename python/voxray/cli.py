@@ -225,9 +225,10 @@ def _render(args) -> int:
     )
     save_image(img, out)
     note = ""
-    if args.mode == "dvr" and tf is None and getattr(vol, "unit", "") != "HU":
+    from .transfer import auto, default_name
+
+    if args.mode == "dvr" and tf is None and default_name(vol) == "auto":
         # (say what the data-driven default chose, so that a user can start from it)
-        from .transfer import auto
 
         o = auto(vol).opacity
         if o[0][1] > 0:  # (a dark object on a bright background)

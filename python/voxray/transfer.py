@@ -433,11 +433,17 @@ def auto(volume) -> TransferFunction:
     return tf
 
 
+def default_name(volume) -> str:
+    """The transfer function a DVR of `volume` gets when none is given: ``ct-bone-skin`` for
+    CT in HU, else ``auto``."""
+    return "ct-bone-skin" if getattr(volume, "unit", "") == "HU" else "auto"
+
+
 def resolve(tf, volume):
     """Whatever the user passed as `tf` (None, a preset name, ``"auto"``, a path to JSON, a
     TF, a set of TFs or a 2D TF) → the engine's inputs: ``(list of 1D TFs, 2D TF or None)``."""
     if tf is None:
-        tf = "ct-bone-skin" if getattr(volume, "unit", "") == "HU" else "auto"
+        tf = default_name(volume)
     if isinstance(tf, str) and _normalise(tf) == "auto":
         return [auto(volume)], None
     if isinstance(tf, str):

@@ -175,8 +175,14 @@ pub(super) unsafe fn trilinear8<T: Voxel, const G: bool>(
     let b = flat(ix, iy, iz, sy, sz);
     let (vy, vz) = (_mm256_set1_epi32(sy as i32), _mm256_set1_epi32(sz as i32));
     let last = _mm256_add_epi32(b, _mm256_add_epi32(vy, vz));
-    let rows = [b, _mm256_add_epi32(b, vy), _mm256_add_epi32(b, vz)].map(|r| pair::<T, G>(data, r));
-    let rows = [rows[0], rows[1], rows[2], pair_at_end::<T, G>(data, last)];
+    // (each read written out: a closure mapped over the rows is not always inlined into this
+    // function, and then every row returns its registers through the stack)
+    let rows = [
+        pair::<T, G>(data, b),
+        pair::<T, G>(data, _mm256_add_epi32(b, vy)),
+        pair::<T, G>(data, _mm256_add_epi32(b, vz)),
+        pair_at_end::<T, G>(data, last),
+    ];
     _mm256_storeu_ps(out.as_mut_ptr(), blend(rows, tx, ty, tz));
 }
 
@@ -461,36 +467,41 @@ pub(super) unsafe fn central_difference8<T: Voxel, const G: bool>(
     let p = data.as_ptr() as *const u8;
     let wide = std::mem::size_of::<T>() == 2;
     let two = |idx: __m256i| pair::<T, G>(data, idx);
-    // voxels x − 1 … x + 2 of a row (index at x)
-    let four = |idx: __m256i| -> [__m256; 4] {
-        if wide {
-            let (a, b) = two(_mm256_sub_epi32(idx, ione));
-            let (c, d) = two(_mm256_add_epi32(idx, ione));
-            [a, b, c, d]
-        } else {
-            // one read of four bytes from x − 1
-            let v = read32::<G, 1>(p, _mm256_sub_epi32(idx, ione));
-            let byte = |s: i32| -> __m256 {
-                let b = match s {
-                    0 => v,
-                    1 => _mm256_srli_epi32::<8>(v),
-                    2 => _mm256_srli_epi32::<16>(v),
-                    _ => _mm256_srli_epi32::<24>(v),
+    // voxels x − 1 … x + 2 of a row (index at x); a macro, not a closure: called four times,
+    // the closure was compiled out of line, each call's four registers returned through the
+    // stack
+    macro_rules! four {
+        ($idx:expr) => {{
+            let idx: __m256i = $idx;
+            if wide {
+                let (a, b) = two(_mm256_sub_epi32(idx, ione));
+                let (c, d) = two(_mm256_add_epi32(idx, ione));
+                [a, b, c, d]
+            } else {
+                // one read of four bytes from x − 1
+                let v = read32::<G, 1>(p, _mm256_sub_epi32(idx, ione));
+                let byte = |s: i32| -> __m256 {
+                    let b = match s {
+                        0 => v,
+                        1 => _mm256_srli_epi32::<8>(v),
+                        2 => _mm256_srli_epi32::<16>(v),
+                        _ => _mm256_srli_epi32::<24>(v),
+                    };
+                    if T::NAME == "int8" {
+                        _mm256_cvtepi32_ps(_mm256_srai_epi32::<24>(_mm256_slli_epi32::<24>(b)))
+                    } else {
+                        _mm256_cvtepi32_ps(_mm256_and_si256(b, _mm256_set1_epi32(0xff)))
+                    }
                 };
-                if T::NAME == "int8" {
-                    _mm256_cvtepi32_ps(_mm256_srai_epi32::<24>(_mm256_slli_epi32::<24>(b)))
-                } else {
-                    _mm256_cvtepi32_ps(_mm256_and_si256(b, _mm256_set1_epi32(0xff)))
-                }
-            };
-            [byte(0), byte(1), byte(2), byte(3)]
-        }
-    };
+                [byte(0), byte(1), byte(2), byte(3)]
+            }
+        }};
+    }
     // the four rows around the cell, four voxels wide
-    let r00 = four(row(0, 0));
-    let r10 = four(row(1, 0));
-    let r01 = four(row(0, 1));
-    let r11 = four(row(1, 1));
+    let r00: [__m256; 4] = four!(row(0, 0));
+    let r10: [__m256; 4] = four!(row(1, 0));
+    let r01: [__m256; 4] = four!(row(0, 1));
+    let r11: [__m256; 4] = four!(row(1, 1));
     let mid = |r: &[__m256; 4]| (r[1], r[2]);
     let half = _mm256_set1_ps(0.5);
     let diff = |a: __m256, b: __m256| _mm256_mul_ps(half, _mm256_sub_ps(a, b));

@@ -2,7 +2,9 @@
 //! callgrind). `cargo run --release --example frame -- RAW NX NY NZ MODE [FRAMES [STEP]]` with
 //! an int16 little-endian raw file (1 mm voxels) holding CT in HU, or a uint8 one holding
 //! HU / 8 + 128 (the bench's phantom); MODE is dvr, dvr-shaded, dvr-empty (a transparent TF:
-//! what the rays cost without samples), mip or iso.
+//! what the rays cost without samples), mip, average or iso. FRAME_PX, FRAME_COUNT, FRAME_FILTER,
+//! FRAME_CLASSIFICATION, FRAME_GRADIENT and FRAME_GRADIENT_CACHE set the image size, sample counting, the filter, the
+//! gradient scheme and the gradient cache (see below).
 use std::time::Instant;
 
 use voxray_core::accel::Prepared;
@@ -60,6 +62,16 @@ fn run<T: voxray_core::volume::Voxel>(vol: &Volume<'_, T>, a: &[String], hu: imp
     st.count_samples = std::env::var("FRAME_COUNT").is_ok_and(|v| v == "1");
     // (FRAME_GRADIENT_CACHE=1: shade from the precomputed gradients)
     st.gradient_cache = std::env::var("FRAME_GRADIENT_CACHE").is_ok_and(|v| v == "1");
+    // (FRAME_FILTER=nearest|catmull-rom|bspline: reconstruct with that filter, not trilinear)
+    if let Some(f) =
+        std::env::var("FRAME_FILTER").ok().and_then(|f| voxray_core::sampler::Filter::from_name(&f))
+    {
+        st.filter = f;
+    }
+    // (FRAME_CLASSIFICATION=pre: classify the stencil's voxels before interpolating)
+    if std::env::var("FRAME_CLASSIFICATION").is_ok_and(|v| v == "pre") {
+        st.classification = voxray_core::classify::Classification::Pre;
+    }
     // (FRAME_GRADIENT=sobel|forward|backward: shade with that scheme instead of central)
     if let Some(g) = std::env::var("FRAME_GRADIENT")
         .ok()

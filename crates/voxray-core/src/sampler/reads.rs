@@ -60,6 +60,43 @@ pub(super) unsafe fn read32<const GATHER: bool, const SCALE: i32>(base: *const u
     _mm256_inserti128_si256::<1>(_mm256_castsi128_si256(lo), hi)
 }
 
+/// Rows of a stencil by scalar loads: per lane `l` and offset `o` of `offs`, the 32-bit read
+/// at `base + SCALE · (idx[l] + o)` — the bytes [`read32`] reads at each row's index vector
+/// `idx + o`, but each lane's index leaves the register once, not once per row, and each row
+/// is reached by its own base pointer (no vector add per row, no 32-bit add and sign
+/// extension per read): for a trilinear cell's four rows, 8 index moves a batch instead of 32.
+///
+/// # Safety
+/// The CPU must have AVX2; every 4-byte read must lie inside one allocation.
+#[target_feature(enable = "avx2")]
+#[inline]
+pub(super) unsafe fn read32_rows<const SCALE: i32, const N: usize>(
+    base: *const u8,
+    idx: __m256i,
+    offs: [i32; N],
+) -> [__m256i; N] {
+    let mut i = [0i32; 8];
+    _mm256_storeu_si256(i.as_mut_ptr() as *mut __m256i, idx);
+    let s = SCALE as isize;
+    let mut out = [_mm256_setzero_si256(); N];
+    for (row, &o) in out.iter_mut().zip(&offs) {
+        let p = base.offset(o as isize * s);
+        let r = |l: usize| (p.offset(i[l] as isize * s) as *const i32).read_unaligned();
+        // (inserted into the register's lanes, as `read32` does: through memory, eight 4-byte
+        // stores would not be forwarded to a 32-byte load)
+        let lo = _mm_insert_epi32::<3>(
+            _mm_insert_epi32::<2>(_mm_insert_epi32::<1>(_mm_cvtsi32_si128(r(0)), r(1)), r(2)),
+            r(3),
+        );
+        let hi = _mm_insert_epi32::<3>(
+            _mm_insert_epi32::<2>(_mm_insert_epi32::<1>(_mm_cvtsi32_si128(r(4)), r(5)), r(6)),
+            r(7),
+        );
+        *row = _mm256_inserti128_si256::<1>(_mm256_castsi128_si256(lo), hi);
+    }
+    out
+}
+
 /// The floats at `p[idx[l]]` and `p[idx[l] + 1]` for each lane: two gathers, or eight 8-byte
 /// loads split into the two registers.
 ///

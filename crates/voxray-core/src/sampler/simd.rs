@@ -12,7 +12,7 @@
 
 use std::arch::x86_64::*;
 
-use super::reads::{read32, read_f32_pairs};
+use super::reads::{read32, read32_rows, read_f32_pairs};
 use crate::volume::Voxel;
 
 /// Whether the kernel handles this voxel type.
@@ -156,6 +156,29 @@ pub(super) struct Grid<'a, T> {
     pub sz: usize,
 }
 
+/// Each lane's 32-bit read at `p + SCALE · (idx[l] + o)` for every offset `o` (`read32` of
+/// `idx + o` for each): by gathers, or by loads that take each lane's index out of the
+/// register once for all the rows (`read32_rows`).
+///
+/// # Safety
+/// The CPU must have AVX2; every 4-byte read must lie inside one allocation.
+#[target_feature(enable = "avx2")]
+#[inline]
+unsafe fn rows32<const G: bool, const SCALE: i32, const N: usize>(
+    p: *const u8,
+    idx: __m256i,
+    offs: [i32; N],
+) -> [__m256i; N] {
+    if !G {
+        return read32_rows::<SCALE, N>(p, idx, offs);
+    }
+    let mut out = [_mm256_setzero_si256(); N];
+    for (r, &o) in out.iter_mut().zip(&offs) {
+        *r = read32::<true, SCALE>(p, _mm256_add_epi32(idx, _mm256_set1_epi32(o)));
+    }
+    out
+}
+
 /// Eight trilinear samples at `(q[0][i], q[1][i], q[2][i])` (finite, in voxel index units) of the grid
 /// `data` with dims `n` (all ≥ 2) and y/z strides `sy`, `sz`. `data.len()` must fit in an i32
 /// index with room for a 4-byte read past the last cell's corner (the caller checks).
@@ -175,14 +198,31 @@ pub(super) unsafe fn trilinear8<T: Voxel, const G: bool>(
     let b = flat(ix, iy, iz, sy, sz);
     let (vy, vz) = (_mm256_set1_epi32(sy as i32), _mm256_set1_epi32(sz as i32));
     let last = _mm256_add_epi32(b, _mm256_add_epi32(vy, vz));
-    // (each read written out: a closure mapped over the rows is not always inlined into this
-    // function, and then every row returns its registers through the stack)
-    let rows = [
-        pair::<T, G>(data, b),
-        pair::<T, G>(data, _mm256_add_epi32(b, vy)),
-        pair::<T, G>(data, _mm256_add_epi32(b, vz)),
-        pair_at_end::<T, G>(data, last),
-    ];
+    let size = std::mem::size_of::<T>();
+    // (a byte type's 4-byte read at the grid's last cell passes the data's end by up to two
+    // bytes: only then the last row goes through `pair_at_end`)
+    let inside = G
+        || size == 2
+        || _mm256_movemask_ps(_mm256_castsi256_ps(_mm256_cmpgt_epi32(
+            last,
+            _mm256_set1_epi32(data.len() as i32 - 4),
+        ))) == 0;
+    let rows = if !G && size <= 2 && inside {
+        // by loads, each lane's index taken out of its register once for the four rows
+        let p = data.as_ptr() as *const u8;
+        let offs = [0, sy as i32, sz as i32, (sy + sz) as i32];
+        let r = if size == 1 { read32_rows::<1, 4>(p, b, offs) } else { read32_rows::<2, 4>(p, b, offs) };
+        [widen::<T>(r[0]), widen::<T>(r[1]), widen::<T>(r[2]), widen::<T>(r[3])]
+    } else {
+        // (each read written out: a closure mapped over the rows is not always inlined into
+        // this function, and then every row returns its registers through the stack)
+        [
+            pair::<T, G>(data, b),
+            pair::<T, G>(data, _mm256_add_epi32(b, vy)),
+            pair::<T, G>(data, _mm256_add_epi32(b, vz)),
+            pair_at_end::<T, G>(data, last),
+        ]
+    };
     _mm256_storeu_ps(out.as_mut_ptr(), blend(rows, tx, ty, tz));
 }
 
@@ -259,13 +299,42 @@ pub(super) unsafe fn taps8<T: Voxel, const G: bool>(
         ix[k] = [clamp(i), clamp(_mm256_add_epi32(i, _mm256_set1_epi32(1)))];
     }
     let (mut v, mut wt) = ([[0.0f32; 8]; 8], [[0.0f32; 8]; 8]);
+    // Where no tap of any lane is clamped (the cell inside the grid) and the last tap's 4-byte
+    // read stays inside the data, the taps are the cell's corners at fixed offsets: by loads,
+    // each lane's index leaves its register once for all eight.
+    let size = std::mem::size_of::<T>();
+    let b0 = flat(ix[0][0], ix[1][0], ix[2][0], sy, sz);
+    let mut fixed = !G && size <= 2;
+    if fixed {
+        let mut ok = _mm256_cmpgt_epi32(
+            _mm256_set1_epi32((data.len() - 4 / size) as i32 + 1),
+            _mm256_add_epi32(b0, _mm256_set1_epi32((1 + sy + sz) as i32)),
+        );
+        for [i, i1] in ix {
+            ok = _mm256_and_si256(ok, _mm256_cmpeq_epi32(i1, _mm256_add_epi32(i, _mm256_set1_epi32(1))));
+        }
+        fixed = _mm256_movemask_epi8(ok) == -1;
+    }
+    let corners = fixed.then(|| {
+        let (y, z) = (sy as i32, sz as i32);
+        let offs = [0, 1, y, y + 1, z, z + 1, y + z, y + z + 1];
+        let p = data.as_ptr() as *const u8;
+        if size == 1 {
+            read32_rows::<1, 8>(p, b0, offs)
+        } else {
+            read32_rows::<2, 8>(p, b0, offs)
+        }
+    });
     for c in 0..2 {
         for b in 0..2 {
             let wyz = _mm256_mul_ps(w[1][b], w[2][c]);
             for a in 0..2 {
                 let t = (c * 2 + b) * 2 + a;
-                let idx = flat(ix[0][a], ix[1][b], ix[2][c], sy, sz);
-                _mm256_storeu_ps(v[t].as_mut_ptr(), one::<T, G>(data, idx));
+                let x = match corners {
+                    Some(r) => widen::<T>(r[t]).0,
+                    None => one::<T, G>(data, flat(ix[0][a], ix[1][b], ix[2][c], sy, sz)),
+                };
+                _mm256_storeu_ps(v[t].as_mut_ptr(), x);
                 _mm256_storeu_ps(wt[t].as_mut_ptr(), _mm256_mul_ps(w[0][a], wyz));
             }
         }
@@ -365,18 +434,35 @@ pub(super) unsafe fn cubic8<T: Voxel, const G: bool>(
     );
     let two = _mm256_set1_epi32(2);
     let mut acc = _mm256_setzero_ps();
+    let (y, z) = (sy as i32, sz as i32);
     for c in 0..4 {
+        // the four rows of this z, two 32-bit reads each (voxels i − 1, i and i + 1, i + 2),
+        // for 8- and 16-bit types in one go (by loads: each lane's index taken out once)
+        let narrow = (std::mem::size_of::<T>() <= 2).then(|| {
+            let r = |b: i32| b * y + c as i32 * z;
+            let offs = [r(0), r(0) + 2, r(1), r(1) + 2, r(2), r(2) + 2, r(3), r(3) + 2];
+            let p = data.as_ptr() as *const u8;
+            if std::mem::size_of::<T>() == 1 {
+                rows32::<G, 1, 8>(p, base, offs)
+            } else {
+                rows32::<G, 2, 8>(p, base, offs)
+            }
+        });
         for b in 0..4 {
             let wyz = _mm256_mul_ps(w[1][b], w[2][c]);
-            let row = _mm256_add_epi32(
-                base,
-                _mm256_add_epi32(
-                    _mm256_mullo_epi32(_mm256_set1_epi32(b as i32), vy),
-                    _mm256_mullo_epi32(_mm256_set1_epi32(c as i32), vz),
-                ),
-            );
-            let (v0, v1) = pair::<T, G>(data, row);
-            let (v2, v3) = pair::<T, G>(data, _mm256_add_epi32(row, two));
+            let ((v0, v1), (v2, v3)) = match narrow {
+                Some(r) => (widen::<T>(r[2 * b]), widen::<T>(r[2 * b + 1])),
+                None => {
+                    let row = _mm256_add_epi32(
+                        base,
+                        _mm256_add_epi32(
+                            _mm256_mullo_epi32(_mm256_set1_epi32(b as i32), vy),
+                            _mm256_mullo_epi32(_mm256_set1_epi32(c as i32), vz),
+                        ),
+                    );
+                    (pair::<T, G>(data, row), pair::<T, G>(data, _mm256_add_epi32(row, two)))
+                }
+            };
             for (a, v) in [v0, v1, v2, v3].into_iter().enumerate() {
                 acc = _mm256_add_ps(acc, _mm256_mul_ps(v, _mm256_mul_ps(w[0][a], wyz)));
             }
@@ -452,56 +538,56 @@ pub(super) unsafe fn central_difference8<T: Voxel, const G: bool>(
     if _mm256_movemask_epi8(ok) != -1 {
         return None;
     }
-    let (vy, vz) = (_mm256_set1_epi32(sy as i32), _mm256_set1_epi32(sz as i32));
     let base = flat(cell[0], cell[1], cell[2], sy, sz);
-    // the flat index of voxel (x, y + dy, z + dz) of each lane's cell
-    let row = |dy: i32, dz: i32| {
-        _mm256_add_epi32(
-            base,
-            _mm256_add_epi32(
-                _mm256_mullo_epi32(_mm256_set1_epi32(dy), vy),
-                _mm256_mullo_epi32(_mm256_set1_epi32(dz), vz),
-            ),
-        )
-    };
     let p = data.as_ptr() as *const u8;
-    let wide = std::mem::size_of::<T>() == 2;
-    let two = |idx: __m256i| pair::<T, G>(data, idx);
-    // voxels x − 1 … x + 2 of a row (index at x); a macro, not a closure: called four times,
-    // the closure was compiled out of line, each call's four registers returned through the
-    // stack
-    macro_rules! four {
-        ($idx:expr) => {{
-            let idx: __m256i = $idx;
-            if wide {
-                let (a, b) = two(_mm256_sub_epi32(idx, ione));
-                let (c, d) = two(_mm256_add_epi32(idx, ione));
-                [a, b, c, d]
-            } else {
-                // one read of four bytes from x − 1
-                let v = read32::<G, 1>(p, _mm256_sub_epi32(idx, ione));
-                let byte = |s: i32| -> __m256 {
-                    let b = match s {
-                        0 => v,
-                        1 => _mm256_srli_epi32::<8>(v),
-                        2 => _mm256_srli_epi32::<16>(v),
-                        _ => _mm256_srli_epi32::<24>(v),
-                    };
-                    if T::NAME == "int8" {
-                        _mm256_cvtepi32_ps(_mm256_srai_epi32::<24>(_mm256_slli_epi32::<24>(b)))
-                    } else {
-                        _mm256_cvtepi32_ps(_mm256_and_si256(b, _mm256_set1_epi32(0xff)))
-                    }
-                };
-                [byte(0), byte(1), byte(2), byte(3)]
-            }
+    let (y, z) = (sy as i32, sz as i32);
+    // the rows beyond the cell, two voxels wide: y − 1 and y + 2 (at z and z + 1), z − 1 and
+    // z + 2 (at y and y + 1)
+    let outer = [-y, z - y, 2 * y, 2 * y + z, -z, y - z, 2 * z, y + 2 * z];
+    // (eight rows widened, written out: mapped by a closure, it was compiled out of line)
+    macro_rules! widen8 {
+        ($r:expr) => {{
+            let r = $r;
+            [
+                widen::<T>(r[0]),
+                widen::<T>(r[1]),
+                widen::<T>(r[2]),
+                widen::<T>(r[3]),
+                widen::<T>(r[4]),
+                widen::<T>(r[5]),
+                widen::<T>(r[6]),
+                widen::<T>(r[7]),
+            ]
         }};
     }
-    // the four rows around the cell, four voxels wide
-    let r00: [__m256; 4] = four!(row(0, 0));
-    let r10: [__m256; 4] = four!(row(1, 0));
-    let r01: [__m256; 4] = four!(row(0, 1));
-    let r11: [__m256; 4] = four!(row(1, 1));
+    // (the four rows around the cell, four voxels wide; the eight beyond it, two wide)
+    type Rows = ([[__m256; 4]; 4], [(__m256, __m256); 8]);
+    let ([r00, r10, r01, r11], outer): Rows = if std::mem::size_of::<T>() == 2 {
+        // the four rows around the cell, voxels x − 1, x and x + 1, x + 2 of each
+        let c = rows32::<G, 2, 8>(p, base, [-1, y - 1, z - 1, y + z - 1, 1, y + 1, z + 1, y + z + 1]);
+        let c = widen8!(c);
+        let four = |k: usize| [c[k].0, c[k].1, c[k + 4].0, c[k + 4].1];
+        ([four(0), four(1), four(2), four(3)], widen8!(rows32::<G, 2, 8>(p, base, outer)))
+    } else {
+        // one read of four bytes from x − 1 per row around the cell
+        let c = rows32::<G, 1, 4>(p, _mm256_sub_epi32(base, ione), [0, y, z, y + z]);
+        let byte = |v: __m256i, s: u32| -> __m256 {
+            let b = match s {
+                0 => v,
+                1 => _mm256_srli_epi32::<8>(v),
+                2 => _mm256_srli_epi32::<16>(v),
+                _ => _mm256_srli_epi32::<24>(v),
+            };
+            if T::NAME == "int8" {
+                _mm256_cvtepi32_ps(_mm256_srai_epi32::<24>(_mm256_slli_epi32::<24>(b)))
+            } else {
+                _mm256_cvtepi32_ps(_mm256_and_si256(b, _mm256_set1_epi32(0xff)))
+            }
+        };
+        let four = |k: usize| [byte(c[k], 0), byte(c[k], 1), byte(c[k], 2), byte(c[k], 3)];
+        ([four(0), four(1), four(2), four(3)], widen8!(rows32::<G, 1, 8>(p, base, outer)))
+    };
+    let [ym0, ym1, yp0, yp1, zm0, zm1, zp0, zp1] = outer;
     let mid = |r: &[__m256; 4]| (r[1], r[2]);
     let half = _mm256_set1_ps(0.5);
     let diff = |a: __m256, b: __m256| _mm256_mul_ps(half, _mm256_sub_ps(a, b));
@@ -513,14 +599,10 @@ pub(super) unsafe fn central_difference8<T: Voxel, const G: bool>(
         blend([(r00[0], r00[1]), (r10[0], r10[1]), (r01[0], r01[1]), (r11[0], r11[1])], tm[0], t[1], t[2]);
     _mm256_storeu_ps(g[0].as_mut_ptr(), diff(xp, xm));
     // y: rows y − 1 … y + 2
-    let (ym0, ym1) = (two(row(-1, 0)), two(row(-1, 1)));
-    let (yp0, yp1) = (two(row(2, 0)), two(row(2, 1)));
     let yp = blend([mid(&r10), yp0, mid(&r11), yp1], t[0], tp[1], t[2]);
     let ym = blend([ym0, mid(&r00), ym1, mid(&r01)], t[0], tm[1], t[2]);
     _mm256_storeu_ps(g[1].as_mut_ptr(), diff(yp, ym));
     // z: rows z − 1 … z + 2
-    let (zm0, zm1) = (two(row(0, -1)), two(row(1, -1)));
-    let (zp0, zp1) = (two(row(0, 2)), two(row(1, 2)));
     let zp = blend([mid(&r01), mid(&r11), zp0, zp1], t[0], t[1], tp[2]);
     let zm = blend([zm0, zm1, mid(&r00), mid(&r10)], t[0], t[1], tm[2]);
     _mm256_storeu_ps(g[2].as_mut_ptr(), diff(zp, zm));

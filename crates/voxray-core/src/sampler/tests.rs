@@ -323,3 +323,56 @@ fn cubic_and_nearest_batches_equal_single_samples_bit_for_bit() {
     check(&Volume::from_fn(g.clone(), |x, y, z| (f(x, y, z) * 120.0 - 15000.0) as i16));
     check(&Volume::from_fn(g, |x, y, z| f(x, y, z) * 0.37 - 20.0));
 }
+
+#[test]
+fn trilinear_taps_eight_at_a_time_are_for_each_tap_bit_for_bit() {
+    // batches wholly inside the grid (where the kernel reads the corners at fixed offsets),
+    // batches with one lane past a face or in the last cells (where taps are clamped, or the
+    // last tap's read would pass the data's end), for every type and both ways of reading
+    fn check<T: Voxel>(v: &Volume<'_, T>) {
+        for s in both_reads(Sampler::new(v, Filter::Trilinear)) {
+            check_with(v, &s);
+        }
+    }
+    fn check_with<T: Voxel>(v: &Volume<'_, T>, s: &Sampler<'_, T>) {
+        let n = v.dims();
+        let mut seed = 23u32;
+        let mut r = || crate::testutil::lcg(&mut seed);
+        let mut fixed = 0;
+        for b in 0..2000 {
+            let mut q = [[0.0f32; 8]; 3];
+            for (k, qk) in q.iter_mut().enumerate() {
+                for x in qk.iter_mut() {
+                    *x = r() * (n[k] as f32 - 1.0);
+                }
+            }
+            match b % 4 {
+                0 => q[b % 3][b % 8] = if b % 8 < 4 { -0.7 } else { n[b % 3] as f32 + 0.2 },
+                1 => {
+                    for (k, qk) in q.iter_mut().enumerate() {
+                        qk[b % 8] = (n[k] - 1) as f32 - r() * 0.9;
+                    }
+                }
+                _ => fixed += 1,
+            }
+            let Some((vals, ws)) = s.trilinear_taps8(&q) else { return };
+            for l in 0..8 {
+                let mut t = 0;
+                s.for_each_tap([q[0][l], q[1][l], q[2][l]], |val, w| {
+                    assert_eq!(vals[t][l].to_bits(), val.to_bits(), "{} tap {t} lane {l}", T::NAME);
+                    assert_eq!(ws[t][l].to_bits(), w.to_bits(), "{} tap {t} lane {l}", T::NAME);
+                    t += 1;
+                });
+                assert_eq!(t, 8);
+            }
+        }
+        assert!(fixed > 500);
+    }
+    let g = Geometry::unit([13, 7, 5]);
+    let f = |x: usize, y: usize, z: usize| ((x * 37 + y * 101 + z * 13) % 251) as f32;
+    check(&Volume::from_fn(g.clone(), |x, y, z| f(x, y, z) as u8));
+    check(&Volume::from_fn(g.clone(), |x, y, z| (f(x, y, z) - 125.0) as i8));
+    check(&Volume::from_fn(g.clone(), |x, y, z| (f(x, y, z) * 250.0) as u16));
+    check(&Volume::from_fn(g.clone(), |x, y, z| (f(x, y, z) * 120.0 - 15000.0) as i16));
+    check(&Volume::from_fn(g, |x, y, z| f(x, y, z) * 0.37 - 20.0));
+}

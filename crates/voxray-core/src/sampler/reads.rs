@@ -121,6 +121,35 @@ pub(super) unsafe fn read_f32_pairs<const GATHER: bool>(p: *const f32, idx: __m2
     (_mm256_shuffle_ps::<0b10_00_10_00>(a, b), _mm256_shuffle_ps::<0b11_01_11_01>(a, b))
 }
 
+/// [`read_f32_pairs`] by loads at `idx + o` for every offset `o` of `offs` (in floats), each
+/// lane's index taken out of its register once for all the rows (as [`read32_rows`]).
+///
+/// # Safety
+/// The CPU must have AVX2; both floats of every lane of every row must lie inside one
+/// allocation.
+#[target_feature(enable = "avx2")]
+#[inline]
+pub(super) unsafe fn read_f32_pair_rows<const N: usize>(
+    p: *const f32,
+    idx: __m256i,
+    offs: [i32; N],
+) -> [(__m256, __m256); N] {
+    let mut i = [0i32; 8];
+    _mm256_storeu_si256(i.as_mut_ptr() as *mut __m256i, idx);
+    let mut out = [(_mm256_setzero_ps(), _mm256_setzero_ps()); N];
+    for (row, &o) in out.iter_mut().zip(&offs) {
+        let base = p.offset(o as isize);
+        // (unaligned 8-byte reads: a float is only 4-byte aligned)
+        let r = |l: usize| (base.offset(i[l] as isize) as *const i64).read_unaligned();
+        let pairs =
+            |a: usize, b: usize| _mm_castsi128_ps(_mm_insert_epi64::<1>(_mm_cvtsi64_si128(r(a)), r(b)));
+        let a = _mm256_insertf128_ps::<1>(_mm256_castps128_ps256(pairs(0, 1)), pairs(4, 5));
+        let b = _mm256_insertf128_ps::<1>(_mm256_castps128_ps256(pairs(2, 3)), pairs(6, 7));
+        *row = (_mm256_shuffle_ps::<0b10_00_10_00>(a, b), _mm256_shuffle_ps::<0b11_01_11_01>(a, b));
+    }
+    out
+}
+
 /// The faster way on this CPU, measured on first use (about a millisecond), unless
 /// `VOXRAY_READS` is `gathers` or `loads`. `None` without AVX2.
 pub fn chosen() -> Option<Reads> {

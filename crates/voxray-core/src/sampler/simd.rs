@@ -12,7 +12,7 @@
 
 use std::arch::x86_64::*;
 
-use super::reads::{read32, read32_rows, read_f32_pairs};
+use super::reads::{read32, read32_rows, read_f32_pair_rows, read_f32_pairs};
 use crate::volume::Voxel;
 
 /// Whether the kernel handles this voxel type.
@@ -213,6 +213,10 @@ pub(super) unsafe fn trilinear8<T: Voxel, const G: bool>(
         let offs = [0, sy as i32, sz as i32, (sy + sz) as i32];
         let r = if size == 1 { read32_rows::<1, 4>(p, b, offs) } else { read32_rows::<2, 4>(p, b, offs) };
         [widen::<T>(r[0]), widen::<T>(r[1]), widen::<T>(r[2]), widen::<T>(r[3])]
+    } else if !G && size == 4 {
+        // float32 by loads likewise (its reads never pass the end: cells stop one short)
+        let offs = [0, sy as i32, sz as i32, (sy + sz) as i32];
+        read_f32_pair_rows::<4>(data.as_ptr() as *const f32, b, offs)
     } else {
         // (each read written out: a closure mapped over the rows is not always inlined into
         // this function, and then every row returns its registers through the stack)

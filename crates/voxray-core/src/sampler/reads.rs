@@ -18,6 +18,23 @@ use std::arch::x86_64::*;
 use std::sync::OnceLock;
 use std::time::Instant;
 
+/// A register of the eight 32-bit values `$r(0)` … `$r(7)`, each inserted into its lane (a
+/// macro, so that the reads are always inlined into the kernel; through memory, eight 4-byte
+/// stores would not be forwarded to the 32-byte load that read them back).
+macro_rules! lanes8 {
+    ($r:expr) => {{
+        let lo = _mm_insert_epi32::<3>(
+            _mm_insert_epi32::<2>(_mm_insert_epi32::<1>(_mm_cvtsi32_si128($r(0)), $r(1)), $r(2)),
+            $r(3),
+        );
+        let hi = _mm_insert_epi32::<3>(
+            _mm_insert_epi32::<2>(_mm_insert_epi32::<1>(_mm_cvtsi32_si128($r(4)), $r(5)), $r(6)),
+            $r(7),
+        );
+        _mm256_inserti128_si256::<1>(_mm256_castsi128_si256(lo), hi)
+    }};
+}
+
 /// How eight lanes' voxels are read (see the module's notes).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Reads {
@@ -49,15 +66,7 @@ pub(super) unsafe fn read32<const GATHER: bool, const SCALE: i32>(base: *const u
     let mut i = [0i32; 8];
     _mm256_storeu_si256(i.as_mut_ptr() as *mut __m256i, idx);
     let r = |l: usize| (base.offset(i[l] as isize * SCALE as isize) as *const i32).read_unaligned();
-    let lo = _mm_insert_epi32::<3>(
-        _mm_insert_epi32::<2>(_mm_insert_epi32::<1>(_mm_cvtsi32_si128(r(0)), r(1)), r(2)),
-        r(3),
-    );
-    let hi = _mm_insert_epi32::<3>(
-        _mm_insert_epi32::<2>(_mm_insert_epi32::<1>(_mm_cvtsi32_si128(r(4)), r(5)), r(6)),
-        r(7),
-    );
-    _mm256_inserti128_si256::<1>(_mm256_castsi128_si256(lo), hi)
+    lanes8!(r)
 }
 
 /// Rows of a stencil by scalar loads: per lane `l` and offset `o` of `offs`, the 32-bit read
@@ -82,17 +91,7 @@ pub(super) unsafe fn read32_rows<const SCALE: i32, const N: usize>(
     for (row, &o) in out.iter_mut().zip(&offs) {
         let p = base.offset(o as isize * s);
         let r = |l: usize| (p.offset(i[l] as isize * s) as *const i32).read_unaligned();
-        // (inserted into the register's lanes, as `read32` does: through memory, eight 4-byte
-        // stores would not be forwarded to a 32-byte load)
-        let lo = _mm_insert_epi32::<3>(
-            _mm_insert_epi32::<2>(_mm_insert_epi32::<1>(_mm_cvtsi32_si128(r(0)), r(1)), r(2)),
-            r(3),
-        );
-        let hi = _mm_insert_epi32::<3>(
-            _mm_insert_epi32::<2>(_mm_insert_epi32::<1>(_mm_cvtsi32_si128(r(4)), r(5)), r(6)),
-            r(7),
-        );
-        *row = _mm256_inserti128_si256::<1>(_mm256_castsi128_si256(lo), hi);
+        *row = lanes8!(r);
     }
     out
 }

@@ -157,6 +157,23 @@ fn catmull_rom_beats_trilinear_on_marschner_lobb() {
     assert!(bs > lin, "bspline {bs} vs trilinear {lin}");
 }
 
+/// `$check` on a volume of each type the AVX2 kernels take (`narrow`: the 8- and 16-bit ones;
+/// `all`: float32 too), of geometry `$g` with voxels `$f` scaled into each type's range.
+macro_rules! each_kernel_type {
+    ($check:ident, $g:expr, $f:expr, narrow) => {{
+        let (g, f) = ($g, $f);
+        $check(&Volume::from_fn(g.clone(), |x, y, z| f(x, y, z) as u8));
+        $check(&Volume::from_fn(g.clone(), |x, y, z| (f(x, y, z) - 125.0) as i8));
+        $check(&Volume::from_fn(g.clone(), |x, y, z| (f(x, y, z) * 250.0) as u16));
+        $check(&Volume::from_fn(g, |x, y, z| (f(x, y, z) * 120.0 - 15000.0) as i16));
+    }};
+    ($check:ident, $g:expr, $f:expr, all) => {{
+        let (g, f) = ($g, $f);
+        each_kernel_type!($check, g.clone(), f, narrow);
+        $check(&Volume::from_fn(g, |x, y, z| f(x, y, z) * 0.37 - 20.0));
+    }};
+}
+
 /// The sampler reading by gathers and by loads (where it runs the AVX2 kernels), or itself.
 fn both_reads<T: Voxel>(s: Sampler<'_, T>) -> Vec<Sampler<'_, T>> {
     #[cfg(target_arch = "x86_64")]
@@ -204,11 +221,7 @@ fn batches_equal_single_samples_bit_for_bit() {
     }
     let g = Geometry::unit([13, 7, 5]);
     let f = |x: usize, y: usize, z: usize| ((x * 37 + y * 101 + z * 13) % 251) as f32;
-    check(&Volume::from_fn(g.clone(), |x, y, z| f(x, y, z) as u8));
-    check(&Volume::from_fn(g.clone(), |x, y, z| (f(x, y, z) - 125.0) as i8));
-    check(&Volume::from_fn(g.clone(), |x, y, z| (f(x, y, z) * 250.0) as u16));
-    check(&Volume::from_fn(g.clone(), |x, y, z| (f(x, y, z) * 120.0 - 15000.0) as i16));
-    check(&Volume::from_fn(g.clone(), |x, y, z| f(x, y, z) * 0.37 - 20.0));
+    each_kernel_type!(check, g.clone(), f, all);
     check(&Volume::from_fn(g, |x, y, z| f(x, y, z) as f64));
 }
 
@@ -253,10 +266,7 @@ fn central_differences_eight_at_a_time_inside_the_grid_too() {
     }
     let g = Geometry::unit([23, 19, 17]);
     let f = |x: usize, y: usize, z: usize| ((x * 37 + y * 101 + z * 13 + x * y * 7) % 251) as f32;
-    check(&Volume::from_fn(g.clone(), |x, y, z| f(x, y, z) as u8));
-    check(&Volume::from_fn(g.clone(), |x, y, z| (f(x, y, z) - 125.0) as i8));
-    check(&Volume::from_fn(g.clone(), |x, y, z| (f(x, y, z) * 250.0) as u16));
-    check(&Volume::from_fn(g, |x, y, z| (f(x, y, z) * 120.0 - 15000.0) as i16));
+    each_kernel_type!(check, g, f, narrow);
 }
 
 #[test]
@@ -317,11 +327,7 @@ fn cubic_and_nearest_batches_equal_single_samples_bit_for_bit() {
     }
     let g = Geometry::unit([23, 19, 17]);
     let f = |x: usize, y: usize, z: usize| ((x * 37 + y * 101 + z * 13 + x * y * 7) % 251) as f32;
-    check(&Volume::from_fn(g.clone(), |x, y, z| f(x, y, z) as u8));
-    check(&Volume::from_fn(g.clone(), |x, y, z| (f(x, y, z) - 125.0) as i8));
-    check(&Volume::from_fn(g.clone(), |x, y, z| (f(x, y, z) * 250.0) as u16));
-    check(&Volume::from_fn(g.clone(), |x, y, z| (f(x, y, z) * 120.0 - 15000.0) as i16));
-    check(&Volume::from_fn(g, |x, y, z| f(x, y, z) * 0.37 - 20.0));
+    each_kernel_type!(check, g, f, all);
 }
 
 #[test]
@@ -370,9 +376,5 @@ fn trilinear_taps_eight_at_a_time_are_for_each_tap_bit_for_bit() {
     }
     let g = Geometry::unit([13, 7, 5]);
     let f = |x: usize, y: usize, z: usize| ((x * 37 + y * 101 + z * 13) % 251) as f32;
-    check(&Volume::from_fn(g.clone(), |x, y, z| f(x, y, z) as u8));
-    check(&Volume::from_fn(g.clone(), |x, y, z| (f(x, y, z) - 125.0) as i8));
-    check(&Volume::from_fn(g.clone(), |x, y, z| (f(x, y, z) * 250.0) as u16));
-    check(&Volume::from_fn(g.clone(), |x, y, z| (f(x, y, z) * 120.0 - 15000.0) as i16));
-    check(&Volume::from_fn(g, |x, y, z| f(x, y, z) * 0.37 - 20.0));
+    each_kernel_type!(check, g, f, all);
 }

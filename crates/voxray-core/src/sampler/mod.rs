@@ -52,6 +52,10 @@ pub struct Sampler<'a, T: Voxel> {
     /// `trilinear8` or `cubic8`), where they may use it: the CPU has it, the voxel type is one
     /// it reads, the i32 indices fit, and no axis is a single voxel.
     simd: Simd,
+    /// What the AVX2 kernels read, made once: handed to them by reference, not built and
+    /// copied onto the stack for every batch.
+    #[cfg(target_arch = "x86_64")]
+    grid: simd::Grid<'a, T>,
 }
 
 /// `simd::$kernel` for the way of reading `$reads` (a const generic of every kernel).
@@ -75,7 +79,18 @@ impl<'a, T: Voxel> Sampler<'a, T> {
             .flatten();
         #[cfg(not(target_arch = "x86_64"))]
         let simd = None;
-        Sampler { data, n, stride: [1, n[0], n[0] * n[1]], filter, simd }
+        let stride = [1, n[0], n[0] * n[1]];
+        #[cfg(target_arch = "x86_64")]
+        let grid = simd::Grid { data, n, sy: stride[1], sz: stride[2] };
+        Sampler {
+            data,
+            n,
+            stride,
+            filter,
+            simd,
+            #[cfg(target_arch = "x86_64")]
+            grid,
+        }
     }
 
     /// This sampler with its AVX2 kernels reading by `reads` (tests: both ways must give
@@ -89,8 +104,8 @@ impl<'a, T: Voxel> Sampler<'a, T> {
     /// What the AVX2 kernels read.
     #[cfg(target_arch = "x86_64")]
     #[inline(always)]
-    fn grid(&self) -> simd::Grid<'a, T> {
-        simd::Grid { data: self.data, n: self.n, sy: self.stride[1], sz: self.stride[2] }
+    fn grid(&self) -> &simd::Grid<'a, T> {
+        &self.grid
     }
 
     pub fn filter(&self) -> Filter {

@@ -187,11 +187,11 @@ unsafe fn rows32<const G: bool, const SCALE: i32, const N: usize>(
 /// The CPU must have AVX2; `T` must be one of the [`supported`] types.
 #[target_feature(enable = "avx2")]
 pub(super) unsafe fn trilinear8<T: Voxel, const G: bool>(
-    g: Grid<'_, T>,
+    g: &Grid<'_, T>,
     q: &[[f32; 8]; 3],
     out: &mut [f32; 8],
 ) {
-    let Grid { data, n, sy, sz } = g;
+    let Grid { data, n, sy, sz } = *g;
     let (ix, tx) = axis(load8(&q[0]), n[0]);
     let (iy, ty) = axis(load8(&q[1]), n[1]);
     let (iz, tz) = axis(load8(&q[2]), n[2]);
@@ -237,11 +237,11 @@ pub(super) unsafe fn trilinear8<T: Voxel, const G: bool>(
 /// The CPU must have AVX2; `T` must be one of the [`supported`] types.
 #[target_feature(enable = "avx2")]
 pub(super) unsafe fn nearest8<T: Voxel, const G: bool>(
-    g: Grid<'_, T>,
+    g: &Grid<'_, T>,
     q: &[[f32; 8]; 3],
     out: &mut [f32; 8],
 ) {
-    let Grid { data, n, sy, sz } = g;
+    let Grid { data, n, sy, sz } = *g;
     let mut i = [_mm256_setzero_si256(); 3];
     for k in 0..3 {
         let x = _mm256_max_ps(_mm256_add_ps(load8(&q[k]), _mm256_set1_ps(0.5)), _mm256_setzero_ps());
@@ -285,10 +285,10 @@ unsafe fn one<T: Voxel, const G: bool>(data: &[T], idx: __m256i) -> __m256 {
 /// The CPU must have AVX2; `T` must be one of the [`supported`] types.
 #[target_feature(enable = "avx2")]
 pub(super) unsafe fn taps8<T: Voxel, const G: bool>(
-    g: Grid<'_, T>,
+    g: &Grid<'_, T>,
     q: &[[f32; 8]; 3],
 ) -> ([[f32; 8]; 8], [[f32; 8]; 8]) {
-    let Grid { data, n, sy, sz } = g;
+    let Grid { data, n, sy, sz } = *g;
     let mut ix = [[_mm256_setzero_si256(); 2]; 3];
     let mut w = [[_mm256_setzero_ps(); 2]; 3];
     for k in 0..3 {
@@ -407,11 +407,11 @@ unsafe fn cubic_axis(t: __m256, bspline: bool) -> (__m256i, [__m256; 4]) {
 #[target_feature(enable = "avx2")]
 #[allow(clippy::too_many_arguments)]
 pub(super) unsafe fn cubic8<T: Voxel, const G: bool>(
-    g: Grid<'_, T>,
+    g: &Grid<'_, T>,
     q: &[[f32; 8]; 3],
     bspline: bool,
 ) -> Option<[f32; 8]> {
-    let Grid { data, n, sy, sz } = g;
+    let Grid { data, n, sy, sz } = *g;
     let mut cell = [_mm256_setzero_si256(); 3];
     let mut w = [[_mm256_setzero_ps(); 4]; 3];
     let mut ok = _mm256_set1_epi32(-1);
@@ -510,10 +510,10 @@ unsafe fn blend(r: [(__m256, __m256); 4], tx: __m256, ty: __m256, tz: __m256) ->
 /// As [`trilinear8`]; `T` must be one of the 8- or 16-bit types.
 #[target_feature(enable = "avx2")]
 pub(super) unsafe fn central_difference8<T: Voxel, const G: bool>(
-    g: Grid<'_, T>,
+    g: &Grid<'_, T>,
     q: &[[f32; 8]; 3],
 ) -> Option<[[f32; 8]; 3]> {
-    let Grid { data, n, sy, sz } = g;
+    let Grid { data, n, sy, sz } = *g;
     let one = _mm256_set1_ps(1.0);
     let ione = _mm256_set1_epi32(1);
     let mut cell = [_mm256_setzero_si256(); 3];

@@ -207,15 +207,15 @@ pub(super) unsafe fn trilinear8<T: Voxel, const G: bool>(
             last,
             _mm256_set1_epi32(data.len() as i32 - 4),
         ))) == 0;
+    // (the four rows' offsets from the cell's first voxel)
+    let offs = [0, sy as i32, sz as i32, (sy + sz) as i32];
     let rows = if !G && size <= 2 && inside {
         // by loads, each lane's index taken out of its register once for the four rows
         let p = data.as_ptr() as *const u8;
-        let offs = [0, sy as i32, sz as i32, (sy + sz) as i32];
         let r = if size == 1 { read32_rows::<1, 4>(p, b, offs) } else { read32_rows::<2, 4>(p, b, offs) };
         [widen::<T>(r[0]), widen::<T>(r[1]), widen::<T>(r[2]), widen::<T>(r[3])]
     } else if !G && size == 4 {
         // float32 by loads likewise (its reads never pass the end: cells stop one short)
-        let offs = [0, sy as i32, sz as i32, (sy + sz) as i32];
         read_f32_pair_rows::<4>(data.as_ptr() as *const f32, b, offs)
     } else {
         // (each read written out: a closure mapped over the rows is not always inlined into

@@ -63,10 +63,7 @@ pub(super) unsafe fn read32<const GATHER: bool, const SCALE: i32>(base: *const u
     if GATHER {
         return _mm256_i32gather_epi32::<SCALE>(base as *const i32, idx);
     }
-    let mut i = [0i32; 8];
-    _mm256_storeu_si256(i.as_mut_ptr() as *mut __m256i, idx);
-    let r = |l: usize| (base.offset(i[l] as isize * SCALE as isize) as *const i32).read_unaligned();
-    lanes8!(r)
+    read32_rows::<SCALE, 1>(base, idx, [0])[0]
 }
 
 /// Rows of a stencil by scalar loads: per lane `l` and offset `o` of `offs`, the 32-bit read
@@ -109,15 +106,7 @@ pub(super) unsafe fn read_f32_pairs<const GATHER: bool>(p: *const f32, idx: __m2
         let hi = _mm256_i32gather_ps::<4>(p, _mm256_add_epi32(idx, _mm256_set1_epi32(1)));
         return (lo, hi);
     }
-    let mut i = [0i32; 8];
-    _mm256_storeu_si256(i.as_mut_ptr() as *mut __m256i, idx);
-    // (unaligned 8-byte reads: a float is only 4-byte aligned)
-    let r = |l: usize| (p.offset(i[l] as isize) as *const i64).read_unaligned();
-    let pairs = |a: usize, b: usize| _mm_castsi128_ps(_mm_insert_epi64::<1>(_mm_cvtsi64_si128(r(a)), r(b)));
-    // a = (l0, l0+1, l1, l1+1 | l4, l4+1, l5, l5+1), b the same of lanes 2, 3, 6, 7
-    let a = _mm256_insertf128_ps::<1>(_mm256_castps128_ps256(pairs(0, 1)), pairs(4, 5));
-    let b = _mm256_insertf128_ps::<1>(_mm256_castps128_ps256(pairs(2, 3)), pairs(6, 7));
-    (_mm256_shuffle_ps::<0b10_00_10_00>(a, b), _mm256_shuffle_ps::<0b11_01_11_01>(a, b))
+    read_f32_pair_rows::<1>(p, idx, [0])[0]
 }
 
 /// [`read_f32_pairs`] by loads at `idx + o` for every offset `o` of `offs` (in floats), each
@@ -142,6 +131,7 @@ pub(super) unsafe fn read_f32_pair_rows<const N: usize>(
         let r = |l: usize| (base.offset(i[l] as isize) as *const i64).read_unaligned();
         let pairs =
             |a: usize, b: usize| _mm_castsi128_ps(_mm_insert_epi64::<1>(_mm_cvtsi64_si128(r(a)), r(b)));
+        // a = (l0, l0+1, l1, l1+1 | l4, l4+1, l5, l5+1), b the same of lanes 2, 3, 6, 7
         let a = _mm256_insertf128_ps::<1>(_mm256_castps128_ps256(pairs(0, 1)), pairs(4, 5));
         let b = _mm256_insertf128_ps::<1>(_mm256_castps128_ps256(pairs(2, 3)), pairs(6, 7));
         *row = (_mm256_shuffle_ps::<0b10_00_10_00>(a, b), _mm256_shuffle_ps::<0b11_01_11_01>(a, b));

@@ -2,9 +2,10 @@
 //! callgrind). `cargo run --release --example frame -- RAW NX NY NZ MODE [FRAMES [STEP]]` with
 //! an int16 little-endian raw file (1 mm voxels) holding CT in HU, or a uint8 one holding
 //! HU / 8 + 128 (the bench's phantom); MODE is dvr, dvr-shaded, dvr-empty (a transparent TF:
-//! what the rays cost without samples), mip, average or iso. FRAME_PX, FRAME_COUNT, FRAME_FILTER,
-//! FRAME_CLASSIFICATION, FRAME_GRADIENT and FRAME_GRADIENT_CACHE set the image size, sample counting, the filter, the
-//! gradient scheme and the gradient cache (see below).
+//! what the rays cost without samples), mip, average or iso. FRAME_PX, FRAME_COUNT,
+//! FRAME_FILTER, FRAME_CLASSIFICATION, FRAME_GRADIENT and FRAME_GRADIENT_CACHE set the image
+//! size, sample counting, the filter, pre-classification, the gradient scheme and the gradient
+//! cache (see below).
 use std::time::Instant;
 
 use voxray_core::accel::Prepared;

@@ -5,7 +5,7 @@
 
 use rayon::prelude::*;
 
-use crate::accel::{Classified, ClassifiedKey, EmptySpace, Footprint, Prepared};
+use crate::accel::{Classified, ClassifiedKey, EmptySpace, Footprint, Prepared, PreparedVolume};
 use crate::camera::{Camera, CameraFrame, Ray};
 use crate::classify::{Classification, Classifier, OpticalTable, PreTable};
 use crate::error::{invalid, Error, Result};
@@ -337,8 +337,8 @@ fn validate(volume_geom: &Geometry, st: &RenderSettings, classifier: Option<&Cla
 
 /// Every value a sample of `filter` can take, without the skipping grid: the value range,
 /// widened by Catmull–Rom's overshoot.
-fn prepared_sample_range<T: Voxel>(p: &Prepared, v: &Volume<'_, T>, filter: Filter) -> Option<(f32, f32)> {
-    let (lo, hi) = p.value_range(v).0?;
+fn prepared_sample_range<T: Voxel>(p: &PreparedVolume<'_, '_, T>, filter: Filter) -> Option<(f32, f32)> {
+    let (lo, hi) = p.value_range().0?;
     let o = filter.overshoot() as f64 * (hi - lo);
     Some(((lo - o) as f32, (hi + o) as f32))
 }
@@ -369,6 +369,8 @@ pub fn render_prepared<T: Voxel>(
     let geom = volume.geometry();
     let step = validate(geom, st, classifier)?;
     let frame = camera.frame(st.width, st.height)?;
+    // (the volume's fingerprint checked once for the whole frame)
+    let prepared = prepared.of(volume);
     let sampler_filter = if st.mode == Mode::Iso { Filter::Trilinear } else { st.filter };
     let sampler = Sampler::new(volume, sampler_filter);
     let (w, h) = (st.width, st.height);
@@ -378,7 +380,7 @@ pub fn render_prepared<T: Voxel>(
     }
     let needs_range = (st.window_level.is_none() && matches!(st.mode, Mode::Projection(_)))
         || (st.gradient_threshold.is_none() && st.shading.is_on());
-    let range = if needs_range { prepared.value_range(volume).0.unwrap_or((0.0, 1.0)) } else { (0.0, 1.0) };
+    let range = if needs_range { prepared.value_range().0.unwrap_or((0.0, 1.0)) } else { (0.0, 1.0) };
     let (window, level) = match st.window_level {
         Some(wl) => wl,
         None if ((range.1 - range.0) as f32) > 0.0 => (range.1 - range.0, 0.5 * (range.0 + range.1)),
@@ -393,7 +395,7 @@ pub fn render_prepared<T: Voxel>(
     let gframe = GradientFrame::new(geom.spacing, &geom.direction);
     let needs_gradient =
         st.shading.is_on() || classifier.is_some_and(|c| c.needs_gradient() && st.mode == Mode::Dvr);
-    let cache = (st.gradient_cache && needs_gradient).then(|| prepared.gradient(volume, st.gradient));
+    let cache = (st.gradient_cache && needs_gradient).then(|| prepared.gradient(st.gradient));
     let gradient = match &cache {
         Some(c) => GradientSource::Cached(c.as_ref()),
         None => GradientSource::OnTheFly(st.gradient, gframe),
@@ -426,12 +428,12 @@ pub fn render_prepared<T: Voxel>(
     let use_grid = st.empty_space_skipping
         && (st.mode != Mode::Projection(ProjectionKind::Average) || st.filter.keeps_constants());
     let filter = if st.mode == Mode::Iso { Filter::Trilinear } else { st.filter };
-    let grid = use_grid.then(|| prepared.grid(volume, filter));
+    let grid = use_grid.then(|| prepared.grid(filter));
     let grid = grid.as_deref();
     // the greatest magnitude a finite sample can take, for the average's fixed-point sums
     let bound = match st.mode {
         Mode::Projection(ProjectionKind::Average) => {
-            let (lo, hi) = prepared.value_range(volume).0.unwrap_or((0.0, 0.0));
+            let (lo, hi) = prepared.value_range().0.unwrap_or((0.0, 0.0));
             (lo.abs().max(hi.abs()) + f64::from(st.filter.overshoot()) * (hi - lo)) as f32
         }
         _ => 0.0,
@@ -443,8 +445,7 @@ pub fn render_prepared<T: Voxel>(
         (Some(c), Mode::Dvr) => {
             let post = st.classification == Classification::Post;
             // (from the volume, not the grid: with skipping on or off, the same tables)
-            let range =
-                if c.needs_gradient() { None } else { prepared_sample_range(prepared, volume, filter) };
+            let range = if c.needs_gradient() { None } else { prepared_sample_range(&prepared, filter) };
             let key = ClassifiedKey {
                 classifier: c,
                 classification: st.classification,
@@ -452,7 +453,7 @@ pub fn render_prepared<T: Voxel>(
                 filter: grid.is_some().then_some(filter),
                 range,
             };
-            Some(prepared.classified(volume, key, || {
+            Some(prepared.classified(key, || {
                 let table = range.filter(|_| post).and_then(|(lo, hi)| OpticalTable::new(c, lo, hi, step));
                 let pre_table = range.filter(|_| !post).and_then(|(lo, hi)| PreTable::new(c, lo, hi));
                 // (against the table a sample will read, where there is one, so that
@@ -601,7 +602,7 @@ pub fn render_prepared<T: Voxel>(
     let lesser_guess = st.mode != Mode::Projection(ProjectionKind::Min);
     let guess_margin = match st.mode {
         Mode::Projection(ProjectionKind::Max | ProjectionKind::Min) if grid.is_some() => {
-            let (lo, hi) = prepared.value_range(volume).0.unwrap_or((0.0, 0.0));
+            let (lo, hi) = prepared.value_range().0.unwrap_or((0.0, 0.0));
             (0.004 * (hi - lo)) as f32
         }
         _ => 0.0,

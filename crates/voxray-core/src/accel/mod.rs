@@ -23,4 +23,4 @@ mod prepared;
 pub use footprint::{Footprint, BLOCK as FOOTPRINT_BLOCK};
 pub use leap::{EmptySpace, Ladder};
 pub use macrocell::{MacroGrid, Uniform, Visit, MACROCELL};
-pub use prepared::{Classified, ClassifiedKey, Prepared};
+pub use prepared::{Classified, ClassifiedKey, Prepared, PreparedVolume};

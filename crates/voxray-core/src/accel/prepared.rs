@@ -121,7 +121,12 @@ fn fingerprint<T: Voxel>(v: &Volume<'_, T>) -> (Vec<usize>, &'static str, u64) {
     let n = d.len();
     let samples = n.min(4096);
     for i in 0..samples {
-        let x = d[(i as u128 * n as u128 / samples as u128) as usize].to_f64().to_bits();
+        // (in u64 unless that could overflow: a 128-bit division is a library call)
+        let at = match (i as u64).checked_mul(n as u64) {
+            Some(p) => (p / samples as u64) as usize,
+            None => (i as u128 * n as u128 / samples as u128) as usize,
+        };
+        let x = d[at].to_f64().to_bits();
         h = (h ^ x).wrapping_mul(0x0100_0000_01b3);
     }
     (v.dims().to_vec(), T::NAME, h)
@@ -147,34 +152,26 @@ impl Prepared {
         b.clone()
     }
 
+    /// This volume's structures with its fingerprint checked once, for a caller that asks for
+    /// several (a render asks for three to five: each of the methods below checks it again,
+    /// and the check's 4096 reads spread over the volume miss the caches and the TLB).
+    pub fn of<'v, 'a, T: Voxel>(&self, v: &'v Volume<'a, T>) -> PreparedVolume<'v, 'a, T> {
+        PreparedVolume { built: self.built(v), v }
+    }
+
     /// The min–max macrocell grid for `filter`.
     pub fn grid<T: Voxel>(&self, v: &Volume<'_, T>, filter: Filter) -> Arc<MacroGrid> {
-        let b = self.built(v);
-        b.grids[filter_slot(filter)].get_or_init(|| Arc::new(MacroGrid::build(v, filter))).clone()
+        self.of(v).grid(filter)
     }
 
     /// The finite value range and the number of NaN voxels (see [`Volume::value_range`]).
     pub fn value_range<T: Voxel>(&self, v: &Volume<'_, T>) -> (Option<(f64, f64)>, usize) {
-        *self.built(v).range.get_or_init(|| v.value_range())
+        self.of(v).value_range()
     }
 
     /// The precomputed gradient for `scheme`.
     pub fn gradient<T: Voxel>(&self, v: &Volume<'_, T>, scheme: GradientScheme) -> Arc<GradientCache> {
-        let b = self.built(v);
-        let kept = |g: &[(GradientScheme, Arc<GradientCache>)]| {
-            g.iter().find(|(s, _)| *s == scheme).map(|(_, c)| c.clone())
-        };
-        if let Some(c) = kept(&b.gradients.lock().expect("not poisoned")) {
-            return c;
-        }
-        // (built without the lock held, as `classified` makes its classification)
-        let c = Arc::new(GradientCache::build(v, scheme));
-        let mut g = b.gradients.lock().expect("not poisoned");
-        if let Some(first) = kept(&g) {
-            return first; // (another render built it meanwhile: keep one)
-        }
-        g.push((scheme, c.clone()));
-        c
+        self.of(v).gradient(scheme)
     }
 
     /// The DVR classification for `key`: the one kept if it was made for the same key, else
@@ -185,18 +182,7 @@ impl Prepared {
         key: ClassifiedKey<'_>,
         make: impl FnOnce() -> Classified,
     ) -> Arc<Classified> {
-        let b = self.built(v);
-        if let Some((k, c)) = &*b.classified.lock().expect("not poisoned") {
-            if k.matches(&key) {
-                return c.clone();
-            }
-        }
-        // (made without the lock held: `make` runs parallel loops, and a rayon worker that
-        // took up another render of this volume while waiting in them must not find the
-        // lock taken by itself; two renders that miss at once each make one, the last kept)
-        let c = Arc::new(make());
-        *b.classified.lock().expect("not poisoned") = Some((Kept::of(&key), c.clone()));
-        c
+        self.of(v).classified(key, make)
     }
 
     /// Bytes of the kept transfer-function table (144 KiB whatever the volume, 80 KiB for
@@ -219,6 +205,62 @@ impl Prepared {
             + b.classified.lock().expect("not poisoned").as_ref().map_or(0, |(_, c)| c.cell_nbytes());
         let grads = b.gradients.lock().expect("not poisoned").iter().map(|(_, c)| c.nbytes()).sum();
         (grids, grads)
+    }
+}
+
+/// One volume's structures in a [`Prepared`], its fingerprint checked when this was made
+/// ([`Prepared::of`]); the volume is borrowed, so it cannot change meanwhile.
+pub struct PreparedVolume<'v, 'a, T: Voxel> {
+    built: Arc<Built>,
+    v: &'v Volume<'a, T>,
+}
+
+impl<T: Voxel> PreparedVolume<'_, '_, T> {
+    /// The min–max macrocell grid for `filter`.
+    pub fn grid(&self, filter: Filter) -> Arc<MacroGrid> {
+        let v = self.v;
+        self.built.grids[filter_slot(filter)].get_or_init(|| Arc::new(MacroGrid::build(v, filter))).clone()
+    }
+
+    /// The finite value range and the number of NaN voxels (see [`Volume::value_range`]).
+    pub fn value_range(&self) -> (Option<(f64, f64)>, usize) {
+        *self.built.range.get_or_init(|| self.v.value_range())
+    }
+
+    /// The precomputed gradient for `scheme`.
+    pub fn gradient(&self, scheme: GradientScheme) -> Arc<GradientCache> {
+        let b = &self.built;
+        let kept = |g: &[(GradientScheme, Arc<GradientCache>)]| {
+            g.iter().find(|(s, _)| *s == scheme).map(|(_, c)| c.clone())
+        };
+        if let Some(c) = kept(&b.gradients.lock().expect("not poisoned")) {
+            return c;
+        }
+        // (built without the lock held, as `classified` makes its classification)
+        let c = Arc::new(GradientCache::build(self.v, scheme));
+        let mut g = b.gradients.lock().expect("not poisoned");
+        if let Some(first) = kept(&g) {
+            return first; // (another render built it meanwhile: keep one)
+        }
+        g.push((scheme, c.clone()));
+        c
+    }
+
+    /// The DVR classification for `key`: the one kept if it was made for the same key, else
+    /// `make`'s, which is kept in its place.
+    pub fn classified(&self, key: ClassifiedKey<'_>, make: impl FnOnce() -> Classified) -> Arc<Classified> {
+        let b = &self.built;
+        if let Some((k, c)) = &*b.classified.lock().expect("not poisoned") {
+            if k.matches(&key) {
+                return c.clone();
+            }
+        }
+        // (made without the lock held: `make` runs parallel loops, and a rayon worker that
+        // took up another render of this volume while waiting in them must not find the
+        // lock taken by itself; two renders that miss at once each make one, the last kept)
+        let c = Arc::new(make());
+        *b.classified.lock().expect("not poisoned") = Some((Kept::of(&key), c.clone()));
+        c
     }
 }
 

@@ -79,14 +79,22 @@ CASES = {
 }
 
 
-def _median_ms(fn, repeat: int) -> tuple[float, object]:
-    out = fn()  # warm-up: builds what later frames reuse
-    ts = []
+def _interleaved(vox, rivals: dict, repeat: int):
+    """Times `repeat` rounds, each one frame of voxray (`vox`) and then one of each rival (a
+    ``bench_vtk.Pipeline``), after a warm-up of each that builds what later frames reuse:
+    every renderer's frames spread over the same minutes, so a clock that wanders (a
+    virtual machine's does) moves them all alike. Returns the seconds per renderer, voxray's
+    last image and the core's clock in GHz before and after (``_core.clock_ghz``)."""
+    img = vox()
+    times = {"voxray": [], **{m: [] for m in rivals}}
+    clock0 = _core.clock_ghz(0.02)
     for _ in range(repeat):
         t = time.perf_counter()
-        out = fn()
-        ts.append(time.perf_counter() - t)
-    return 1000 * statistics.median(ts), out
+        img = vox()
+        times["voxray"].append(time.perf_counter() - t)
+        for m, pipe in rivals.items():
+            times[m].append(pipe.frame())
+    return times, img, (clock0, _core.clock_ghz(0.02))
 
 
 def _voxray(scene, case, size, step, camera, **extra):
@@ -162,10 +170,20 @@ def run(args) -> dict:
             f"{raw / 1e9:.2f} G samples/s = {1e9 / raw:.2f} ns/sample"
         )
         for case in args.cases.split(","):
-            ms, img = _median_ms(_voxray(scene, case, size, step, cam), repeat)
+            vox = _voxray(scene, case, size, step, cam)
+            rivals = {}
+            if vtk is not None:
+                rivals = {
+                    m: vtk.Pipeline(scene, case, cam, size, step, m)
+                    for m in ("fixed", "gpu")
+                    if vtk.supports(mapper=m, case=case)
+                }
+            times, img, clock = _interleaved(vox, rivals, repeat)
+            ms = 1000 * statistics.median(times["voxray"])
             row = dict(
                 scene=scene["name"], case=case, voxray_ms=ms, samples_per_s=nsamp / (ms / 1e3)
             )
+            row["clock_ghz"] = clock
             row["ray_samples_per_s_over_raw"] = row["samples_per_s"] / raw
             # the samples actually reconstructed, counted in one more frame (a counting
             # instance of the integrators: the timed ones carry no counter)
@@ -186,7 +204,7 @@ def run(args) -> dict:
                     f"; {taken / 1e6:.2f} M taken, {row['taken_samples_per_s'] / 1e9:.2f} G/s, "
                     f"{row['taken_samples_per_s_over_raw']:.2f}× raw"
                 )
-            line += ")"
+            line += f"; clock {clock[0]:.2f}→{clock[1]:.2f} GHz)"
             images = {}
             if vtk is not None or images_dir is not None:
                 ref = _voxray(scene, case, size, step / 4, cam)()
@@ -194,16 +212,19 @@ def run(args) -> dict:
                 row["psnr_voxray_vs_ref"] = psnr(mine, to_u8(ref))
                 images = {"voxray": mine, "ref": to_u8(ref)}
             if vtk is not None:
-                for mapper in ("fixed", "gpu"):
-                    if not vtk.supports(mapper, case):
-                        continue
-                    vms, vimg = vtk.time_render(scene, case, cam, size, step, mapper, repeat)
+                for mapper, pipe in rivals.items():
+                    vimg = pipe.image()
+                    vms = 1000 * statistics.median(times[mapper])
                     images[mapper] = vimg
                     row[f"vtk_{mapper}_ms"] = vms
-                    row[f"speedup_vs_vtk_{mapper}"] = vms / ms
+                    # (the median of each round's ratio: both frames a moment apart, on
+                    # the same clock)
+                    row[f"speedup_vs_vtk_{mapper}"] = statistics.median(
+                        v / x for v, x in zip(times[mapper], times["voxray"], strict=True)
+                    )
                     row[f"psnr_vtk_{mapper}_vs_ref"] = psnr(vimg, to_u8(ref))
                     row[f"psnr_voxray_vs_vtk_{mapper}"] = psnr(mine, vimg)
-                    line += f" | VTK {mapper} {vms:7.1f} ms ×{vms / ms:5.1f}"
+                    line += f" | VTK {mapper} {vms:7.1f} ms ×{row[f'speedup_vs_vtk_{mapper}']:5.1f}"
                 line += f" | PSNR vs 4×-finer ref: voxray {row['psnr_voxray_vs_ref']:.1f}"
                 for mapper in ("fixed", "gpu"):
                     if f"psnr_vtk_{mapper}_vs_ref" in row:

@@ -104,79 +104,93 @@ def _pipeline(scene, mapper_kind):
     return _cache[key]
 
 
+class Pipeline:
+    """One VTK mapper set up for a scene and case, warmed up: ``frame()`` renders once and
+    returns the seconds it took, ``image()`` reads the last frame back as uint8 (h, w, 3).
+    ``voxray bench`` interleaves its frames with voxray's, so that both see the same clock."""
+
+    def __init__(self, scene, case, camera, size, step, mapper_kind):
+        from .bench import CASES
+
+        rw, ren, m, prop = _pipeline(scene, mapper_kind)
+        self._rw, self._cam = rw, ren.GetActiveCamera()
+        vol = scene["volume"]
+        lo, hi = vol.range
+        kw = CASES[case]
+        m.SetSampleDistance(step)
+        if hasattr(m, "SetInteractiveSampleDistance"):
+            m.SetInteractiveSampleDistance(step)
+        prop.SetScalarOpacityUnitDistance(min(vol.spacing))
+        color = vtk.vtkColorTransferFunction()
+        opacity = vtk.vtkPiecewiseFunction()
+        if kw["mode"] == "dvr":
+            m.SetBlendModeToComposite()
+            tfs = [t.for_volume(vol) for t in scene["tf"]]
+            v, rgb, a = _combined_curves(tfs, lo, hi, min(vol.spacing))
+            for x, c, al in zip(v, rgb, a, strict=True):
+                color.AddRGBPoint(x, *c)
+                opacity.AddPoint(x, al)
+        elif kw["mode"] == "mip":
+            m.SetBlendModeToMaximumIntensity()
+            color.AddRGBPoint(lo, 0, 0, 0)
+            color.AddRGBPoint(hi, 1, 1, 1)
+            opacity.AddPoint(lo, 1.0)
+            opacity.AddPoint(hi, 1.0)
+        else:  # iso
+            m.SetBlendModeToIsoSurface()
+            prop.GetIsoSurfaceValues().SetValue(0, scene["iso"])
+            color.AddRGBPoint(lo, 1, 1, 1)
+            color.AddRGBPoint(hi, 1, 1, 1)
+            opacity.AddPoint(lo, 1.0)
+            opacity.AddPoint(hi, 1.0)
+        prop.SetColor(color)
+        prop.SetScalarOpacity(opacity)
+        if kw.get("shading"):
+            prop.ShadeOn()
+            if kw["shading"] == "phong":
+                prop.SetAmbient(PHONG["ambient"])
+                prop.SetDiffuse(PHONG["diffuse"])
+                prop.SetSpecular(PHONG["specular"])
+                prop.SetSpecularPower(PHONG["shininess"])
+            else:
+                prop.SetAmbient(0.0)
+                prop.SetDiffuse(1.0)
+                prop.SetSpecular(0.0)
+        else:
+            prop.ShadeOff()
+        rw.SetSize(size, size)
+        cam = self._cam
+        cam.SetPosition(*camera.position)
+        cam.SetFocalPoint(*camera.focal_point)
+        cam.SetViewUp(*camera.view_up)
+        if camera.perspective:
+            cam.ParallelProjectionOff()
+            cam.SetViewAngle(camera.view_angle)
+        else:
+            cam.ParallelProjectionOn()
+            cam.SetParallelScale(camera.parallel_scale)
+        ren.ResetCameraClippingRange()
+        rw.Render()  # warm-up: VTK builds its gradient tables, textures and shaders here
+
+    def frame(self) -> float:
+        self._cam.Modified()
+        t = time.perf_counter()
+        self._rw.Render()
+        return time.perf_counter() - t
+
+    def image(self) -> np.ndarray:
+        grab = vtk.vtkWindowToImageFilter()
+        grab.SetInput(self._rw)
+        grab.ReadFrontBufferOff()
+        grab.Update()
+        out = grab.GetOutput()
+        w, h, _ = out.GetDimensions()
+        a = numpy_support.vtk_to_numpy(out.GetPointData().GetScalars())
+        return np.ascontiguousarray(a.reshape(h, w, -1)[::-1, :, :3])
+
+
 def time_render(scene, case, camera, size, step, mapper_kind, repeat):
     """Median ms of `repeat` renders after a warm-up, and the last image as uint8 (h, w, 3)."""
-    from .bench import CASES
-
-    rw, ren, m, prop = _pipeline(scene, mapper_kind)
-    vol = scene["volume"]
-    lo, hi = vol.range
-    kw = CASES[case]
-    m.SetSampleDistance(step)
-    if hasattr(m, "SetInteractiveSampleDistance"):
-        m.SetInteractiveSampleDistance(step)
-    prop.SetScalarOpacityUnitDistance(min(vol.spacing))
-    color = vtk.vtkColorTransferFunction()
-    opacity = vtk.vtkPiecewiseFunction()
-    if kw["mode"] == "dvr":
-        m.SetBlendModeToComposite()
-        tfs = [t.for_volume(vol) for t in scene["tf"]]
-        v, rgb, a = _combined_curves(tfs, lo, hi, min(vol.spacing))
-        for x, c, al in zip(v, rgb, a, strict=True):
-            color.AddRGBPoint(x, *c)
-            opacity.AddPoint(x, al)
-    elif kw["mode"] == "mip":
-        m.SetBlendModeToMaximumIntensity()
-        color.AddRGBPoint(lo, 0, 0, 0)
-        color.AddRGBPoint(hi, 1, 1, 1)
-        opacity.AddPoint(lo, 1.0)
-        opacity.AddPoint(hi, 1.0)
-    else:  # iso
-        m.SetBlendModeToIsoSurface()
-        prop.GetIsoSurfaceValues().SetValue(0, scene["iso"])
-        color.AddRGBPoint(lo, 1, 1, 1)
-        color.AddRGBPoint(hi, 1, 1, 1)
-        opacity.AddPoint(lo, 1.0)
-        opacity.AddPoint(hi, 1.0)
-    prop.SetColor(color)
-    prop.SetScalarOpacity(opacity)
-    if kw.get("shading"):
-        prop.ShadeOn()
-        if kw["shading"] == "phong":
-            prop.SetAmbient(PHONG["ambient"])
-            prop.SetDiffuse(PHONG["diffuse"])
-            prop.SetSpecular(PHONG["specular"])
-            prop.SetSpecularPower(PHONG["shininess"])
-        else:
-            prop.SetAmbient(0.0)
-            prop.SetDiffuse(1.0)
-            prop.SetSpecular(0.0)
-    else:
-        prop.ShadeOff()
-    rw.SetSize(size, size)
-    cam = ren.GetActiveCamera()
-    cam.SetPosition(*camera.position)
-    cam.SetFocalPoint(*camera.focal_point)
-    cam.SetViewUp(*camera.view_up)
-    if camera.perspective:
-        cam.ParallelProjectionOff()
-        cam.SetViewAngle(camera.view_angle)
-    else:
-        cam.ParallelProjectionOn()
-        cam.SetParallelScale(camera.parallel_scale)
-    ren.ResetCameraClippingRange()
-    rw.Render()  # warm-up: VTK builds its gradient tables, textures and shaders here
-    ts = []
-    for _ in range(repeat):
-        cam.Modified()
-        t = time.perf_counter()
-        rw.Render()
-        ts.append(time.perf_counter() - t)
-    grab = vtk.vtkWindowToImageFilter()
-    grab.SetInput(rw)
-    grab.ReadFrontBufferOff()
-    grab.Update()
-    out = grab.GetOutput()
-    w, h, _ = out.GetDimensions()
-    a = numpy_support.vtk_to_numpy(out.GetPointData().GetScalars()).reshape(h, w, -1)[::-1, :, :3]
-    return 1000 * statistics.median(ts), np.ascontiguousarray(a)
+    p = Pipeline(scene, case, camera, size, step, mapper_kind)
+    ts = [p.frame() for _ in range(repeat)]
+    return 1000 * statistics.median(ts), p.image()

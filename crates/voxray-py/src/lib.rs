@@ -24,7 +24,7 @@ use voxray_core::mesh::{dividing_cubes, marching_cubes, Mesh};
 use voxray_core::progress::Progress as CoreProgress;
 use voxray_core::raster::{rasterize, RasterStyle};
 use voxray_core::render::{render_prepared, GeometryLayer, Mode, RenderSettings};
-use voxray_core::sampler::{batch_kernel, raw_trilinear_rate, Filter};
+use voxray_core::sampler::{batch_kernel, core_clock_ghz, raw_trilinear_rate, Filter};
 use voxray_core::shade::{Light, Shading, ShadingModel};
 use voxray_core::slice::{sample_points, slice, SliceGrid};
 use voxray_core::volume::{Geometry, Volume};
@@ -662,6 +662,16 @@ fn raw_sampling_rate<'py>(
     Ok(with_volume!(py, array, g, |vol| Ok(raw_trilinear_rate(&vol, min_seconds))))
 }
 
+/// This core's clock now in GHz, by a loop of dependent adds over `min_seconds` (see
+/// `voxray_core::sampler::core_clock_ghz`), the GIL released meanwhile.
+#[pyfunction]
+fn clock_ghz(py: Python<'_>, min_seconds: f64) -> PyResult<f64> {
+    if !(min_seconds.is_finite() && (0.0..=10.0).contains(&min_seconds)) {
+        return Err(PyValueError::new_err(format!("min_seconds must be in [0, 10], got {min_seconds}")));
+    }
+    Ok(py.detach(|| core_clock_ghz(min_seconds)))
+}
+
 /// The kernel trilinear batches run on here: "avx2 loads", "avx2 gathers" or "scalar" (see
 /// `voxray_core::sampler::batch_kernel`).
 #[pyfunction]
@@ -807,6 +817,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(set_num_threads, m)?)?;
     m.add_function(wrap_pyfunction!(get_num_threads, m)?)?;
     m.add_function(wrap_pyfunction!(sampling_kernel, m)?)?;
+    m.add_function(wrap_pyfunction!(clock_ghz, m)?)?;
     m.add_function(wrap_pyfunction!(orbit_camera, m)?)?;
     m.add_function(wrap_pyfunction!(check_camera, m)?)?;
     m.add_function(wrap_pyfunction!(render_volume, m)?)?;

@@ -6,6 +6,10 @@
 //! takes them (so neighbouring rays share cache lines as they do in a frame), eight at a time
 //! laid out by axis (`Sampler::sample8`: AVX2 gathers where the CPU has them), on every rayon
 //! thread; no classification, compositing or skipping.
+//!
+//! Beside it, the clock this core runs at now ([`core_clock_ghz`]): on a virtual machine it
+//! can wander by 2× within minutes (the Zen 2 VM's went between 1.2 and 2.5 GHz), so a bench
+//! prints it beside its times to say which of them may be compared.
 
 use std::hint::black_box;
 use std::time::Instant;
@@ -14,6 +18,39 @@ use rayon::prelude::*;
 
 use super::{Filter, Sampler};
 use crate::volume::{Volume, Voxel};
+
+/// The core's clock in GHz, as a loop of dependent 64-bit adds (one a cycle on every x86-64
+/// core since the Pentium Pro) measures it on the calling thread: the fastest of its chunks of
+/// 2²⁰ adds over at least `min_seconds` (a chunk the thread was preempted in only reads
+/// slower). Elsewhere the same loop, which may then run at another rate: a relative figure.
+pub fn core_clock_ghz(min_seconds: f64) -> f64 {
+    const CHUNK: u64 = 1 << 20;
+    let start = Instant::now();
+    let mut s = 0u64;
+    let mut best = f64::INFINITY;
+    loop {
+        let t = Instant::now();
+        for i in 0..CHUNK {
+            s = s.wrapping_add(i);
+            // (the sum is read every iteration, so the compiler can neither vectorise the
+            // chain nor sum it in closed form: one add of latency one a cycle)
+            #[cfg(target_arch = "x86_64")]
+            // SAFETY: an empty instruction that reads a register, no memory, no flags
+            unsafe {
+                std::arch::asm!("/* {0} */", in(reg) s, options(nomem, nostack, preserves_flags));
+            }
+            #[cfg(not(target_arch = "x86_64"))]
+            {
+                s = black_box(s);
+            }
+        }
+        best = best.min(t.elapsed().as_secs_f64());
+        if start.elapsed().as_secs_f64() >= min_seconds {
+            black_box(s);
+            return CHUNK as f64 / best / 1e9;
+        }
+    }
+}
 
 /// Trilinear samples per second over at least `min_seconds` (after one untimed pass), all
 /// threads together.
@@ -96,5 +133,13 @@ mod tests {
         let v = Volume::from_fn(Geometry::unit([20, 16, 12]), |x, y, z| (x + y + z) as u8);
         let r = raw_trilinear_rate(&v, 0.01);
         assert!(r.is_finite() && r > 1e5, "{r}");
+    }
+
+    #[test]
+    fn the_clock_is_that_of_a_real_core() {
+        // (a loop the compiler had summed or vectorised would report tens of GHz or more;
+        // one slowed by a load or a call in its chain, a fraction of the true clock)
+        let ghz = core_clock_ghz(0.02);
+        assert!(ghz > 0.3 && ghz < 7.0, "{ghz} GHz");
     }
 }

@@ -377,6 +377,38 @@ def test_progressive_rendering_ends_with_the_full_render():
         list(voxray.render_progressive(vol, levels=(4, 2), **kw))
 
 
+def test_bench_interleaves_the_renderers_each_timed_frame_after_one_of_its_own():
+    """`voxray bench --against vtk` times the renderers round by round, so that a wandering
+    clock moves them alike, and each renderer whose frames take under a second renders an
+    untimed frame right before its timed one (its caches warm, as in a run of frames)."""
+    from voxray import bench
+
+    calls = []
+
+    class Fake:
+        def __init__(self, name, seconds):
+            self.name, self.seconds = name, seconds
+
+        def frame(self):
+            calls.append(self.name)
+            return self.seconds
+
+    def vox():
+        calls.append("voxray")
+        return np.zeros((2, 2, 4), np.float32)
+
+    rivals = {"fixed": Fake("fixed", 0.25), "gpu": Fake("gpu", 2.0)}
+    times, img, clock = bench._interleaved(vox, rivals, 3)
+    assert img.shape == (2, 2, 4) and all(0.3 < c < 7 for c in clock)
+    assert times["fixed"] == [0.25] * 3 and times["gpu"] == [2.0] * 3
+    assert len(times["voxray"]) == 3 and all(t >= 0 for t in times["voxray"])
+    # warm-ups (voxray's first frame builds, the second is timed once), then per round:
+    # voxray twice, the fast rival twice, the slow one once
+    head = ["voxray", "voxray", "fixed", "gpu"]
+    assert calls[:4] == head
+    assert calls[4:] == ["voxray", "voxray", "fixed", "fixed", "gpu"] * 3
+
+
 def test_bench_cli_reports_times_samples_and_memory(tmp_path, capsys):
     from voxray.cli import main
 

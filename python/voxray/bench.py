@@ -83,17 +83,33 @@ def _interleaved(vox, rivals: dict, repeat: int):
     """Times `repeat` rounds, each one frame of voxray (`vox`) and then one of each rival (a
     ``bench_vtk.Pipeline``), after a warm-up of each that builds what later frames reuse:
     every renderer's frames spread over the same minutes, so a clock that wanders (a
-    virtual machine's does) moves them all alike. Returns the seconds per renderer, voxray's
-    last image and the core's clock in GHz before and after (``_core.clock_ghz``)."""
+    virtual machine's does) moves them all alike. Each timed frame directly follows an
+    untimed one of the same renderer where a frame takes under a second, so that its caches
+    are as warm as in a viewer's run of frames (after a frame of VTK's, voxray's next
+    phantom frame took 1.2× the time) — in practice all but VTK's GPU mapper on llvmpipe.
+    Returns the seconds per renderer, voxray's last image and the core's clock in GHz
+    before and after (``_core.clock_ghz``)."""
+    img = vox()  # (the first frame builds the volume's structures)
+    t = time.perf_counter()
     img = vox()
-    times = {"voxray": [], **{m: [] for m in rivals}}
+    renderers = {"voxray": vox, **{m: pipe.frame for m, pipe in rivals.items()}}
+    last = {
+        "voxray": time.perf_counter() - t,
+        **{m: f() for m, f in renderers.items() if m != "voxray"},
+    }
+    times = {m: [] for m in renderers}
     clock0 = _core.clock_ghz(0.02)
     for _ in range(repeat):
-        t = time.perf_counter()
-        img = vox()
-        times["voxray"].append(time.perf_counter() - t)
-        for m, pipe in rivals.items():
-            times[m].append(pipe.frame())
+        for m, f in renderers.items():
+            if last[m] < 1.0:
+                f()  # (untimed: warms the caches the other renderers' frames took)
+            if m == "voxray":
+                t = time.perf_counter()
+                img = vox()
+                last[m] = time.perf_counter() - t
+            else:
+                last[m] = f()
+            times[m].append(last[m])
     return times, img, (clock0, _core.clock_ghz(0.02))
 
 

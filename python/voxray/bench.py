@@ -195,12 +195,15 @@ def run(args) -> dict:
                     if vtk.supports(mapper=m, case=case)
                 }
             times, img, clock = _interleaved(vox, rivals, repeat)
+            # (the raw rate again, right after the frames: at the clock they ran at)
+            raw_now = raw_sampling_rate(vol, 0.25)
             ms = 1000 * statistics.median(times["voxray"])
             row = dict(
                 scene=scene["name"], case=case, voxray_ms=ms, samples_per_s=nsamp / (ms / 1e3)
             )
             row["clock_ghz"] = clock
-            row["ray_samples_per_s_over_raw"] = row["samples_per_s"] / raw
+            row["raw_trilinear_samples_per_s"] = raw_now
+            row["ray_samples_per_s_over_raw"] = row["samples_per_s"] / raw_now
             # the samples actually reconstructed, counted in one more frame (a counting
             # instance of the integrators: the timed ones carry no counter)
             stats = _voxray(scene, case, size, step, cam, return_stats=True)()[1]
@@ -215,12 +218,12 @@ def run(args) -> dict:
             if taken is not None:
                 row["samples_taken"] = taken
                 row["taken_samples_per_s"] = taken / (ms / 1e3)
-                row["taken_samples_per_s_over_raw"] = row["taken_samples_per_s"] / raw
+                row["taken_samples_per_s_over_raw"] = row["taken_samples_per_s"] / raw_now
                 line += (
                     f"; {taken / 1e6:.2f} M taken, {row['taken_samples_per_s'] / 1e9:.2f} G/s, "
                     f"{row['taken_samples_per_s_over_raw']:.2f}× raw"
                 )
-            line += f"; clock {clock[0]:.2f}→{clock[1]:.2f} GHz)"
+            line += f"; raw {1e9 / raw_now:.2f} ns/sample; clock {clock[0]:.2f}→{clock[1]:.2f} GHz)"
             images = {}
             if vtk is not None or images_dir is not None:
                 ref = _voxray(scene, case, size, step / 4, cam)()

@@ -2,7 +2,9 @@
 with VTK (``--against vtk``) and with marching cubes from scikit-image and VTK (``--mesh``).
 
 Everything compared is measured in the same run, on the same machine, at the same image size,
-camera, transfer function and sample distance; results are printed as ratios. Image quality is
+camera, transfer function and sample distance, the renderers' frames interleaved round by round
+(`_interleaved`) so that a wandering clock moves them alike; results are printed as ratios, with
+the core's clock before and after each case. Image quality is
 reported as PSNR (dB, 8-bit linear RGB) between the renderers and against a reference that
 voxray renders with a 4× finer step. VTK and scikit-image are benchmark-only dependencies
 (``make bench`` installs them); nothing here is imported by the rest of voxray.

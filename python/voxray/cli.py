@@ -371,7 +371,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--mesh", action="store_true", help="also marching cubes vs scikit-image/VTK")
     p.add_argument("--size", type=int, default=512, help="image side in pixels")
     p.add_argument("--phantom-size", type=int, default=256, help="the phantom's voxels per side")
-    p.add_argument("--repeat", type=int, default=5, help="timed frames (median) after a warm-up")
+    p.add_argument(
+        "--repeat",
+        type=int,
+        default=5,
+        help="timed rounds (median) after a warm-up: one frame of each renderer a round",
+    )
     p.add_argument("--json", metavar="FILE", help="write the results as JSON")
     p.add_argument(
         "--images",

@@ -180,6 +180,7 @@ def run(args) -> dict:
         cam = Camera.orbit(vol, azimuth=20, elevation=-60, zoom=scene["zoom"])
         step = scene["step"]
         nsamp = ray_samples(vol, cam, size, step)
+        ref_scene = dict(scene, volume=Volume(vol.array, vol.spacing, vol.origin, vol.direction))
         raw = raw_sampling_rate(vol)
         results.setdefault("raw_trilinear_samples_per_s", {})[scene["name"]] = raw
         print(f"\n{scene['name']}: {vol.dims} {vol.dtype}, {size}², step {step} mm")
@@ -228,7 +229,9 @@ def run(args) -> dict:
             line += f"; raw {1e9 / raw_now:.2f} ns/sample; clock {clock[0]:.2f}→{clock[1]:.2f} GHz)"
             images = {}
             if vtk is not None or images_dir is not None:
-                ref = _voxray(scene, case, size, step / 4, cam)()
+                # (on a volume of its own: the scene's keeps only what its timed frames use,
+                # which its memory line reports)
+                ref = _voxray(ref_scene, case, size, step / 4, cam)()
                 mine = to_u8(img)
                 row["psnr_voxray_vs_ref"] = psnr(mine, to_u8(ref))
                 images = {"voxray": mine, "ref": to_u8(ref)}

@@ -28,8 +28,8 @@ struct Built {
     grids: [OnceLock<Arc<MacroGrid>>; 3],
     range: OnceLock<(Option<(f64, f64)>, usize)>,
     gradients: Mutex<Vec<(GradientScheme, Arc<GradientCache>)>>,
-    /// The last DVR classification, while frames keep asking for the same one.
-    classified: Mutex<Option<(Kept, Arc<Classified>)>>,
+    /// The last few DVR classifications, the most recent first (see [`KEPT`]).
+    classified: Mutex<Vec<(Kept, Arc<Classified>)>>,
 }
 
 /// What a DVR classification was made from: the transfer functions, pre- or
@@ -64,14 +64,13 @@ impl Kept {
     }
 
     fn matches(&self, k: &ClassifiedKey<'_>) -> bool {
-        let key = ClassifiedKey {
-            classifier: &self.classifier,
-            classification: self.classification,
-            step: self.step,
-            filter: self.filter,
-            range: self.range,
-        };
-        key == *k
+        // (the classifier last: a 2D transfer function's table is about a megabyte, and the
+        // kept classifications of a progressive render differ in their steps)
+        self.step == k.step
+            && self.classification == k.classification
+            && self.filter == k.filter
+            && self.range == k.range
+            && self.classifier == *k.classifier
     }
 }
 
@@ -82,9 +81,10 @@ impl Kept {
 /// An orbit or a zoom renders frame after frame with the same transfer function; making
 /// these anew each time cost 1-3 ms of a 70 ms frame on the 2-core VM (4096 evaluations of
 /// the transfer functions, a range test per macrocell, and the one-sided distances that the
-/// first rays of an octant wait for). So the last one is kept, and remade only when the
-/// transfer function, the step or the filter changes: dragging a transfer-function point
-/// still reclassifies every frame, in milliseconds.
+/// first rays of an octant wait for). So the last few are kept ([`KEPT`]), and one is made
+/// only when the transfer function, the step or the filter is new: dragging a
+/// transfer-function point still reclassifies every frame, in milliseconds, but a progressive
+/// render's levels (each its own step) no longer make theirs anew every frame.
 #[derive(Debug)]
 pub struct Classified {
     pub table: Option<OpticalTable>,
@@ -100,6 +100,13 @@ impl Classified {
         self.flags.as_ref().map_or(0, |f| f.len()) + self.empty.as_ref().map_or(0, |e| e.nbytes())
     }
 }
+
+/// How many DVR classifications a volume keeps, the least recently used dropped first:
+/// enough for `render_progressive`'s three levels and one more. (With one kept, each level
+/// of an interactive viewer's coarse-to-fine frames made its own anew: 3–4 ms of the 10 ms
+/// quarter-size level of the phantom at 1.15 GHz.) Each holds a 144 KiB table and a few bytes
+/// per macrocell.
+pub const KEPT: usize = 4;
 
 /// Per-volume acceleration structures, built lazily and shared by every render of it.
 #[derive(Default)]
@@ -185,24 +192,26 @@ impl Prepared {
         self.of(v).classified(key, make)
     }
 
-    /// Bytes of the kept transfer-function table (144 KiB whatever the volume, 80 KiB for
+    /// Bytes of the kept transfer-function tables (each 144 KiB whatever the volume, 80 KiB for
     /// pre-classification; 0 where none is kept). Not counted by [`nbytes`](Self::nbytes):
-    /// it is the transfer function's, not the volume's, and does not grow with the voxels.
+    /// they are the transfer functions', not the volume's, and do not grow with the voxels.
     pub fn table_nbytes(&self) -> usize {
         let b = self.built.lock().expect("not poisoned").clone();
-        let c = b.classified.lock().expect("not poisoned");
-        c.as_ref().map_or(0, |(_, c)| {
-            c.table.as_ref().map_or(0, |t| t.nbytes()) + c.pre_table.as_ref().map_or(0, |t| t.nbytes())
-        })
+        let kept = b.classified.lock().expect("not poisoned");
+        kept.iter()
+            .map(|(_, c)| {
+                c.table.as_ref().map_or(0, |t| t.nbytes()) + c.pre_table.as_ref().map_or(0, |t| t.nbytes())
+            })
+            .sum()
     }
 
     /// Bytes held now: `(acceleration structures, gradient caches)`; the acceleration
-    /// structures are the min–max grids, the projection ladders and the kept classification's
+    /// structures are the min–max grids, the projection ladders and the kept classifications'
     /// flags and leap distances.
     pub fn nbytes(&self) -> (usize, usize) {
         let b = self.built.lock().expect("not poisoned").clone();
         let grids = b.grids.iter().filter_map(|g| g.get()).map(|g| g.nbytes()).sum::<usize>()
-            + b.classified.lock().expect("not poisoned").as_ref().map_or(0, |(_, c)| c.cell_nbytes());
+            + b.classified.lock().expect("not poisoned").iter().map(|(_, c)| c.cell_nbytes()).sum::<usize>();
         let grads = b.gradients.lock().expect("not poisoned").iter().map(|(_, c)| c.nbytes()).sum();
         (grids, grads)
     }
@@ -246,20 +255,28 @@ impl<T: Voxel> PreparedVolume<'_, '_, T> {
         c
     }
 
-    /// The DVR classification for `key`: the one kept if it was made for the same key, else
-    /// `make`'s, which is kept in its place.
+    /// The DVR classification for `key`: one kept if it was made for the same key (it becomes
+    /// the most recent), else `make`'s, which is kept first, the least recently used of
+    /// [`KEPT`] dropped.
     pub fn classified(&self, key: ClassifiedKey<'_>, make: impl FnOnce() -> Classified) -> Arc<Classified> {
         let b = &self.built;
-        if let Some((k, c)) = &*b.classified.lock().expect("not poisoned") {
-            if k.matches(&key) {
-                return c.clone();
+        {
+            let mut kept = b.classified.lock().expect("not poisoned");
+            if let Some(i) = kept.iter().position(|(k, _)| k.matches(&key)) {
+                let e = kept.remove(i);
+                let c = e.1.clone();
+                kept.insert(0, e);
+                return c;
             }
         }
         // (made without the lock held: `make` runs parallel loops, and a rayon worker that
         // took up another render of this volume while waiting in them must not find the
         // lock taken by itself; two renders that miss at once each make one, the last kept)
         let c = Arc::new(make());
-        *b.classified.lock().expect("not poisoned") = Some((Kept::of(&key), c.clone()));
+        let mut kept = b.classified.lock().expect("not poisoned");
+        kept.retain(|(k, _)| !k.matches(&key));
+        kept.insert(0, (Kept::of(&key), c.clone()));
+        kept.truncate(KEPT);
         c
     }
 }
@@ -267,6 +284,7 @@ impl<T: Voxel> PreparedVolume<'_, '_, T> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::classify::TransferFunction;
     use crate::volume::Geometry;
 
     #[test]
@@ -284,5 +302,65 @@ mod tests {
         p.clear();
         assert!(!Arc::ptr_eq(&c, &p.grid(&b, Filter::Trilinear)));
         assert!(p.nbytes().0 > 0);
+    }
+
+    #[test]
+    fn the_last_few_classifications_are_kept_the_least_recently_used_dropped() {
+        // a progressive render's levels (one step each) alternate; each level's classification
+        // must be found again, and the one used longest ago make way for a new one
+        let v = Volume::from_fn(Geometry::unit([12, 10, 9]), |x, _, _| x as u8);
+        let p = Prepared::new();
+        let tf = TransferFunction::new(vec![(0.0, [1.0; 3])], vec![(2.0, 0.0), (9.0, 0.5)]).unwrap();
+        let cls = Classifier::new(vec![tf], 1.0).unwrap();
+        let made = std::cell::Cell::new(0);
+        let get = |step: f32| {
+            let key = ClassifiedKey {
+                classifier: &cls,
+                classification: Classification::Post,
+                step,
+                filter: Some(Filter::Trilinear),
+                range: Some((0.0, 11.0)),
+            };
+            p.classified(&v, key, || {
+                made.set(made.get() + 1);
+                Classified { table: None, pre_table: None, flags: None, empty: None }
+            })
+        };
+        let (a, b, c) = (get(4.0), get(2.0), get(1.0));
+        for _ in 0..3 {
+            assert!(Arc::ptr_eq(&a, &get(4.0)) && Arc::ptr_eq(&b, &get(2.0)) && Arc::ptr_eq(&c, &get(1.0)));
+        }
+        assert_eq!(made.get(), 3);
+        // two new steps: the fourth fits, the fifth drops the least recently used (4.0)
+        get(0.5);
+        get(0.25);
+        assert_eq!(made.get(), 5);
+        assert!(Arc::ptr_eq(&b, &get(2.0)) && Arc::ptr_eq(&c, &get(1.0)));
+        assert_eq!(made.get(), 5);
+        assert!(!Arc::ptr_eq(&a, &get(4.0)));
+        assert_eq!(made.get(), 6);
+        // another transfer function is another classification
+        let other = Classifier::new(
+            vec![TransferFunction::new(vec![(0.0, [1.0; 3])], vec![(0.0, 0.3)]).unwrap()],
+            1.0,
+        )
+        .unwrap();
+        let key = ClassifiedKey {
+            classifier: &other,
+            ..ClassifiedKey {
+                classifier: &cls,
+                classification: Classification::Post,
+                step: 1.0,
+                filter: Some(Filter::Trilinear),
+                range: Some((0.0, 11.0)),
+            }
+        };
+        let d = p.classified(&v, key, || {
+            made.set(made.get() + 1);
+            Classified { table: None, pre_table: None, flags: None, empty: None }
+        });
+        assert!(!Arc::ptr_eq(&c, &d));
+        assert_eq!(made.get(), 7);
+        assert_eq!(p.built.lock().unwrap().classified.lock().unwrap().len(), KEPT);
     }
 }

@@ -442,6 +442,10 @@ def test_bench_cli_reports_times_samples_and_memory(tmp_path, capsys):
     assert mem["volume_bytes_per_voxel"] == 1 and 1.0 < mem["total_over_raw"] < 1.25
     # (the DVR's transfer-function table, kept for the next frame, is reported on its own)
     assert mem["tf_table_bytes"] == 4096 * 32 + 4097 * 4
+    # the coarse-to-fine levels of a DVR frame, each timed as it comes
+    prog = r["progressive_ms"]["phantom-40-u8"]
+    assert list(prog) == ["4", "2", "1"] and all(v > 0 for v in prog.values())
+    assert "progressive dvr" in text and "1/4 " in text
     assert main(["bench", "--against", "paraview"]) == 2
 
 

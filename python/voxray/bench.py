@@ -22,7 +22,7 @@ import numpy as np
 
 from . import _core, datasets
 from .camera import Camera
-from .render import render
+from .render import render, render_progressive
 from .transfer import TransferFunction, TransferFunctionSet, presets
 from .volume import Volume
 
@@ -113,6 +113,22 @@ def _interleaved(vox, rivals: dict, repeat: int):
                 last[m] = f()
             times[m].append(last[m])
     return times, img, (clock0, _core.clock_ghz(0.02))
+
+
+def _progressive(scene, size, step, camera, repeat: int) -> dict:
+    """Median ms until each level of ``render_progressive`` (levels 4, 2, 1) arrives, counted
+    from when the one before it did, over `repeat` coarse-to-fine frames after a warm-up:
+    what a viewer waits for its first picture and each refinement."""
+    kw = dict(tf=scene["tf"], camera=camera, size=(size, size), step=step, progress=False)
+    levels = {}
+    for i in range(repeat + 1):
+        t = time.perf_counter()
+        for level, _ in render_progressive(scene["volume"], levels=(4, 2, 1), **kw):
+            now = time.perf_counter()
+            if i > 0:  # (the first frame builds what the others reuse)
+                levels.setdefault(str(level), []).append(1000 * (now - t))
+            t = now
+    return {k: statistics.median(v) for k, v in levels.items()}
 
 
 def _voxray(scene, case, size, step, camera, **extra):
@@ -258,6 +274,19 @@ def run(args) -> dict:
             results["rows"].append(row)
             if images_dir is not None:
                 row["image"] = str(_sheet(images_dir, scene, case, step, row, images))
+        if "dvr" in args.cases.split(","):
+            # (on the references' volume: its three levels' classifications are not the
+            # timed frames', whose memory is reported below)
+            prog = _progressive(ref_scene, size, step, cam, repeat)
+            results.setdefault("progressive_ms", {})[scene["name"]] = prog
+            full = prog["1"]
+            print(
+                "  progressive dvr (render_progressive, each level timed as it comes): "
+                + ", ".join(
+                    f"1/{k} {v:.1f} ms ({v / full:.0%})" if k != "1" else f"full {v:.1f} ms"
+                    for k, v in prog.items()
+                )
+            )
         acc, grad = vol.accel_nbytes
         table = vol.table_nbytes
         nvox = int(np.prod(vol.dims))

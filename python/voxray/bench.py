@@ -277,8 +277,11 @@ def run(args) -> dict:
         if "dvr" in args.cases.split(","):
             # (on the references' volume: its three levels' classifications are not the
             # timed frames', whose memory is reported below)
+            clock0 = _core.clock_ghz(0.02)
             prog = _progressive(ref_scene, size, step, cam, repeat)
+            clock = (clock0, _core.clock_ghz(0.02))
             results.setdefault("progressive_ms", {})[scene["name"]] = prog
+            results.setdefault("progressive_clock_ghz", {})[scene["name"]] = clock
             full = prog["1"]
             print(
                 "  progressive dvr (render_progressive, each level timed as it comes): "
@@ -286,6 +289,7 @@ def run(args) -> dict:
                     f"1/{k} {v:.1f} ms ({v / full:.0%})" if k != "1" else f"full {v:.1f} ms"
                     for k, v in prog.items()
                 )
+                + f"; clock {clock[0]:.2f}→{clock[1]:.2f} GHz"
             )
         acc, grad = vol.accel_nbytes
         table = vol.table_nbytes

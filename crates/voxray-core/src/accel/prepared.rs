@@ -308,58 +308,46 @@ mod tests {
     fn the_last_few_classifications_are_kept_the_least_recently_used_dropped() {
         // a progressive render's levels (one step each) alternate; each level's classification
         // must be found again, and the one used longest ago make way for a new one
-        let v = Volume::from_fn(Geometry::unit([12, 10, 9]), |x, _, _| x as u8);
-        let p = Prepared::new();
-        let tf = TransferFunction::new(vec![(0.0, [1.0; 3])], vec![(2.0, 0.0), (9.0, 0.5)]).unwrap();
-        let cls = Classifier::new(vec![tf], 1.0).unwrap();
-        let made = std::cell::Cell::new(0);
-        let get = |step: f32| {
-            let key = ClassifiedKey {
-                classifier: &cls,
+        fn key(classifier: &Classifier, step: f32) -> ClassifiedKey<'_> {
+            ClassifiedKey {
+                classifier,
                 classification: Classification::Post,
                 step,
                 filter: Some(Filter::Trilinear),
                 range: Some((0.0, 11.0)),
-            };
-            p.classified(&v, key, || {
+            }
+        }
+        let v = Volume::from_fn(Geometry::unit([12, 10, 9]), |x, _, _| x as u8);
+        let p = Prepared::new();
+        let cls = |lo: f32| {
+            let tf = TransferFunction::new(vec![(0.0, [1.0; 3])], vec![(lo, 0.0), (9.0, 0.5)]).unwrap();
+            Classifier::new(vec![tf], 1.0).unwrap()
+        };
+        let (one, other) = (cls(2.0), cls(0.0));
+        let made = std::cell::Cell::new(0);
+        let get = |k: ClassifiedKey<'_>| {
+            p.classified(&v, k, || {
                 made.set(made.get() + 1);
                 Classified { table: None, pre_table: None, flags: None, empty: None }
             })
         };
-        let (a, b, c) = (get(4.0), get(2.0), get(1.0));
+        let (a, b, c) = (get(key(&one, 4.0)), get(key(&one, 2.0)), get(key(&one, 1.0)));
         for _ in 0..3 {
-            assert!(Arc::ptr_eq(&a, &get(4.0)) && Arc::ptr_eq(&b, &get(2.0)) && Arc::ptr_eq(&c, &get(1.0)));
+            assert!(Arc::ptr_eq(&a, &get(key(&one, 4.0))));
+            assert!(Arc::ptr_eq(&b, &get(key(&one, 2.0))));
+            assert!(Arc::ptr_eq(&c, &get(key(&one, 1.0))));
         }
         assert_eq!(made.get(), 3);
         // two new steps: the fourth fits, the fifth drops the least recently used (4.0)
-        get(0.5);
-        get(0.25);
+        get(key(&one, 0.5));
+        get(key(&one, 0.25));
         assert_eq!(made.get(), 5);
-        assert!(Arc::ptr_eq(&b, &get(2.0)) && Arc::ptr_eq(&c, &get(1.0)));
+        assert!(Arc::ptr_eq(&b, &get(key(&one, 2.0))) && Arc::ptr_eq(&c, &get(key(&one, 1.0))));
         assert_eq!(made.get(), 5);
-        assert!(!Arc::ptr_eq(&a, &get(4.0)));
+        assert!(!Arc::ptr_eq(&a, &get(key(&one, 4.0))));
         assert_eq!(made.get(), 6);
         // another transfer function is another classification
-        let other = Classifier::new(
-            vec![TransferFunction::new(vec![(0.0, [1.0; 3])], vec![(0.0, 0.3)]).unwrap()],
-            1.0,
-        )
-        .unwrap();
-        let key = ClassifiedKey {
-            classifier: &other,
-            ..ClassifiedKey {
-                classifier: &cls,
-                classification: Classification::Post,
-                step: 1.0,
-                filter: Some(Filter::Trilinear),
-                range: Some((0.0, 11.0)),
-            }
-        };
-        let d = p.classified(&v, key, || {
-            made.set(made.get() + 1);
-            Classified { table: None, pre_table: None, flags: None, empty: None }
-        });
-        assert!(!Arc::ptr_eq(&c, &d));
+        assert!(!Arc::ptr_eq(&c, &get(key(&other, 1.0))));
         assert_eq!(made.get(), 7);
         assert_eq!(p.built.lock().unwrap().classified.lock().unwrap().len(), KEPT);
     }

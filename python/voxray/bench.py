@@ -92,25 +92,22 @@ def _interleaved(vox, rivals: dict, repeat: int):
     Returns the seconds per renderer, voxray's last image and the core's clock in GHz
     before and after (``_core.clock_ghz``)."""
     img = vox()  # (the first frame builds the volume's structures)
-    t = time.perf_counter()
-    img = vox()
-    renderers = {"voxray": vox, **{m: pipe.frame for m, pipe in rivals.items()}}
-    last = {
-        "voxray": time.perf_counter() - t,
-        **{m: f() for m, f in renderers.items() if m != "voxray"},
-    }
+
+    def vox_frame() -> float:
+        nonlocal img
+        t = time.perf_counter()
+        img = vox()
+        return time.perf_counter() - t
+
+    renderers = {"voxray": vox_frame, **{m: pipe.frame for m, pipe in rivals.items()}}
+    last = {m: f() for m, f in renderers.items()}
     times = {m: [] for m in renderers}
     clock0 = _core.clock_ghz(0.02)
     for _ in range(repeat):
         for m, f in renderers.items():
             if last[m] < 1.0:
                 f()  # (untimed: warms the caches the other renderers' frames took)
-            if m == "voxray":
-                t = time.perf_counter()
-                img = vox()
-                last[m] = time.perf_counter() - t
-            else:
-                last[m] = f()
+            last[m] = f()
             times[m].append(last[m])
     return times, img, (clock0, _core.clock_ghz(0.02))
 

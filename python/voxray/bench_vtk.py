@@ -12,7 +12,6 @@ in extinction) are handed over as their combined curve, sampled at 2048 values.
 from __future__ import annotations
 
 import os
-import statistics
 import time
 
 import numpy as np
@@ -187,10 +186,3 @@ class Pipeline:
         w, h, _ = out.GetDimensions()
         a = numpy_support.vtk_to_numpy(out.GetPointData().GetScalars())
         return np.ascontiguousarray(a.reshape(h, w, -1)[::-1, :, :3])
-
-
-def time_render(scene, case, camera, size, step, mapper_kind, repeat):
-    """Median ms of `repeat` renders after a warm-up, and the last image as uint8 (h, w, 3)."""
-    p = Pipeline(scene, case, camera, size, step, mapper_kind)
-    ts = [p.frame() for _ in range(repeat)]
-    return 1000 * statistics.median(ts), p.image()

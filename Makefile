@@ -17,7 +17,7 @@ $(STAMP): requirements/runtime.txt requirements/dev.txt
 
 # The release extension, installed into .venv (editable: python/ is imported in place).
 build: $(STAMP)
-	$(VENV)/bin/maturin develop --release --quiet
+	$(VENV)/bin/maturin develop --release --quiet --features bench
 
 demo: build
 	$(VENV)/bin/voxray demo --out demo-out

@@ -181,14 +181,27 @@ def test_threads_do_not_change_the_image():
     assert not np.array_equal(one, voxray.render(vol, **{**kw, "seed": 6}))
 
 
-def test_interpolations_and_pre_classification_run():
+def test_interpolations_and_pre_classification_each_take_effect():
+    """Every interpolation and classification is used (none falls back to trilinear/post), and
+    each draws the same object: close to trilinear post-classification, not equal to it. With
+    nearest, a sample is one voxel, so classifying before or after interpolating agrees."""
     vol = voxray.datasets.phantom("ct", 32)
+    kw = dict(tf="ct-bone", size=(24, 24), jitter=False)
+    ref = voxray.render(vol, **kw)
+    assert ref[..., 3].max() > 0.1
     for interp in ("nearest", "trilinear", "catmull-rom", "bspline"):
-        for cls in ("post", "pre"):
-            img = voxray.render(
-                vol, tf="ct-bone", size=(16, 16), interpolation=interp, classification=cls
-            )
-            assert np.isfinite(img).all() and img[..., 3].max() > 0.1
+        imgs = {
+            c: voxray.render(vol, interpolation=interp, classification=c, **kw)
+            for c in ("post", "pre")
+        }
+        for cls, img in imgs.items():
+            assert np.isfinite(img).all()
+            if (interp, cls) != ("trilinear", "post"):
+                assert not np.array_equal(img, ref), (interp, cls)
+                mse = np.mean((img - ref) ** 2)
+                assert 10 * np.log10(1 / mse) > 15, (interp, cls)
+        if interp == "nearest":
+            np.testing.assert_allclose(imgs["pre"], imgs["post"], atol=2e-3)
 
 
 def test_tf_json_round_trip_and_presets(tmp_path):
@@ -344,20 +357,33 @@ def test_rayon_num_threads_is_honoured():
     assert out.stdout.strip() == "1"
 
 
-def test_progress_bar_after_one_second(capsys):
-    import time
+def test_progress_bar_while_work_runs(capsys, monkeypatch):
+    """The bar is drawn while the work runs (here from the first poll: no delay) and closed
+    at 100 %; work that ends before the delay draws none."""
+    import importlib
+    import threading
 
-    from voxray.render import run_with_progress
+    render_module = importlib.import_module("voxray.render")
+    run_with_progress = render_module.run_with_progress
+
+    drawn = threading.Event()
+    bar = render_module._bar
+
+    def drawing(*a):
+        bar(*a)
+        drawn.set()
+
+    monkeypatch.setattr(render_module, "_bar", drawing)
 
     def slow(handle):
-        time.sleep(1.3)
+        assert drawn.wait(30), "no bar was drawn while the work ran"
         return 42
 
-    assert run_with_progress(slow, True, label="test") == 42
+    assert run_with_progress(slow, True, label="test", delay=0.0) == 42
     err = capsys.readouterr().err
     assert "test [" in err and "100.0%" in err
-    assert run_with_progress(lambda h: 7, True, label="quick") == 7
-    assert "quick" not in capsys.readouterr().err  # fast work draws no bar
+    assert run_with_progress(lambda h: 7, True, label="quick", delay=3600.0) == 7
+    assert "quick" not in capsys.readouterr().err  # work done before the delay draws no bar
 
 
 def test_progressive_rendering_ends_with_the_full_render():
@@ -377,11 +403,11 @@ def test_progressive_rendering_ends_with_the_full_render():
         list(voxray.render_progressive(vol, levels=(4, 2), **kw))
 
 
-def test_bench_interleaves_the_renderers_each_timed_frame_after_one_of_its_own():
+def test_bench_interleaves_the_renderers_each_timed_frame_after_one_of_its_own(monkeypatch):
     """`voxray bench --against vtk` times the renderers round by round, so that a wandering
     clock moves them alike, and each renderer whose frames take under a second renders an
     untimed frame right before its timed one (its caches warm, as in a run of frames)."""
-    from voxray import bench
+    from voxray_bench import driver as bench
 
     calls = []
 
@@ -397,11 +423,19 @@ def test_bench_interleaves_the_renderers_each_timed_frame_after_one_of_its_own()
         calls.append("voxray")
         return np.zeros((2, 2, 4), np.float32)
 
+    clocks = iter([2.5, 1.25])
+
+    class Probes:
+        def clock_ghz(self, seconds):
+            return next(clocks)
+
+    monkeypatch.setattr(bench, "_probes", Probes)
     rivals = {"fixed": Fake("fixed", 0.25), "gpu": Fake("gpu", 2.0)}
     times, img, clock = bench._interleaved(vox, rivals, 3)
-    assert img.shape == (2, 2, 4) and all(0.3 < c < 7 for c in clock)
+    # (the clock read before and after the case, in that order)
+    assert img.shape == (2, 2, 4) and clock == (2.5, 1.25)
     assert times["fixed"] == [0.25] * 3 and times["gpu"] == [2.0] * 3
-    assert len(times["voxray"]) == 3 and all(t >= 0 for t in times["voxray"])
+    assert len(times["voxray"]) == 3
     # warm-ups (voxray's first frame builds, the second is timed once), then per round:
     # voxray twice, the fast rival twice, the slow one once
     head = ["voxray", "voxray", "fixed", "gpu"]

@@ -26,6 +26,7 @@ from .io import (
 )
 from .mesh import Mesh, dividing_cubes, marching_cubes, render_mesh
 from .render import get_num_threads, gradient, render, render_progressive, set_num_threads
+from .settings import RenderSettings
 from .slicing import Plane, SlicePlane, orientation_letters, sample, slice
 from .transfer import (
     TransferFunction,
@@ -42,6 +43,7 @@ assert _core_version == __version__, "the compiled extension is out of date: run
 __all__ = [
     "render_progressive",
     "Camera",
+    "RenderSettings",
     "FormatError",
     "LoadError",
     "TransferFunction",

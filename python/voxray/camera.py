@@ -38,23 +38,12 @@ class Camera:
             dist = math.dist(self.position, self.focal_point)
             parallel_scale = dist * math.tan(math.radians(self.view_angle) / 2)
         self.parallel_scale = float(parallel_scale)
-        self.view_up = tuple(
-            _core.check_camera(
-                self.position,
-                self.focal_point,
-                tuple(float(x) for x in view_up),
-                self.perspective,
-                self._angle_or_scale,
-            )
-        )
+        self.view_up = tuple(float(x) for x in view_up)
+        self.view_up = tuple(_core.check_camera(self.to_dict()))
 
     @property
     def perspective(self) -> bool:
         return self.projection == "perspective"
-
-    @property
-    def _angle_or_scale(self) -> float:
-        return self.view_angle if self.perspective else self.parallel_scale
 
     @property
     def direction(self) -> np.ndarray:
@@ -90,10 +79,7 @@ class Camera:
             )
         persp = projection == "perspective"
         pos, fp, up, p = _core.orbit_camera(
-            volume.dims,
-            volume.spacing,
-            volume.origin,
-            _rows(volume.direction),
+            volume,
             float(azimuth),
             float(elevation),
             float(roll),
@@ -104,14 +90,14 @@ class Camera:
             return cls(pos, fp, up, projection, view_angle=p)
         return cls(pos, fp, up, projection, parallel_scale=p)
 
-    def _engine(self):
-        return (
-            (self.position, self.focal_point, self.view_up),
-            self.perspective,
-            self._angle_or_scale,
-        )
+    def rays(self, size):
+        """The rays through the pixel centres of a ``(width, height)`` image: origins and unit
+        directions, float64 ``(h, w, 3)`` each, in world mm."""
+        w, h = (int(s) for s in size)
+        return _core.camera_rays(self.to_dict(), (w, h))
 
     def to_dict(self) -> dict:
+        """The camera as plain values: what ``Camera(**d)``, a saved view and the engine read."""
         return {
             "position": list(self.position),
             "focal_point": list(self.focal_point),
@@ -126,7 +112,3 @@ class Camera:
             f"Camera({self.projection}, position={tuple(round(x, 3) for x in self.position)}, "
             f"focal_point={tuple(round(x, 3) for x in self.focal_point)})"
         )
-
-
-def _rows(m) -> tuple:
-    return tuple(tuple(float(x) for x in row) for row in np.asarray(m))

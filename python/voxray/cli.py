@@ -11,9 +11,11 @@ from pathlib import Path
 import numpy as np
 
 from . import datasets
+from .camera import Camera
 from .errors import VoxrayError
 from .io import detect_format, load
 from .io._common import human_bytes
+from .settings import INTERPOLATIONS, RenderSettings
 
 _COLORS = {"black": (0, 0, 0), "white": (1, 1, 1), "grey": (0.5, 0.5, 0.5), "gray": (0.5, 0.5, 0.5)}
 
@@ -111,66 +113,83 @@ def _color(text: str):
     )
 
 
+# how each render setting's flag reads its text (the rest: numbers)
+_PARSE = {"size": None, "background": None, "iso": float, "iso_colors": None, "seed": int}
+
+
 def _add_render_args(p):
-    p.add_argument(
-        "--mode", default="dvr", choices=("dvr", "mip", "minip", "average", "iso", "mesh", "points")
-    )
-    p.add_argument(
-        "--iso",
-        type=float,
-        action="append",
-        metavar="V",
-        help="iso-value (repeat for several surfaces) for --mode iso",
-    )
-    p.add_argument(
-        "--iso-color",
-        type=_color,
-        action="append",
-        metavar="COLOR",
-        help="colour of each --iso surface, in order",
-    )
-    p.add_argument(
-        "--gradient", default="central", choices=("central", "forward", "backward", "sobel")
-    )
-    p.add_argument(
-        "--shading",
-        choices=("none", "lambert", "phong"),
-        help="default: lambert for iso, none otherwise",
-    )
-    tf = p.add_mutually_exclusive_group()
+    """The render flags, one per field of :class:`voxray.RenderSettings` that has a text form,
+    with its help, choices and default taken from there, grouped by purpose."""
+    parse = dict(_PARSE, size=_size, background=_color, iso_colors=_color)
+    groups = {}
+    cam = p.add_argument_group("camera")
+    for name, default, meta in RenderSettings.options():
+        if not meta["cli"]:
+            continue
+        g = groups.get(meta["group"]) or groups.setdefault(
+            meta["group"], p.add_argument_group(meta["group"])
+        )
+        flags = meta["flag"] or "--" + name.replace("_", "-")
+        flags = (flags,) if isinstance(flags, str) else tuple(flags)
+        shown = "x".join(map(str, default)) if name == "size" else default
+        kw = dict(dest=name, default=argparse.SUPPRESS, help=meta["help"])
+        if default is not None and name != "background":
+            kw["help"] += f" (default {shown})"
+        if isinstance(default, bool):
+            kw["action"] = argparse.BooleanOptionalAction
+        elif meta["choices"]:
+            kw["choices"] = meta["choices"] + (("mesh", "points") if name == "mode" else ())
+            if name == "mode":
+                kw["help"] += "; mesh and points draw marching or dividing cubes of --iso"
+        else:
+            kw["type"] = parse.get(name, float) or float
+            if name in ("iso", "iso_colors"):
+                kw["action"] = "append"
+            if meta["metavar"]:
+                kw["metavar"] = meta["metavar"]
+        g.add_argument(*flags, **kw)
+    tf = groups["appearance"].add_mutually_exclusive_group()
     tf.add_argument("--preset", help="a transfer function preset (see `voxray presets`)")
     tf.add_argument("--tf", metavar="FILE.json", help="a transfer function saved as JSON")
-    p.add_argument(
-        "--interp", default="trilinear", choices=("nearest", "trilinear", "catmull-rom", "bspline")
+    cam.add_argument(
+        "--azimuth", type=float, metavar="DEG", help="orbit about the vertical (default 0)"
     )
-    p.add_argument("--classification", default="post", choices=("post", "pre"))
-    p.add_argument(
-        "--optical-model",
-        default="emission-absorption",
-        choices=("emission-absorption", "absorption", "emission"),
+    cam.add_argument("--elevation", type=float, metavar="DEG", help="orbit up or down (default 0)")
+    cam.add_argument(
+        "--roll", type=float, metavar="DEG", help="turn about the view axis (default 0)"
+    )
+    cam.add_argument("--zoom", type=float, metavar="F", help="magnification (default 1)")
+    cam.add_argument(
+        "--projection", choices=("perspective", "orthographic"), help="default perspective"
     )
     p.add_argument(
-        "--step",
-        type=float,
-        metavar="MM",
-        help="sample distance in mm (default half the smallest spacing)",
+        "--view",
+        metavar="FILE.json",
+        help="render the settings saved in FILE.json (RenderSettings.to_json); flags given beside it replace its entries",
     )
-    p.add_argument("--size", type=_size, default=(512, 512), metavar="WxH")
-    p.add_argument("--azimuth", type=float, default=0.0, metavar="DEG")
-    p.add_argument("--elevation", type=float, default=0.0, metavar="DEG")
-    p.add_argument("--roll", type=float, default=0.0, metavar="DEG")
-    p.add_argument("--zoom", type=float, default=1.0, metavar="F")
-    p.add_argument("--projection", default="perspective", choices=("perspective", "orthographic"))
-    p.add_argument("--background", type=_color, default=(0.0, 0.0, 0.0), metavar="COLOR")
-    p.add_argument("--window", type=float, help="window width of the grey map (projections)")
-    p.add_argument("--level", type=float, help="window centre of the grey map (projections)")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--no-jitter", action="store_true", help="sample without per-pixel jitter")
     p.add_argument("--threads", type=int, help="render threads (default: all cores)")
 
 
+def _render_settings(args, vol) -> RenderSettings:
+    """The settings the flags (over a --view file's) describe."""
+    given = {name: getattr(args, name) for name in RenderSettings.names() if hasattr(args, name)}
+    base = RenderSettings.from_json(args.view) if args.view else RenderSettings()
+    tf = args.tf or args.preset
+    if tf is not None:
+        given["tf"] = tf
+    orbit = [args.azimuth, args.elevation, args.roll, args.zoom, args.projection]
+    if base.camera is None or any(x is not None for x in orbit):
+        az, el, roll, zoom, proj = (
+            x if x is not None else d
+            for x, d in zip(orbit, (0.0, 0.0, 0.0, 1.0, "perspective"), strict=True)
+        )
+        given["camera"] = Camera.orbit(vol, az, el, roll, zoom, proj)
+    if given.get("mode") in ("mesh", "points"):
+        given.pop("mode")
+    return base.replace(**given)
+
+
 def _render(args) -> int:
-    from .camera import Camera
     from .image import save_image
     from .render import render, set_num_threads
 
@@ -183,51 +202,34 @@ def _render(args) -> int:
     if args.threads is not None:
         set_num_threads(args.threads)
     vol, _ = _open(args)
-    cam = Camera.orbit(vol, args.azimuth, args.elevation, args.roll, args.zoom, args.projection)
-    if args.mode in ("mesh", "points"):
+    settings = _render_settings(args, vol)
+    mode = getattr(args, "mode", settings.mode)
+    size = settings.size
+    if mode in ("mesh", "points"):
         from .mesh import dividing_cubes, marching_cubes, render_mesh
 
-        if not args.iso:
-            raise VoxrayError(f"--mode {args.mode} needs --iso V")
-        mesh = (marching_cubes if args.mode == "mesh" else dividing_cubes)(vol, args.iso[0])
-        col = args.iso_color[0] if args.iso_color else (0.93, 0.78, 0.68)
+        if not settings.iso:
+            raise VoxrayError(f"--mode {mode} needs --iso V")
+        iso = settings.iso if np.isscalar(settings.iso) else settings.iso[0]
+        mesh = (marching_cubes if mode == "mesh" else dividing_cubes)(vol, iso)
+        col = settings.iso_colors[0] if settings.iso_colors else (0.93, 0.78, 0.68)
         img = render_mesh(
             mesh,
-            cam,
-            size=args.size,
+            settings.camera,
+            size=size,
             color=col,
-            shading=args.shading or "lambert",
-            background=args.background,
+            shading=settings.shading or "lambert",
+            background=settings.background,
         )
         save_image(img, out)
-        print(f"wrote {out} ({args.size[0]}×{args.size[1]}, {args.mode}: {mesh})")
+        print(f"wrote {out} ({size[0]}×{size[1]}, {mode}: {mesh})")
         return 0
-    tf = args.tf or args.preset
-    img = render(
-        vol,
-        mode=args.mode,
-        tf=tf,
-        camera=cam,
-        size=args.size,
-        step=args.step,
-        interpolation=args.interp,
-        classification=args.classification,
-        optical_model=args.optical_model,
-        background=args.background,
-        window=args.window,
-        level=args.level,
-        seed=args.seed,
-        jitter=not args.no_jitter,
-        iso=args.iso,
-        iso_colors=args.iso_color,
-        gradient=args.gradient,
-        shading=args.shading,
-    )
+    img = render(vol, settings=settings)
     save_image(img, out)
     note = ""
     from .transfer import auto, default_name
 
-    if args.mode == "dvr" and tf is None and default_name(vol) == "auto":
+    if settings.mode == "dvr" and settings.tf is None and default_name(vol) == "auto":
         # (say what the data-driven default chose, so that a user can start from it)
 
         o = auto(vol).opacity
@@ -235,7 +237,7 @@ def _render(args) -> int:
             note = f", tf auto: a ramp from {o[0][0]:.4g} down to clear at {o[1][0]:.4g}"
         else:
             note = f", tf auto: clear up to {o[1][0]:.4g}, a ramp to {o[2][0]:.4g}"
-    print(f"wrote {out} ({args.size[0]}×{args.size[1]}, {args.mode}{note})")
+    print(f"wrote {out} ({size[0]}×{size[1]}, {settings.mode}{note})")
     return 0
 
 
@@ -243,7 +245,7 @@ def _slice(args) -> int:
     from PIL import Image
 
     from .image import to_srgb8
-    from .slicing import apply_window, slice_volume_cli
+    from .slicing import apply_window
 
     out = Path(args.out)
     if out.suffix.lower() != ".png":
@@ -265,11 +267,27 @@ def _slice(args) -> int:
         return 0
     from .slicing import colorize
 
-    vals = slice_volume_cli(vol, args)
+    vals = _slice_values(vol, args)
     rgb = np.nan_to_num(colorize(apply_window(vals, vol, args.window, args.level), args.colormap))
     Image.fromarray(to_srgb8(rgb)).save(out)
     print(f"wrote {out} ({vals.shape[1]}×{vals.shape[0]})")
     return 0
+
+
+def _slice_values(volume, args):
+    """`voxray slice`'s plane and slab from its flags."""
+    from .slicing import slice
+
+    kw = dict(thickness=args.thickness, mode=args.slab_mode, interpolation=args.interp)
+    if args.plane:
+        try:
+            v = [float(x) for x in args.plane.split(",")]
+        except ValueError:
+            v = []
+        if len(v) != 6:
+            raise ValueError(f"--plane needs PX,PY,PZ,NX,NY,NZ (six numbers), got {args.plane!r}")
+        return slice(volume, position=v[:3], normal=v[3:], **kw)
+    return slice(volume, args.axis, index=args.index, position=args.position, **kw)
 
 
 def _mesh(args) -> int:
@@ -309,12 +327,31 @@ def _demo(args) -> int:
 
 
 def _bench(args) -> int:
-    from .bench import run
-
-    if args.against and set(args.against.split(",")) - {"vtk"}:
+    try:
+        from voxray_bench import run
+    except ImportError:
+        raise VoxrayError(
+            "voxray bench runs from a checkout of voxray (its benchmarks are not part of the "
+            "installed package): run it there, after `make build`"
+        ) from None
+    against = [a for a in (args.against or "").split(",") if a]
+    if set(against) - {"vtk"}:
         raise ValueError(f"--against takes 'vtk', got {args.against!r}")
     try:
-        run(args)
+        run(
+            scene=args.scene,
+            data=args.data,
+            cases=args.cases.split(","),
+            against=against,
+            mesh=args.mesh,
+            size=args.size,
+            phantom_size=args.phantom_size,
+            repeat=args.repeat,
+            json_path=args.json,
+            images=args.images,
+        )
+    except FileNotFoundError as e:
+        raise VoxrayError(str(e)) from None
     except ImportError as e:
         raise VoxrayError(
             f"{e}: the comparison needs the benchmark dependencies (`make bench` installs them)"
@@ -348,7 +385,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--thickness", type=float, default=0.0, metavar="MM", help="slab thickness")
     p.add_argument("--slab-mode", default="mip", choices=("mip", "minip", "average"))
     p.add_argument(
-        "--interp", default="trilinear", choices=("nearest", "trilinear", "catmull-rom", "bspline")
+        "--interpolation", "--interp", dest="interp", default="trilinear", choices=INTERPOLATIONS
     )
     p.add_argument("--window", type=float)
     p.add_argument("--level", type=float)
@@ -366,7 +403,11 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("bench", help="time the standard scenes (optionally against VTK)")
     p.add_argument("--scene", choices=("all", "phantom", "ankle"), default="all")
     p.add_argument("--data", metavar="PATH", help="the ankle CT (default ../shared/data/...)")
-    p.add_argument("--cases", default="dvr,dvr-shaded,mip,iso", help="comma-separated")
+    p.add_argument(
+        "--cases",
+        default="dvr,dvr-shaded,mip,iso",
+        help="comma-separated, of dvr, dvr-shaded, mip, iso (default all four)",
+    )
     p.add_argument("--against", metavar="vtk", help="also render each scene with VTK")
     p.add_argument("--mesh", action="store_true", help="also marching cubes vs scikit-image/VTK")
     p.add_argument("--size", type=int, default=512, help="image side in pixels")

@@ -14,7 +14,8 @@ from pathlib import Path
 import numpy as np
 
 from . import _core
-from .camera import Camera, _rows
+from .camera import Camera
+from .shading import engine_shading
 from .volume import Volume
 
 
@@ -77,6 +78,34 @@ class Mesh:
         labels, _ = self.components()
         counts = np.bincount(labels)
         return self.select_components(lambda lab: counts[lab] >= min_faces)
+
+    def layer(
+        self,
+        camera: Camera,
+        size,
+        color=(0.9, 0.85, 0.8),
+        shading="lambert",
+        light=None,
+        material=None,
+        points: bool | None = None,
+        point_size: float | None = None,
+    ):
+        """Premultiplied RGBA (h, w, 4) and depth (h, w) of the mesh drawn by the CPU
+        rasteriser for `camera`: what ``render(..., geometry=[mesh])`` composites the volume
+        over."""
+        points = (len(self.faces) == 0) if points is None else bool(points)
+        if point_size is None:
+            ext = np.ptp(self.vertices, axis=0).max() if len(self.vertices) else 1.0
+            point_size = max(ext / 400, 1e-3)
+        return _core.rasterize_mesh(
+            *self._arrays(),
+            points,
+            camera.to_dict(),
+            tuple(int(s) for s in size),
+            tuple(float(c) for c in color),
+            engine_shading(shading, light, material),
+            float(point_size),
+        )
 
     def save(self, path, overwrite: bool = True) -> Path:
         """Writes ``.stl`` (binary), ``.ply`` (binary, with normals) or ``.obj``."""
@@ -151,14 +180,7 @@ def marching_cubes(volume: Volume, iso: float, largest: bool = False, closed: bo
     keeps only the biggest connected component."""
     if not isinstance(volume, Volume):
         volume = Volume(volume)
-    v, f, n = _core.marching_cubes_volume(
-        np.ascontiguousarray(volume.array),
-        volume.spacing,
-        volume.origin,
-        _rows(volume.direction),
-        float(iso),
-        bool(closed),
-    )
+    v, f, n = _core.marching_cubes_volume(volume, float(iso), bool(closed))
     m = Mesh(v, f, n)
     return m.largest() if largest else m
 
@@ -169,51 +191,8 @@ def dividing_cubes(volume: Volume, iso: float, spacing: float | None = None) -> 
     if not isinstance(volume, Volume):
         volume = Volume(volume)
     spacing = 0.5 * min(volume.spacing) if spacing is None else float(spacing)
-    v, f, n = _core.dividing_cubes_volume(
-        np.ascontiguousarray(volume.array),
-        volume.spacing,
-        volume.origin,
-        _rows(volume.direction),
-        float(iso),
-        spacing,
-    )
+    v, f, n = _core.dividing_cubes_volume(volume, float(iso), spacing)
     return Mesh(v, f, n)
-
-
-def mesh_layer(
-    mesh: Mesh,
-    camera: Camera,
-    size,
-    color=(0.9, 0.85, 0.8),
-    shading="lambert",
-    light=None,
-    material=None,
-    points: bool | None = None,
-    point_size: float | None = None,
-):
-    """Premultiplied RGBA (h, w, 4) and depth (h, w) of `mesh` drawn by the CPU rasteriser."""
-    from .render import MATERIALS, _light
-
-    if shading not in MATERIALS:
-        raise ValueError(f"unknown shading {shading!r}; choose one of none, lambert, phong")
-    mat = list(MATERIALS[shading])
-    for k, key in enumerate(("ambient", "diffuse", "specular", "shininess")):
-        if material and key in material:
-            mat[k] = float(material[key])
-    kind, vec = _light(light)
-    points = (len(mesh.faces) == 0) if points is None else bool(points)
-    if point_size is None:
-        ext = np.ptp(mesh.vertices, axis=0).max() if len(mesh.vertices) else 1.0
-        point_size = max(ext / 400, 1e-3)
-    return _core.rasterize_mesh(
-        *mesh._arrays(),
-        points,
-        camera._engine(),
-        tuple(int(s) for s in size),
-        tuple(float(c) for c in color),
-        (shading, tuple(mat), kind, vec),
-        float(point_size),
-    )
 
 
 def render_mesh(
@@ -231,9 +210,7 @@ def render_mesh(
 ):
     """Renders a mesh (or point splats) with a z-buffer: float32 (h, w, 4) like
     :func:`voxray.render`, with the same camera conventions and depth."""
-    rgba, depth = mesh_layer(
-        mesh, camera, size, color, shading, light, material, points, point_size
-    )
+    rgba, depth = mesh.layer(camera, size, color, shading, light, material, points, point_size)
     bg = np.asarray(background, np.float32)
     rgba = rgba.copy()
     rgba[..., :3] += (1 - rgba[..., 3:4]) * bg

@@ -20,7 +20,6 @@ from __future__ import annotations
 import numpy as np
 
 from . import _core
-from .camera import _rows
 from .volume import Volume
 
 AXES = {
@@ -237,10 +236,7 @@ def slice(
         volume = Volume(volume)
     plane = make_plane(volume, axis, index, position, normal, points, pixel, size)
     vals = _core.slice_volume(
-        np.ascontiguousarray(volume.array),
-        volume.spacing,
-        volume.origin,
-        _rows(volume.direction),
+        volume,
         tuple(plane.centre),
         tuple(plane.u),
         tuple(plane.v),
@@ -272,14 +268,7 @@ def sample(volume: Volume, points, interpolation="trilinear") -> np.ndarray:
     """The reconstructed field at world points ``(..., 3)`` (NaN outside the volume)."""
     p = np.asarray(points, dtype=np.float64)
     flat = np.ascontiguousarray(p.reshape(-1, 3))
-    out = _core.sample(
-        np.ascontiguousarray(volume.array),
-        volume.spacing,
-        volume.origin,
-        _rows(volume.direction),
-        flat,
-        interpolation,
-    )
+    out = _core.sample(volume, flat, interpolation)
     return out.reshape(p.shape[:-1])
 
 
@@ -306,7 +295,7 @@ class SlicePlane:
 
     def layer(self, camera, size):
         """Premultiplied RGBA (h, w, 4) and depth (h, w) of the plane seen by `camera`."""
-        o, d = _core.camera_rays(camera._engine(), size)
+        o, d = camera.rays(size)
         dn = d @ self.normal
         with np.errstate(divide="ignore", invalid="ignore"):
             t = ((self.position - o) @ self.normal) / dn
@@ -322,17 +311,3 @@ class SlicePlane:
         rgba[..., 3] = a
         depth = np.where(ok, t, np.inf).astype(np.float32)
         return rgba, depth
-
-
-def slice_volume_cli(volume, args):
-    """`voxray slice` arguments → :func:`slice`."""
-    kw = dict(thickness=args.thickness, mode=args.slab_mode, interpolation=args.interp)
-    if args.plane:
-        try:
-            v = [float(x) for x in args.plane.split(",")]
-        except ValueError:
-            v = []
-        if len(v) != 6:
-            raise ValueError(f"--plane needs PX,PY,PZ,NX,NY,NZ (six numbers), got {args.plane!r}")
-        return slice(volume, position=v[:3], normal=v[3:], **kw)
-    return slice(volume, args.axis, index=args.index, position=args.position, **kw)

@@ -103,9 +103,9 @@ class Volume:
         if self._prepared is not None:
             self._prepared.clear()
 
-    def _accel(self):
+    def prepared(self):
         """The engine's per-volume structures (macrocell grids, gradient caches), shared by
-        every render of this volume."""
+        every render of this volume and built on first use."""
         if self._prepared is None:
             from . import _core
 

@@ -65,7 +65,7 @@ fn run<T: voxray_core::volume::Voxel>(vol: &Volume<'_, T>, a: &[String], hu: imp
     st.gradient_cache = std::env::var("FRAME_GRADIENT_CACHE").is_ok_and(|v| v == "1");
     // (FRAME_FILTER=nearest|catmull-rom|bspline: reconstruct with that filter, not trilinear)
     if let Some(f) =
-        std::env::var("FRAME_FILTER").ok().and_then(|f| voxray_core::sampler::Filter::from_name(&f))
+        std::env::var("FRAME_FILTER").ok().and_then(|f| f.parse::<voxray_core::sampler::Filter>().ok())
     {
         st.filter = f;
     }
@@ -76,7 +76,7 @@ fn run<T: voxray_core::volume::Voxel>(vol: &Volume<'_, T>, a: &[String], hu: imp
     // (FRAME_GRADIENT=sobel|forward|backward: shade with that scheme instead of central)
     if let Some(g) = std::env::var("FRAME_GRADIENT")
         .ok()
-        .and_then(|g| voxray_core::gradient::GradientScheme::from_name(&g))
+        .and_then(|g| g.parse::<voxray_core::gradient::GradientScheme>().ok())
     {
         st.gradient = g;
     }

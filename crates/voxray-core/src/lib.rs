@@ -20,6 +20,9 @@
 //! * [`slice`]: axis-aligned and oblique slices and thick slabs.
 //! * [`mesh`]: marching cubes and triangle meshes (area, volume, components).
 //! * [`raster`]: a z-buffer rasteriser for meshes and point splats, with the same cameras.
+//! * [`settings`]: one description of a render's options (keys, types, defaults, checks),
+//!   which every interface hands over as plain values.
+//! * [`image`]: the float image, geometry layers and the tile size.
 //! * [`render`]: the image driver: tiles spread over rayon threads, deterministic jitter,
 //!   progress and cancellation.
 //!
@@ -35,6 +38,7 @@ pub mod camera;
 pub mod classify;
 pub mod error;
 pub mod gradient;
+pub mod image;
 pub mod integrate;
 pub mod math;
 pub mod mesh;
@@ -43,6 +47,7 @@ pub mod raster;
 pub mod render;
 pub mod rng;
 pub mod sampler;
+pub mod settings;
 pub mod shade;
 pub mod slice;
 pub mod volume;

@@ -11,9 +11,9 @@ use rayon::prelude::*;
 
 use crate::camera::{Camera, CameraFrame};
 use crate::error::{invalid, Result};
+use crate::image::{GeometryLayer, TILE};
 use crate::math::{self, V3};
 use crate::mesh::Mesh;
-use crate::render::{GeometryLayer, TILE};
 use crate::shade::{shade, Shading};
 
 /// How to draw a mesh or points.

@@ -32,7 +32,16 @@ mod tests {
             sum += j as f64;
         }
         assert!((sum / n as f64 - 0.5).abs() < 0.02);
+        // each pixel and each seed its own value: neighbours and seeds decorrelated
         assert_ne!(pixel_jitter(1, 3, 4), pixel_jitter(2, 3, 4));
-        assert_eq!(pixel_jitter(1, 3, 4), pixel_jitter(1, 3, 4));
+        assert_ne!(pixel_jitter(1, 3, 4), pixel_jitter(1, 4, 4));
+        assert_ne!(pixel_jitter(1, 3, 4), pixel_jitter(1, 3, 5));
+        // ten bins of 1000 expected each: a hash that clumped would leave some far off
+        let mut bins = [0usize; 10];
+        for i in 0..n {
+            let j = pixel_jitter(3, i % 100, i / 100);
+            bins[((j * 10.0) as usize).min(9)] += 1;
+        }
+        assert!(bins.iter().all(|&b| (850..=1150).contains(&b)), "{bins:?}");
     }
 }

@@ -61,6 +61,15 @@ impl Shading {
         }
     }
 
+    /// The default material of `model`: [`Self::NONE`], [`Self::lambert`] or [`Self::phong`].
+    pub fn of(model: ShadingModel) -> Self {
+        match model {
+            ShadingModel::None => Self::NONE,
+            ShadingModel::Lambert => Self::lambert(),
+            ShadingModel::Phong => Self::phong(),
+        }
+    }
+
     pub fn is_on(&self) -> bool {
         self.model != ShadingModel::None
     }

@@ -16,11 +16,13 @@
 //! [`Prepared`] keeps a volume's structures across renders (built on first use).
 
 mod footprint;
+mod intervals;
 mod leap;
 mod macrocell;
 mod prepared;
 
 pub use footprint::{Footprint, BLOCK as FOOTPRINT_BLOCK};
+pub use intervals::RayIntervals;
 pub use leap::{EmptySpace, Ladder};
 pub use macrocell::{MacroGrid, Uniform, Visit, MACROCELL};
 pub use prepared::{Classified, ClassifiedKey, Prepared, PreparedVolume};

@@ -32,18 +32,6 @@ pub enum GradientScheme {
     Sobel,
 }
 
-impl GradientScheme {
-    pub fn from_name(name: &str) -> Option<Self> {
-        match name {
-            "forward" => Some(Self::Forward),
-            "backward" => Some(Self::Backward),
-            "central" => Some(Self::Central),
-            "sobel" => Some(Self::Sobel),
-            _ => None,
-        }
-    }
-}
-
 /// Turns index-space partial derivatives into a world-space gradient.
 #[derive(Debug, Clone, Copy)]
 pub struct GradientFrame {

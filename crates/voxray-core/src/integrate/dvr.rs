@@ -3,7 +3,7 @@
 use std::cell::Cell;
 
 use super::{Batcher, IndexRay, Segments, LANES};
-use crate::accel::{EmptySpace, MacroGrid};
+use crate::accel::RayIntervals;
 use crate::classify::{Classification, Classifier, Optical};
 use crate::classify::{OpticalTable, PreTable};
 use crate::gradient::{index_gradient8, GradientScheme, GradientSource};
@@ -160,21 +160,13 @@ fn shading_terms8(p: &DvrParams<'_>, g: &[[f32; LANES]; 3], view: [f32; 3]) -> [
     })
 }
 
-/// Empty-space skipping: a macrocell grid, its leap distances for the current TF, and the
-/// times `(from, to)` outside which the ray meets no visible cell (from the image's
-/// [`Footprint`](crate::accel::Footprint); `(−∞, ∞)` without one): the walk over the
-/// macrocells starts and ends there, while the samples keep their places along the whole
-/// ray, so the image does not depend on them.
-pub type Skip<'a> = Option<(&'a MacroGrid, &'a EmptySpace, (f32, f32))>;
-
 /// Integrates one ray; returns premultiplied RGB and the accumulated opacity A (no
 /// background), and the depth (world mm) of the first sample that contributes (`inf` if none).
 /// `view` is the unit vector toward the viewer.
 ///
-/// With skipping, a 3D DDA over the macrocells, leaping over empty space, yields the runs of
-/// cells that are not empty, and only the samples inside those runs (widened by a segment or
-/// two, `Segments::span`, so rounding never drops one) are taken; everything else is known to
-/// be transparent, so the image is the same.
+/// Only the samples inside `intervals` (widened by a segment or two, `Segments::span`, so
+/// rounding never drops one) are taken; everything outside them is known to be transparent,
+/// so the image does not depend on them. The samples keep their places along the whole ray.
 ///
 /// With `COUNT` it also returns how many samples it reconstructed (those the skipping left, up
 /// to early termination and the rest of the batch it ended in; the gradients' reads and the
@@ -187,7 +179,7 @@ pub fn integrate_dvr<T: Voxel, const COUNT: bool>(
     ray: &IndexRay,
     jitter: f32,
     p: &DvrParams<'_>,
-    skip: Skip<'_>,
+    intervals: RayIntervals<'_>,
     view: [f32; 3],
 ) -> ([f32; 4], f32, u64) {
     // One instance for each of the two common cases, where every test of the optical model,
@@ -198,9 +190,9 @@ pub fn integrate_dvr<T: Voxel, const COUNT: bool>(
         && p.classification == Classification::Post
         && p.table.is_some();
     match (common, p.shading.is_on()) {
-        (true, false) => dvr::<T, COUNT, UNLIT>(s, cls, ray, jitter, p, skip, view),
-        (true, true) => dvr::<T, COUNT, SHADED>(s, cls, ray, jitter, p, skip, view),
-        _ => dvr::<T, COUNT, ANY>(s, cls, ray, jitter, p, skip, view),
+        (true, false) => dvr::<T, COUNT, UNLIT>(s, cls, ray, jitter, p, intervals, view),
+        (true, true) => dvr::<T, COUNT, SHADED>(s, cls, ray, jitter, p, intervals, view),
+        _ => dvr::<T, COUNT, ANY>(s, cls, ray, jitter, p, intervals, view),
     }
 }
 
@@ -218,14 +210,9 @@ fn dvr<T: Voxel, const COUNT: bool, const PATH: u8>(
     ray: &IndexRay,
     jitter: f32,
     p: &DvrParams<'_>,
-    skip: Skip<'_>,
+    intervals: RayIntervals<'_>,
     view: [f32; 3],
 ) -> ([f32; 4], f32, u64) {
-    // where the walk begins and ends (plain comparisons: the times are never NaN)
-    let (w0, w1) = match skip {
-        Some((_, _, (a, b))) => (if a > ray.t0 { a } else { ray.t0 }, if b < ray.t1 { b } else { ray.t1 }),
-        None => (ray.t0, ray.t1),
-    };
     let taken = Cell::new(0u64);
     // (in the two common cases each of these is a constant, also inside the closures, which
     // test `PATH` rather than a captured value)
@@ -283,6 +270,24 @@ fn dvr<T: Voxel, const COUNT: bool, const PATH: u8>(
             None => optical_terms(classify_at(s, cls, p, q)?, len, emission),
         };
         Some((alpha, rgb, weight, t, q))
+    };
+    // Lane `i` of a batch, in both compositing orders: a full segment's optics looked up
+    // with the batch (`e`, where `batched`; a full lane is composited only where its α > 0),
+    // anything else classified from its sample.
+    #[allow(clippy::type_complexity)]
+    let lane = |i: usize,
+                seg: &[(f32, f32); LANES],
+                q: &[[f32; LANES]; 3],
+                vs: &[f32; LANES],
+                e: &[[f32; LANES]; 4],
+                batched: bool|
+     -> Option<(f32, [f32; 3], f32, f32, [f32; 3])> {
+        if batched && !emission && seg[i].1 == full {
+            let alpha = e[0][i];
+            Some((alpha, [e[1][i], e[2][i], e[3][i]], alpha, seg[i].0, [q[0][i], q[1][i], q[2][i]]))
+        } else {
+            sample(seg[i], batched.then_some(vs[i]))
+        }
     };
     let mut depth = f32::INFINITY;
     let mut c = [0.0f32; 3];
@@ -414,12 +419,8 @@ fn dvr<T: Voxel, const COUNT: bool, const PATH: u8>(
                             }
                             let (alpha, rgb, weight) = optical_terms(o, seg[i].1, emission);
                             (alpha, rgb, weight, seg[i].0, [q[0][i], q[1][i], q[2][i]])
-                        } else if batched && !emission && seg[i].1 == full {
-                            // (a full lane is in `todo` only where its α > 0)
-                            let alpha = e[0][i];
-                            (alpha, [e[1][i], e[2][i], e[3][i]], alpha, seg[i].0, [q[0][i], q[1][i], q[2][i]])
                         } else {
-                            let Some(x) = sample(seg[i], batched.then_some(vs[i])) else { continue };
+                            let Some(x) = lane(i, seg, q, vs, &e, batched) else { continue };
                             x
                         };
                         depth = if t < depth { t } else { depth };
@@ -461,18 +462,10 @@ fn dvr<T: Voxel, const COUNT: bool, const PATH: u8>(
                 };
             // (batches filled across the runs: see `Batcher`)
             let mut batches = Batcher::new();
-            match skip {
-                None => {
-                    batches.push(&segs, ray, 0, segs.count(), &mut sample8, &mut composite);
-                }
-                Some((g, space, _)) if w0 < w1 => {
-                    g.runs(ray.q0, ray.dq, w0, w1, space, |ta, tb| {
-                        let (ka, kb) = range_of(ta, tb);
-                        batches.push(&segs, ray, ka, kb, &mut sample8, &mut composite)
-                    });
-                }
-                Some(_) => {}
-            }
+            intervals.each(|ta, tb| {
+                let (ka, kb) = range_of(ta, tb);
+                batches.push(&segs, ray, ka, kb, &mut sample8, &mut composite)
+            });
             batches.finish(&segs, ray, &mut sample8, &mut composite);
             if let Some(lit) = lit.as_mut().filter(|l| l.n > 0) {
                 lit.flush(&mut c, &shade8);
@@ -480,14 +473,10 @@ fn dvr<T: Voxel, const COUNT: bool, const PATH: u8>(
         }
         Compositing::BackToFront => {
             let mut ranges: Vec<(usize, usize)> = Vec::new();
-            match skip {
-                None => ranges.push((0, segs.count())),
-                Some((g, space, _)) if w0 < w1 => g.runs(ray.q0, ray.dq, w0, w1, space, |ta, tb| {
-                    ranges.push(range_of(ta, tb));
-                    true
-                }),
-                Some(_) => {}
-            }
+            intervals.each(|ta, tb| {
+                ranges.push(range_of(ta, tb));
+                true
+            });
             // Tabulated, each range is sampled and looked up a batch at a time from its far
             // end (the batch's lanes then composited last first), as front to back does: the
             // same values, bit for bit, as one sample at a time (which took 7x the time)
@@ -511,12 +500,8 @@ fn dvr<T: Voxel, const COUNT: bool, const PATH: u8>(
                     while todo != 0 {
                         let i = 31 - todo.leading_zeros() as usize;
                         todo &= !(1u32 << i);
-                        let (alpha, rgb, weight, t, q) = if batched && !emission && seg[i].1 == full {
-                            let alpha = e[0][i];
-                            (alpha, [e[1][i], e[2][i], e[3][i]], alpha, seg[i].0, [q[0][i], q[1][i], q[2][i]])
-                        } else {
-                            let Some(x) = sample(seg[i], batched.then_some(vs[i])) else { continue };
-                            x
+                        let Some((alpha, rgb, weight, t, q)) = lane(i, &seg, &q, &vs, &e, batched) else {
+                            continue;
                         };
                         let rgb = light(q, rgb, weight);
                         depth = if t < depth { t } else { depth };
@@ -682,6 +667,12 @@ fn optical_terms(o: Optical, len: f32, emission: bool) -> (f32, [f32; 3], f32) {
     (alpha, [o.color[0] * w, o.color[1] * w, o.color[2] * w], w)
 }
 
+/// The whole ray, for tests that integrate without skipping.
+#[cfg(test)]
+fn whole(ray: &IndexRay) -> RayIntervals<'static> {
+    RayIntervals::Whole { t0: ray.t0, t1: ray.t1 }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -807,7 +798,8 @@ mod tf2d_tests {
                 let dq = [lcg(&mut seed) - 0.5, lcg(&mut seed) - 0.5, 0.4 + lcg(&mut seed)];
                 let ray = IndexRay { q0, dq, t0: 1.0 + lcg(&mut seed), t1: 19.0 + 5.0 * lcg(&mut seed) };
                 let j = lcg(&mut seed).max(0.01);
-                let (got, depth, _) = integrate_dvr::<_, false>(&s, &cls, &ray, j, &p, None, [0.0, 0.0, 1.0]);
+                let (got, depth, _) =
+                    integrate_dvr::<_, false>(&s, &cls, &ray, j, &p, whole(&ray), [0.0, 0.0, 1.0]);
                 let (want, d) = sample_by_sample(&s, &cls, &p, &ray, j);
                 assert_eq!(got.map(f32::to_bits), want.map(f32::to_bits), "{scheme:?}: {got:?} vs {want:?}");
                 assert_eq!(depth.to_bits(), d.to_bits());
@@ -886,7 +878,8 @@ mod pre_tests {
             let dq = [lcg(seed) - 0.5, lcg(seed) - 0.5, 0.3 + lcg(seed)];
             let ray = IndexRay { q0, dq, t0: 0.5 + lcg(seed), t1: 14.0 + 6.0 * lcg(seed) };
             let j = lcg(seed).max(0.01);
-            let (got, depth, _) = integrate_dvr::<_, false>(&s, cls, &ray, j, &p, None, [0.0, 0.0, 1.0]);
+            let (got, depth, _) =
+                integrate_dvr::<_, false>(&s, cls, &ray, j, &p, whole(&ray), [0.0, 0.0, 1.0]);
             let (want, d) = super::tf2d_tests::sample_by_sample(&s, cls, &p, &ray, j);
             assert_eq!(got.map(f32::to_bits), want.map(f32::to_bits), "{filter:?}: {got:?} vs {want:?}");
             assert_eq!(depth.to_bits(), d.to_bits());

@@ -12,7 +12,7 @@ mod iso;
 mod projection;
 mod segments;
 
-pub use dvr::{integrate_dvr, Compositing, DvrParams, OpticalModel, Skip};
+pub use dvr::{integrate_dvr, Compositing, DvrParams, OpticalModel};
 pub use iso::{integrate_iso, iso_span, misses_span, IsoParams, IsoSurface};
 pub use projection::{integrate_projection, ProjectionKind};
 pub use segments::Segments;

@@ -3,8 +3,14 @@
 use super::*;
 use crate::camera::Projection;
 use crate::gradient::index_gradient;
+use crate::gradient::GradientFrame;
+use crate::gradient::GradientScheme;
+use crate::integrate::IsoSurface;
 use crate::math::{self, V3};
+use crate::sampler::Filter;
+use crate::sampler::Sampler;
 use crate::shade::Shading;
+use crate::volume::Geometry;
 
 const R: f64 = 20.0;
 

@@ -4,7 +4,14 @@
 use super::*;
 use crate::camera::Projection;
 use crate::classify::TransferFunction;
+use crate::classify::{Classification, Classifier};
+use crate::gradient::GradientScheme;
+use crate::integrate::{Compositing, IsoSurface, OpticalModel, ProjectionKind};
 use crate::math::{self, V3};
+use crate::rng::pixel_jitter;
+use crate::sampler::Filter;
+use crate::shade::Shading;
+use crate::volume::Geometry;
 
 fn constant(dims: [usize; 3], spacing: V3, value: f32) -> Volume<'static, f32> {
     let g = Geometry::new(dims, spacing, [0.0; 3], math::IDENTITY).unwrap();

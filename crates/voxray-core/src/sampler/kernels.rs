@@ -29,25 +29,6 @@ pub enum Filter {
 }
 
 impl Filter {
-    pub fn from_name(name: &str) -> Option<Filter> {
-        match name {
-            "nearest" => Some(Filter::Nearest),
-            "trilinear" | "linear" => Some(Filter::Trilinear),
-            "catmull-rom" | "cubic" | "tricubic" => Some(Filter::CatmullRom),
-            "bspline" | "b-spline" => Some(Filter::BSpline),
-            _ => None,
-        }
-    }
-
-    pub fn name(self) -> &'static str {
-        match self {
-            Filter::Nearest => "nearest",
-            Filter::Trilinear => "trilinear",
-            Filter::CatmullRom => "catmull-rom",
-            Filter::BSpline => "bspline",
-        }
-    }
-
     /// Half the stencil width in voxels: how far outside a point the filter reads.
     pub fn support(self) -> f32 {
         match self {

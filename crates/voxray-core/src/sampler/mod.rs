@@ -13,10 +13,12 @@ use crate::volume::{Volume, Voxel};
 mod kernels;
 mod reads;
 mod simd;
+#[cfg(feature = "bench")]
 mod throughput;
 pub use kernels::{fast_floor, Filter};
 #[cfg(target_arch = "x86_64")]
 pub use reads::Reads;
+#[cfg(feature = "bench")]
 pub use throughput::{core_clock_ghz, raw_trilinear_rate};
 
 /// The batch kernel trilinear sampling runs on this machine, in words (for benchmarks):

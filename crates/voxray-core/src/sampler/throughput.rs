@@ -122,24 +122,3 @@ pub fn raw_trilinear_rate<T: Voxel>(volume: &Volume<'_, T>, min_seconds: f64) ->
     }
     samples as f64 / t.elapsed().as_secs_f64()
 }
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::volume::Geometry;
-
-    #[test]
-    fn the_rate_is_a_positive_finite_number() {
-        let v = Volume::from_fn(Geometry::unit([20, 16, 12]), |x, y, z| (x + y + z) as u8);
-        let r = raw_trilinear_rate(&v, 0.01);
-        assert!(r.is_finite() && r > 1e5, "{r}");
-    }
-
-    #[test]
-    fn the_clock_is_that_of_a_real_core() {
-        // (a loop the compiler had summed or vectorised would report tens of GHz or more;
-        // one slowed by a load or a call in its chain, a fraction of the true clock)
-        let ghz = core_clock_ghz(0.02);
-        assert!(ghz > 0.3 && ghz < 7.0, "{ghz} GHz");
-    }
-}

@@ -12,6 +12,7 @@ voxray renders with a 4× finer step. VTK and scikit-image are benchmark-only de
 
 from __future__ import annotations
 
+import importlib
 import json
 import platform
 import statistics
@@ -20,65 +21,9 @@ from pathlib import Path
 
 import numpy as np
 
-from . import _core, datasets
-from .camera import Camera
-from .render import render, render_progressive
-from .transfer import TransferFunction, TransferFunctionSet, presets
-from .volume import Volume
+from voxray import Camera, Volume, get_num_threads, render, render_progressive
 
-ANKLE = Path(__file__).resolve().parents[2].parent / "shared" / "data" / "vhp-female-ankle-ct"
-PHONG = dict(ambient=0.15, diffuse=0.75, specular=0.3, shininess=32.0)
-
-
-def _shift(tf: TransferFunction, a: float, b: float) -> TransferFunction:
-    """The transfer function for values v' = a·v + b."""
-    return TransferFunction(
-        [(a * x + b, *rgb) for x, *rgb in tf.color],
-        [(a * x + b, o) for x, o in tf.opacity],
-        name=tf.name,
-    )
-
-
-def phantom_u8(size: int = 256) -> Volume:
-    """The built-in CT phantom as a uint8 volume (HU / 8 + 128, clipped): CT-like, one byte per
-    voxel, as the VTK comparison in the speed issue uses."""
-    ct = datasets.phantom("ct", size)
-    a = np.clip(ct.array.astype(np.float32) / 8 + 128, 0, 255).astype(np.uint8)
-    return Volume(a, ct.spacing, ct.origin, ct.direction, description=f"CT phantom {size}³ uint8")
-
-
-def scenes(which: str = "all", data: str | None = None, phantom_size: int = 256) -> list[dict]:
-    """The standard scenes: ``phantom`` (256³ uint8, one sample per voxel) and ``ankle`` (the
-    Visible Human ankle CT, 512×512×150 int16, 0.5 mm step) when it is present."""
-    out = []
-    bone_skin = presets["ct-bone-skin"]
-    if which in ("all", "phantom"):
-        vol = phantom_u8(phantom_size)
-        tf = TransferFunctionSet([_shift(t, 1 / 8, 128) for t in bone_skin], name="bone+skin")
-        iso = -400 / 8 + 128
-        out.append(
-            dict(name=f"phantom-{phantom_size}-u8", volume=vol, tf=tf, step=1.0, iso=iso, zoom=1.3)
-        )
-    if which in ("all", "ankle"):
-        path = Path(data) if data else ANKLE
-        if path.exists():
-            from .io import load
-
-            vol = load(path)
-            out.append(
-                dict(name="ankle-ct", volume=vol, tf=bone_skin, step=0.5, iso=-400.0, zoom=1.5)
-            )
-        elif which == "ankle":
-            raise FileNotFoundError(f"ankle CT not found at {path}")
-    return out
-
-
-CASES = {
-    "dvr": dict(mode="dvr"),
-    "dvr-shaded": dict(mode="dvr", shading="phong"),
-    "mip": dict(mode="mip"),
-    "iso": dict(mode="iso", shading="lambert"),
-}
+from .scenes import CASES, scenes
 
 
 def _interleaved(vox, rivals: dict, repeat: int):
@@ -102,14 +47,14 @@ def _interleaved(vox, rivals: dict, repeat: int):
     renderers = {"voxray": vox_frame, **{m: pipe.frame for m, pipe in rivals.items()}}
     last = {m: f() for m, f in renderers.items()}
     times = {m: [] for m in renderers}
-    clock0 = _core.clock_ghz(0.02)
+    clock0 = _probes().clock_ghz(0.02)
     for _ in range(repeat):
         for m, f in renderers.items():
             if last[m] < 1.0:
                 f()  # (untimed: warms the caches the other renderers' frames took)
             last[m] = f()
             times[m].append(last[m])
-    return times, img, (clock0, _core.clock_ghz(0.02))
+    return times, img, (clock0, _probes().clock_ghz(0.02))
 
 
 def _progressive(scene, size, step, camera, repeat: int) -> dict:
@@ -152,20 +97,12 @@ def psnr(a, b) -> float:
 def raw_sampling_rate(volume: Volume, min_seconds: float = 0.5) -> float:
     """Trilinear samples per second of this volume along straight rays, all threads, with
     nothing else done: the floor a renderer's rate is compared with."""
-    from . import _core
-    from .camera import _rows
-
-    a = np.ascontiguousarray(volume.array)
-    return _core.raw_sampling_rate(
-        a, volume.spacing, volume.origin, _rows(volume.direction), min_seconds
-    )
+    return _probes().raw_sampling_rate(volume, min_seconds)
 
 
 def ray_samples(volume: Volume, camera: Camera, size: int, step: float) -> float:
     """Samples per frame without any skipping: the rays' path length in the box / step."""
-    from . import _core
-
-    o, d = _core.camera_rays(camera._engine(), (size, size))
+    o, d = camera.rays((size, size))
     o = o.reshape(-1, 3) - np.asarray(volume.origin)
     d = d.reshape(-1, 3)
     rot = np.asarray(volume.direction)
@@ -178,30 +115,61 @@ def ray_samples(volume: Volume, camera: Camera, size: int, step: float) -> float
     return float(np.clip(t1 - t0, 0, None).sum() / step)
 
 
-def run(args) -> dict:
-    against = set(filter(None, (args.against or "").split(",")))
-    size, repeat = args.size, args.repeat
+def _probes():
+    """The engine's benchmark probes: in ``_core.bench`` where the extension was built with the
+    ``bench`` feature (``make build`` does), not in a plain wheel."""
+    probes = getattr(importlib.import_module("voxray._core"), "bench", None)
+    if probes is None:
+        raise ImportError(
+            "this voxray extension was built without the benchmark probes (`make build` builds them)"
+        )
+    return probes
+
+
+def run(
+    *,
+    scene: str = "all",
+    data: str | None = None,
+    cases=("dvr", "dvr-shaded", "mip", "iso"),
+    against=(),
+    mesh: bool = False,
+    size: int = 512,
+    phantom_size: int = 256,
+    repeat: int = 5,
+    json_path: str | None = None,
+    images: str | None = None,
+) -> dict:
+    """Times the standard scenes (see the module's docstring) and returns the results; `against`
+    names the rivals (``"vtk"``), `images` a folder for side-by-side pictures."""
+    cases = list(cases)
+    unknown = set(cases) - set(CASES)
+    if unknown:
+        raise ValueError(f"unknown bench cases {sorted(unknown)}; choose from {', '.join(CASES)}")
+    against = set(against)
     results = {"machine": machine(), "size": size, "repeat": repeat, "rows": [], "memory": []}
-    images_dir = Path(args.images) if getattr(args, "images", None) else None
+    images_dir = Path(images) if images else None
     if images_dir is not None:
         images_dir.mkdir(parents=True, exist_ok=True)
     vtk = None
     if "vtk" in against:
-        from . import bench_vtk as vtk
-    for scene in scenes(args.scene, args.data, getattr(args, "phantom_size", 256)):
+        from . import against_vtk as vtk
+    which = scene  # (the loop below names each scene dict `scene`)
+    for scene in scenes(which, data, phantom_size):
         vol = scene["volume"]
         cam = Camera.orbit(vol, azimuth=20, elevation=-60, zoom=scene["zoom"])
         step = scene["step"]
         nsamp = ray_samples(vol, cam, size, step)
-        ref_scene = dict(scene, volume=Volume(vol.array, vol.spacing, vol.origin, vol.direction))
+        ref_scene = dict(
+            scene, volume=Volume(vol.array, vol.spacing, vol.origin, vol.direction, unit=vol.unit)
+        )
         raw = raw_sampling_rate(vol)
         results.setdefault("raw_trilinear_samples_per_s", {})[scene["name"]] = raw
         print(f"\n{scene['name']}: {vol.dims} {vol.dtype}, {size}², step {step} mm")
         print(
-            f"  raw trilinear sampling ({_core.sampling_kernel()}, no classification): "
+            f"  raw trilinear sampling ({_probes().sampling_kernel()}, no classification): "
             f"{raw / 1e9:.2f} G samples/s = {1e9 / raw:.2f} ns/sample"
         )
-        for case in args.cases.split(","):
+        for case in cases:
             vox = _voxray(scene, case, size, step, cam)
             rivals = {}
             if vtk is not None:
@@ -271,12 +239,12 @@ def run(args) -> dict:
             results["rows"].append(row)
             if images_dir is not None:
                 row["image"] = str(_sheet(images_dir, scene, case, step, row, images))
-        if "dvr" in args.cases.split(","):
+        if "dvr" in cases:
             # (on the references' volume: its three levels' classifications are not the
             # timed frames', whose memory is reported below)
-            clock0 = _core.clock_ghz(0.02)
+            clock0 = _probes().clock_ghz(0.02)
             prog = _progressive(ref_scene, size, step, cam, repeat)
-            clock = (clock0, _core.clock_ghz(0.02))
+            clock = (clock0, _probes().clock_ghz(0.02))
             results.setdefault("progressive_ms", {})[scene["name"]] = prog
             results.setdefault("progressive_clock_ghz", {})[scene["name"]] = clock
             full = prog["1"]
@@ -307,25 +275,25 @@ def run(args) -> dict:
             f"transfer-function table {table / 1024:.0f} KiB (fixed); "
             "optional gradient cache 6 B/voxel (not built by these scenes)"
         )
-    if args.mesh:
-        from .bench_mesh import run_mesh
+    if mesh:
+        from .against_mesh import run_mesh
 
-        results["mesh"] = run_mesh(args, against)
+        results["mesh"] = run_mesh(which, data, repeat, against)
     if images_dir is not None and results["rows"]:
-        from .bench_figures import times_chart
+        from .figures import times_chart
 
         chart = times_chart(results["rows"], images_dir / "times.png")
         results["chart"] = str(chart)
         print(f"wrote {len(results['rows'])} side-by-side images and {chart}")
-    if args.json:
-        Path(args.json).write_text(json.dumps(results, indent=1))
-        print(f"wrote {args.json}")
+    if json_path:
+        Path(json_path).write_text(json.dumps(results, indent=1))
+        print(f"wrote {json_path}")
     return results
 
 
 def _sheet(folder: Path, scene: dict, case: str, step: float, row: dict, images: dict) -> Path:
     """One case's images side by side (voxray, VTK's mappers, the reference), captioned."""
-    from .bench_figures import contact_sheet
+    from .figures import contact_sheet
 
     def caption(ms_key: str, psnr_key: str) -> str:
         return f"{row[ms_key]:.1f} ms, PSNR {row[psnr_key]:.1f} dB vs reference"
@@ -356,9 +324,8 @@ def machine() -> str:
                 break
     except OSError:
         pass
-    from . import _core
 
     return (
-        f"{cpu}, {_core.get_num_threads()} threads, {platform.system()} {platform.release()}, "
-        f"sampling by {_core.sampling_kernel()}"
+        f"{cpu}, {get_num_threads()} threads, {platform.system()} {platform.release()}, "
+        f"sampling by {_probes().sampling_kernel()}"
     )

@@ -9,8 +9,9 @@ import time
 
 import numpy as np
 
-from . import datasets
-from .mesh import marching_cubes
+from voxray import datasets, marching_cubes
+
+from .scenes import scenes
 
 
 def _median(fn, repeat):
@@ -23,20 +24,18 @@ def _median(fn, repeat):
     return statistics.median(ts), out
 
 
-def _inputs(args):
-    from .bench import scenes
-
+def _inputs(scene, data):
     out = [("phantom-ct-256", datasets.phantom("ct", 256), -400.5)]
-    for s in scenes("ankle" if args.scene in ("all", "ankle") else "none", args.data):
+    for s in scenes("ankle" if scene in ("all", "ankle") else "none", data):
         out.append((s["name"], s["volume"], s["iso"] - 0.5))  # non-integer: no vertex on a voxel
     return out
 
 
-def run_mesh(args, against) -> list[dict]:
+def run_mesh(scene, data, repeat, against) -> list[dict]:
     rows = []
-    repeat = max(1, min(args.repeat, 3))
+    repeat = max(1, min(repeat, 3))
     print("\nmarching cubes (open surfaces, as the others make them)")
-    for name, vol, iso in _inputs(args):
+    for name, vol, iso in _inputs(scene, data):
         arr = np.ascontiguousarray(vol.array)
         t, m = _median(lambda v=vol, i=iso: marching_cubes(v, i, closed=False), repeat)
         row = dict(input=name, iso=iso, voxray_s=t, voxray_triangles=len(m.faces))

@@ -21,7 +21,7 @@ os.environ.setdefault("VTK_DEFAULT_OPENGL_WINDOW", "vtkOSOpenGLRenderWindow")
 import vtk  # noqa: E402  (benchmark-only dependency; after the window choice)
 from vtk.util import numpy_support  # noqa: E402
 
-from .bench import PHONG  # noqa: E402
+from .scenes import CASES, PHONG  # noqa: E402
 
 _VTK_TYPES = {
     "uint8": vtk.VTK_UNSIGNED_CHAR,
@@ -109,8 +109,6 @@ class Pipeline:
     ``voxray bench`` interleaves its frames with voxray's, so that both see the same clock."""
 
     def __init__(self, scene, case, camera, size, step, mapper_kind):
-        from .bench import CASES
-
         rw, ren, m, prop = _pipeline(scene, mapper_kind)
         self._rw, self._cam = rw, ren.GetActiveCamera()
         vol = scene["volume"]

@@ -1,0 +1,588 @@
+//! One description of a render: every option's key, type, default, check and error text.
+//!
+//! As Mitsuba 3 parses a component's properties once, in one place, the bindings hand the
+//! engine a plain tree of [`Value`]s (what JSON or a Python dict holds) and
+//! [`RenderSettings::set`] turns each into its typed field, so no layer above spells the
+//! options out again. The named choices (modes, filters, models) are listed here too, each
+//! with the one spelling every interface accepts.
+
+use std::fmt;
+use std::str::FromStr;
+
+use crate::camera::{Camera, Projection};
+use crate::classify::Classification;
+use crate::classify::Classifier;
+use crate::error::{invalid, Error, Result};
+use crate::gradient::GradientScheme;
+use crate::image::GeometryLayer;
+use crate::integrate::{Compositing, IsoSurface, OpticalModel, ProjectionKind};
+use crate::math::{self, V3};
+use crate::sampler::Filter;
+use crate::shade::{Light, Shading, ShadingModel};
+use crate::volume::Geometry;
+
+/// A setting's value as an interface passes it: JSON's types.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Value {
+    None,
+    Bool(bool),
+    Int(i128),
+    Float(f64),
+    Str(String),
+    List(Vec<Value>),
+    Map(Vec<(String, Value)>),
+}
+
+impl Value {
+    /// The entry `key` of a map (`None` when absent or not a map).
+    pub fn get(&self, key: &str) -> Option<&Value> {
+        match self {
+            Value::Map(m) => m.iter().find(|(k, _)| k == key).map(|(_, v)| v),
+            _ => None,
+        }
+    }
+}
+
+impl fmt::Display for Value {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Value::None => write!(f, "None"),
+            Value::Bool(b) => write!(f, "{b}"),
+            Value::Int(i) => write!(f, "{i}"),
+            Value::Float(x) => write!(f, "{x}"),
+            Value::Str(s) => write!(f, "{s:?}"),
+            Value::List(l) => {
+                write!(f, "(")?;
+                for (i, v) in l.iter().enumerate() {
+                    write!(f, "{}{v}", if i > 0 { ", " } else { "" })?;
+                }
+                write!(f, ")")
+            }
+            Value::Map(m) => {
+                write!(f, "{{")?;
+                for (i, (k, v)) in m.iter().enumerate() {
+                    write!(f, "{}{k:?}: {v}", if i > 0 { ", " } else { "" })?;
+                }
+                write!(f, "}}")
+            }
+        }
+    }
+}
+
+/// A type a setting can hold, read from a [`Value`]; the message names `key`.
+pub trait FromValue: Sized {
+    fn from_value(key: &str, v: &Value) -> std::result::Result<Self, String>;
+}
+
+fn wrong<T>(key: &str, what: &str, v: &Value) -> std::result::Result<T, String> {
+    Err(format!("{key} must be {what}, got {v}"))
+}
+
+impl FromValue for bool {
+    fn from_value(key: &str, v: &Value) -> std::result::Result<Self, String> {
+        match v {
+            Value::Bool(b) => Ok(*b),
+            _ => wrong(key, "True or False", v),
+        }
+    }
+}
+
+impl FromValue for f64 {
+    fn from_value(key: &str, v: &Value) -> std::result::Result<Self, String> {
+        match v {
+            Value::Float(x) => Ok(*x),
+            Value::Int(i) => Ok(*i as f64),
+            _ => wrong(key, "a number", v),
+        }
+    }
+}
+
+impl FromValue for f32 {
+    fn from_value(key: &str, v: &Value) -> std::result::Result<Self, String> {
+        f64::from_value(key, v).map(|x| x as f32)
+    }
+}
+
+macro_rules! int_from_value {
+    ($($t:ty),*) => {$(
+        impl FromValue for $t {
+            fn from_value(key: &str, v: &Value) -> std::result::Result<Self, String> {
+                match v {
+                    Value::Int(i) => <$t>::try_from(*i).or_else(|_| {
+                        wrong(key, &format!("an integer in [{}, {}]", <$t>::MIN, <$t>::MAX), v)
+                    }),
+                    _ => wrong(key, "an integer", v),
+                }
+            }
+        }
+    )*};
+}
+int_from_value!(u64, usize);
+
+impl<T: FromValue> FromValue for Option<T> {
+    fn from_value(key: &str, v: &Value) -> std::result::Result<Self, String> {
+        match v {
+            Value::None => Ok(None),
+            _ => T::from_value(key, v).map(Some),
+        }
+    }
+}
+
+impl<T: FromValue> FromValue for Vec<T> {
+    fn from_value(key: &str, v: &Value) -> std::result::Result<Self, String> {
+        match v {
+            Value::List(l) => l.iter().map(|x| T::from_value(key, x)).collect(),
+            _ => wrong(key, "a list", v),
+        }
+    }
+}
+
+impl<T: FromValue, const N: usize> FromValue for [T; N] {
+    fn from_value(key: &str, v: &Value) -> std::result::Result<Self, String> {
+        match v {
+            Value::List(l) if l.len() == N => {
+                let items =
+                    l.iter().map(|x| T::from_value(key, x)).collect::<std::result::Result<Vec<_>, _>>()?;
+                items.try_into().map_err(|_| format!("{key} must hold {N} values"))
+            }
+            _ => wrong(key, &format!("{N} values"), v),
+        }
+    }
+}
+
+impl<A: FromValue, B: FromValue> FromValue for (A, B) {
+    fn from_value(key: &str, v: &Value) -> std::result::Result<Self, String> {
+        match v {
+            Value::List(l) if l.len() == 2 => Ok((A::from_value(key, &l[0])?, B::from_value(key, &l[1])?)),
+            _ => wrong(key, "a pair", v),
+        }
+    }
+}
+
+/// The entry `name` of the map `v`, or `default` where it is absent.
+fn field<T: FromValue>(
+    key: &str,
+    v: &Value,
+    name: &str,
+    default: Option<T>,
+) -> std::result::Result<T, String> {
+    match (v.get(name), default) {
+        (Some(x), _) => T::from_value(&format!("{key}.{name}"), x),
+        (None, Some(d)) => Ok(d),
+        (None, None) => Err(format!("{key} needs {name:?}")),
+    }
+}
+
+fn check_keys(key: &str, v: &Value, known: &[&str]) -> std::result::Result<(), String> {
+    match v {
+        Value::Map(m) => match m.iter().find(|(k, _)| !known.contains(&k.as_str())) {
+            Some((k, _)) => Err(format!("{key} has no entry {k:?}; its entries are {}", known.join(", "))),
+            None => Ok(()),
+        },
+        _ => wrong(key, "a mapping", v),
+    }
+}
+
+/// Named choices: the one spelling of each, `FromStr` and `Display` in it, and `CHOICES` to
+/// list in help texts and errors.
+macro_rules! choices {
+    ($ty:ty, $what:literal, [$($val:expr => $name:literal),+ $(,)?]) => {
+        impl $ty {
+            /// Every accepted name, in the order help texts list them.
+            pub const CHOICES: &'static [&'static str] = &[$($name),+];
+
+            pub fn name(self) -> &'static str {
+                $( if self == $val { return $name; } )+
+                unreachable!()
+            }
+        }
+        impl FromStr for $ty {
+            type Err = Error;
+            fn from_str(s: &str) -> Result<Self> {
+                match s {
+                    $( $name => Ok($val), )+
+                    _ => invalid(format!(
+                        "unknown {} {s:?}; choose one of {}", $what, Self::CHOICES.join(", ")
+                    )),
+                }
+            }
+        }
+        impl fmt::Display for $ty {
+            fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+                f.write_str(self.name())
+            }
+        }
+        impl FromValue for $ty {
+            fn from_value(key: &str, v: &Value) -> std::result::Result<Self, String> {
+                match v {
+                    Value::Str(s) => s.parse().map_err(|e: Error| e.to_string()),
+                    _ => wrong(key, &format!("one of {}", Self::CHOICES.join(", ")), v),
+                }
+            }
+        }
+    };
+}
+
+choices!(Mode, "mode", [
+    Mode::Dvr => "dvr",
+    Mode::Projection(ProjectionKind::Max) => "mip",
+    Mode::Projection(ProjectionKind::Min) => "minip",
+    Mode::Projection(ProjectionKind::Average) => "average",
+    Mode::Iso => "iso",
+]);
+choices!(ProjectionKind, "slab mode", [
+    ProjectionKind::Max => "mip",
+    ProjectionKind::Min => "minip",
+    ProjectionKind::Average => "average",
+]);
+choices!(Filter, "interpolation", [
+    Filter::Nearest => "nearest",
+    Filter::Trilinear => "trilinear",
+    Filter::CatmullRom => "catmull-rom",
+    Filter::BSpline => "bspline",
+]);
+choices!(Classification, "classification", [Classification::Post => "post", Classification::Pre => "pre"]);
+choices!(OpticalModel, "optical_model", [
+    OpticalModel::EmissionAbsorption => "emission-absorption",
+    OpticalModel::Absorption => "absorption",
+    OpticalModel::Emission => "emission",
+]);
+choices!(Compositing, "compositing", [
+    Compositing::FrontToBack => "front-to-back",
+    Compositing::BackToFront => "back-to-front",
+]);
+choices!(GradientScheme, "gradient", [
+    GradientScheme::Central => "central",
+    GradientScheme::Forward => "forward",
+    GradientScheme::Backward => "backward",
+    GradientScheme::Sobel => "sobel",
+]);
+choices!(ShadingModel, "shading", [
+    ShadingModel::None => "none",
+    ShadingModel::Lambert => "lambert",
+    ShadingModel::Phong => "phong",
+]);
+
+/// What a render draws.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Mode {
+    Dvr,
+    Projection(ProjectionKind),
+    /// Shaded iso-surfaces of the trilinear interpolant, found by exact cell traversal.
+    Iso,
+}
+
+impl FromValue for Light {
+    /// `"headlight"`, or `("camera" | "world", (x, y, z))` toward the light.
+    fn from_value(key: &str, v: &Value) -> std::result::Result<Self, String> {
+        let what = "\"headlight\", (\"camera\", (x, y, z)) or (\"world\", (x, y, z))";
+        match v {
+            Value::Str(s) if s == "headlight" => Ok(Light::Headlight),
+            Value::List(l) if l.len() == 2 => {
+                let d = <[f64; 3]>::from_value(key, &l[1])?;
+                if d.iter().any(|x| !x.is_finite()) || d == [0.0; 3] {
+                    return Err(format!("{key} needs a finite, non-zero direction, got {v}"));
+                }
+                match &l[0] {
+                    Value::Str(s) if s == "camera" => Ok(Light::Camera(d)),
+                    Value::Str(s) if s == "world" => Ok(Light::World(d)),
+                    _ => wrong(key, what, v),
+                }
+            }
+            _ => wrong(key, what, v),
+        }
+    }
+}
+
+impl FromValue for Shading {
+    /// `{model, ambient, diffuse, specular, shininess, light}`; absent entries are the
+    /// model's defaults ([`Shading::of`]).
+    fn from_value(key: &str, v: &Value) -> std::result::Result<Self, String> {
+        check_keys(key, v, &["model", "ambient", "diffuse", "specular", "shininess", "light"])?;
+        let model: ShadingModel = field(key, v, "model", Some(ShadingModel::None))?;
+        let d = Shading::of(model);
+        let s = Shading {
+            model,
+            ambient: field(key, v, "ambient", Some(d.ambient))?,
+            diffuse: field(key, v, "diffuse", Some(d.diffuse))?,
+            specular: field(key, v, "specular", Some(d.specular))?,
+            shininess: field(key, v, "shininess", Some(d.shininess))?,
+            light: field(key, v, "light", Some(d.light))?,
+        };
+        let terms = [s.ambient, s.diffuse, s.specular, s.shininess];
+        if terms.iter().any(|x| !x.is_finite() || *x < 0.0) {
+            return Err(format!(
+                "{key}'s ambient, diffuse, specular and shininess must be finite and ≥ 0, got {v}"
+            ));
+        }
+        Ok(s)
+    }
+}
+
+impl FromValue for IsoSurface {
+    /// `{value, color, alpha}`: a finite value, an RGB colour and an opacity in [0, 1].
+    fn from_value(key: &str, v: &Value) -> std::result::Result<Self, String> {
+        check_keys(key, v, &["value", "color", "alpha"])?;
+        let sf = IsoSurface {
+            value: field(key, v, "value", None)?,
+            color: field(key, v, "color", Some([0.9, 0.9, 0.9]))?,
+            alpha: field(key, v, "alpha", Some(1.0))?,
+        };
+        if !sf.value.is_finite()
+            || !(0.0..=1.0).contains(&sf.alpha)
+            || sf.color.iter().any(|c| !(0.0..=1.0).contains(c))
+        {
+            return Err(format!("{key} needs a finite value and colour and opacity in [0, 1], got {v}"));
+        }
+        Ok(sf)
+    }
+}
+
+impl FromValue for GeometryLayer {
+    fn from_value(key: &str, v: &Value) -> std::result::Result<Self, String> {
+        Err(format!("{key} is pixels drawn for the camera, not a value: pass it as the layer, got {v}"))
+    }
+}
+
+impl FromValue for Camera {
+    /// `{position, focal_point, view_up, projection, view_angle, parallel_scale}` (world mm,
+    /// degrees), as `voxray.Camera.to_dict()` writes it.
+    fn from_value(key: &str, v: &Value) -> std::result::Result<Self, String> {
+        check_keys(
+            key,
+            v,
+            &["position", "focal_point", "view_up", "projection", "view_angle", "parallel_scale"],
+        )?;
+        let kind: String = field(key, v, "projection", Some("perspective".into()))?;
+        let projection = match kind.as_str() {
+            "perspective" => Projection::Perspective { view_angle: field(key, v, "view_angle", Some(30.0))? },
+            "orthographic" => {
+                Projection::Orthographic { parallel_scale: field(key, v, "parallel_scale", None)? }
+            }
+            _ => return Err(format!("{key}.projection must be perspective or orthographic, got {kind:?}")),
+        };
+        Camera::look_at(
+            field(key, v, "position", None)?,
+            field(key, v, "focal_point", None)?,
+            field(key, v, "view_up", Some([0.0, 1.0, 0.0]))?,
+            projection,
+        )
+        .map_err(|e| e.to_string())
+    }
+}
+
+impl FromValue for String {
+    fn from_value(key: &str, v: &Value) -> std::result::Result<Self, String> {
+        match v {
+            Value::Str(s) => Ok(s.clone()),
+            _ => wrong(key, "a string", v),
+        }
+    }
+}
+
+type Check<T> = fn(&T) -> std::result::Result<(), String>;
+
+/// The settings struct, its defaults, its keys and its field checks, from one list.
+macro_rules! settings {
+    ($(#[$smeta:meta])* pub struct $S:ident {
+        $( $(#[$doc:meta])* $field:ident $key:literal : $ty:ty = $default:expr $(, check $check:expr)? ; )*
+    }) => {
+        $(#[$smeta])*
+        #[derive(Debug, Clone)]
+        pub struct $S { $( $(#[$doc])* pub $field: $ty, )* }
+
+        impl Default for $S {
+            fn default() -> Self { $S { $( $field: $default, )* } }
+        }
+
+        impl $S {
+            /// Every setting's key, as the interfaces spell it.
+            pub const KEYS: &'static [&'static str] = &[$($key),*];
+
+            /// Sets the setting `key` from `v`, checked; an unknown key or a wrong value is an
+            /// error naming the key.
+            pub fn set(&mut self, key: &str, v: &Value) -> Result<()> {
+                match key {
+                    $( $key => {
+                        let x: $ty = FromValue::from_value($key, v).map_err(Error::InvalidArgument)?;
+                        $( check_field::<$ty>($key, &x, $check)?; )?
+                        self.$field = x;
+                    } )*
+                    _ => return invalid(format!(
+                        "unknown render setting {key:?}; the settings are {}", Self::KEYS.join(", ")
+                    )),
+                }
+                Ok(())
+            }
+
+            /// Each field's own check (those between fields, and against the volume, are
+            /// [`validate`](Self::validate)'s).
+            pub fn check_fields(&self) -> Result<()> {
+                $( $( check_field::<$ty>($key, &self.$field, $check)?; )? )*
+                Ok(())
+            }
+        }
+    };
+}
+
+fn check_field<T>(key: &str, v: &T, check: Check<T>) -> Result<()> {
+    check(v).map_err(|m| Error::InvalidArgument(format!("{key} {m}")))
+}
+
+fn finite<const N: usize>(v: &[f32; N]) -> std::result::Result<(), String> {
+    if v.iter().all(|x| x.is_finite()) {
+        Ok(())
+    } else {
+        Err(format!("must be finite, got {v:?}"))
+    }
+}
+
+settings! {
+    /// Everything about a render except the volume, the camera and the transfer functions.
+    pub struct RenderSettings {
+        width "width": usize = 256;
+        height "height": usize = 256;
+        mode "mode": Mode = Mode::Dvr;
+        filter "interpolation": Filter = Filter::Trilinear;
+        /// World-space step in mm; `None` is half the smallest spacing.
+        step "step": Option<f64> = None, check |s| match s {
+            Some(x) if !(x.is_finite() && *x > 0.0) => Err(format!("must be a positive number of mm, got {x}")),
+            _ => Ok(()),
+        };
+        jitter "jitter": bool = true;
+        seed "seed": u64 = 0;
+        background "background": [f32; 3] = [0.0; 3], check finite;
+        optical "optical_model": OpticalModel = OpticalModel::EmissionAbsorption;
+        compositing "compositing": Compositing = Compositing::FrontToBack;
+        /// Front to back stops once the accumulated opacity reaches this.
+        early_termination "early_termination": f32 = 0.99, check |e| {
+            if *e > 0.0 && *e <= 1.0 { Ok(()) } else { Err(format!("must lie in (0, 1], got {e}")) }
+        };
+        classification "classification": Classification = Classification::Post;
+        /// Projections: `(window, level)` of the grey map; `None` spans the value range.
+        window_level "window_level": Option<(f64, f64)> = None, check |wl| match wl {
+            Some((w, l)) if !(*w > 0.0 && w.is_finite() && l.is_finite() && (w / 2.0).is_finite()) => {
+                Err(format!("needs a positive, finite window and a finite level, got window {w}, level {l}"))
+            }
+            _ => Ok(()),
+        };
+        /// Skip samples in macrocells that cannot contribute. Never changes the image; off
+        /// only to prove that.
+        empty_space_skipping "empty_space_skipping": bool = true;
+        /// Iso mode: the surfaces, front to back in whatever order the ray meets them.
+        surfaces "surfaces": Vec<IsoSurface> = Vec::new();
+        shading "shading": Shading = Shading::NONE;
+        gradient "gradient": GradientScheme = GradientScheme::Central;
+        /// DVR shading fades out below this gradient magnitude (value per mm); `None` is 2%
+        /// of the value range per smallest spacing.
+        gradient_threshold "gradient_threshold": Option<f64> = None, check |g| match g {
+            Some(x) if !(x.is_finite() && *x > 0.0) => Err(format!("must be positive, got {x}")),
+            _ => Ok(()),
+        };
+        /// Precompute the gradient once into a compact cache (6 bytes per voxel) instead of
+        /// computing it at every sample.
+        gradient_cache "gradient_cache": bool = false;
+        /// Clip planes `(point, normal)` in world mm: what lies where `(p − point)·normal < 0`
+        /// is cut away.
+        clip_planes "clip_planes": Vec<(V3, V3)> = Vec::new(), check |planes| {
+            for (p, n) in planes {
+                if p.iter().chain(n.iter()).any(|x| !x.is_finite()) || math::norm(*n) == 0.0 {
+                    return Err(format!("needs a finite point and a non-zero normal, got ({p:?}, {n:?})"));
+                }
+            }
+            Ok(())
+        };
+        /// A world-space box `[xmin, xmax, ymin, ymax, zmin, zmax]`: only its inside is drawn.
+        crop "crop": Option<[f64; 6]> = None, check |c| match c {
+            Some(b) if b.iter().any(|x| !x.is_finite()) || b[0] > b[1] || b[2] > b[3] || b[4] > b[5] => {
+                Err(format!("must be (xmin, xmax, ymin, ymax, zmin, zmax) with min ≤ max, got {b:?}"))
+            }
+            _ => Ok(()),
+        };
+        /// Geometry already drawn for this camera (per pixel premultiplied RGBA and depth):
+        /// rays stop at its depth and what lies in front is composited over it.
+        geometry "geometry": Option<GeometryLayer> = None;
+        /// Count the samples reconstructed and the rays cast ([`Image::samples`](crate::image::Image)),
+        /// from a separate instance of the integrators, so the uncounted one carries no counter.
+        count_samples "count_samples": bool = false;
+    }
+}
+
+/// A ray's samples are capped so that a mistaken tiny step fails fast instead of running for hours.
+pub const MAX_SAMPLES_PER_RAY: f64 = 1e7;
+
+impl RenderSettings {
+    /// Checks the settings for a render of a volume of `volume_geom` with `classifier`, and
+    /// returns the step it takes (mm).
+    pub fn validate(&self, volume_geom: &Geometry, classifier: Option<&Classifier>) -> Result<f32> {
+        let st = self;
+        st.check_fields()?;
+        if st.width == 0 || st.height == 0 {
+            return invalid(format!("image size must be at least 1×1, got {}×{}", st.width, st.height));
+        }
+        if st.width.saturating_mul(st.height) > 1 << 28 {
+            return invalid(format!("image size {}×{} is too large", st.width, st.height));
+        }
+        let step = st.step.unwrap_or(0.5 * volume_geom.min_spacing());
+        if !(step.is_finite() && step > 0.0) {
+            return invalid(format!("step must be a positive number of mm, got {step}"));
+        }
+        let b = volume_geom.world_bounds();
+        let diag = ((b[1] - b[0]).powi(2) + (b[3] - b[2]).powi(2) + (b[5] - b[4]).powi(2)).sqrt();
+        if diag / step > MAX_SAMPLES_PER_RAY {
+            // (the default step, half the smallest spacing, gets here only for extreme spacings:
+            // say what to pass instead)
+            let given = if st.step.is_some() { "" } else { " (half the smallest spacing, the default)" };
+            // the least step that will do, rounded up to three digits
+            let least = diag / MAX_SAMPLES_PER_RAY;
+            let e = least.log10().floor();
+            let (digits, unit) = ((2.0 - e).max(0.0) as usize, 10f64.powf(e - 2.0));
+            return invalid(format!(
+                "step {step} mm{given} would take {:.0} samples per ray across this volume (limit \
+             {MAX_SAMPLES_PER_RAY:.0}); pass a step of at least {:.digits$} mm",
+                diag / step,
+                (least / unit).ceil() * unit
+            ));
+        }
+        if let Some(gl) = &st.geometry {
+            let n = st.width * st.height;
+            if gl.rgba.len() != n || gl.depth.len() != n {
+                return invalid(format!("the geometry layer must hold {}×{} pixels", st.width, st.height));
+            }
+        }
+        if st.mode == Mode::Iso {
+            if st.surfaces.is_empty() {
+                return invalid("iso mode needs at least one iso value");
+            }
+            if st.filter != Filter::Trilinear {
+                return invalid(format!(
+                    "iso mode finds surfaces of the trilinear interpolant exactly; interpolation must be \
+                 trilinear, not {}",
+                    st.filter.name()
+                ));
+            }
+            if volume_geom.dims.contains(&1) {
+                return invalid("iso mode needs at least two voxels along every axis");
+            }
+        }
+        if st.mode == Mode::Dvr {
+            match classifier {
+                None => return invalid("direct volume rendering needs a transfer function"),
+                Some(c) if c.needs_gradient() && st.classification == Classification::Pre => {
+                    return invalid("pre-classification works with 1D transfer functions only");
+                }
+                _ => {}
+            }
+        }
+        Ok(step as f32)
+    }
+
+    /// Settings from `(key, value)` pairs over the defaults.
+    pub fn from_values<'a>(pairs: impl IntoIterator<Item = (&'a str, &'a Value)>) -> Result<Self> {
+        let mut s = Self::default();
+        for (k, v) in pairs {
+            s.set(k, v)?;
+        }
+        Ok(s)
+    }
+}

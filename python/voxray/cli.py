@@ -13,8 +13,7 @@ import numpy as np
 from . import datasets
 from .camera import Camera
 from .errors import VoxrayError
-from .io import detect_format, load
-from .io._common import human_bytes
+from .io import detect_format, human_bytes, load
 from .settings import INTERPOLATIONS, RenderSettings
 
 _COLORS = {"black": (0, 0, 0), "white": (1, 1, 1), "grey": (0.5, 0.5, 0.5), "gray": (0.5, 0.5, 0.5)}
@@ -150,7 +149,9 @@ def _add_render_args(p):
         g.add_argument(*flags, **kw)
     tf = groups["appearance"].add_mutually_exclusive_group()
     tf.add_argument("--preset", help="a transfer function preset (see `voxray presets`)")
-    tf.add_argument("--tf", metavar="FILE.json", help="a transfer function saved as JSON")
+    tf.add_argument(
+        "--tf", dest="tf_file", metavar="FILE.json", help="a transfer function saved as JSON"
+    )
     cam.add_argument(
         "--azimuth", type=float, metavar="DEG", help="orbit about the vertical (default 0)"
     )
@@ -174,7 +175,7 @@ def _render_settings(args, vol) -> RenderSettings:
     """The settings the flags (over a --view file's) describe."""
     given = {name: getattr(args, name) for name in RenderSettings.names() if hasattr(args, name)}
     base = RenderSettings.from_json(args.view) if args.view else RenderSettings()
-    tf = args.tf or args.preset
+    tf = args.tf_file or args.preset
     if tf is not None:
         given["tf"] = tf
     orbit = [args.azimuth, args.elevation, args.roll, args.zoom, args.projection]
@@ -322,7 +323,10 @@ def _presets(args) -> int:
 def _demo(args) -> int:
     from .demo import run_demo
 
-    run_demo(args)
+    hints = {
+        k: getattr(args, k) for k in ("dims", "dtype", "endian", "offset", "spacing", "series")
+    }
+    run_demo(args.out, data=args.data, size=args.size, **hints)
     return 0
 
 

@@ -18,26 +18,23 @@ ATTRIBUTION = {
 }
 
 
-def _volume(args):
-    if not args.data:
+def _volume(data, hints):
+    if not data:
         return datasets.phantom("ct", 160), "built-in CT phantom (160³, 1 mm, HU)"
-    hints = {
-        k: getattr(args, k, None)
-        for k in ("dims", "dtype", "endian", "offset", "spacing", "series")
-    }
-    vol = load(args.data, **{k: v for k, v in hints.items() if v is not None})
-    return vol, str(args.data)
+    vol = load(data, **{k: v for k, v in hints.items() if v is not None})
+    return vol, str(data)
 
 
-def run_demo(args) -> list[Path]:
-    out = Path(args.out)
+def run_demo(out, data=None, size=(512, 512), **hints) -> list[Path]:
+    """Renders the course exercise into the folder `out` with an ``index.html`` showing it:
+    on the built-in phantom, or on `data` (a path, loaded with the loader `hints`)."""
+    out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    vol, label = _volume(args)
+    vol, label = _volume(data, hints)
     print(vol)
     for k, v in vol.info().items():
         print(f"  {k:10s} {v}")
-    size = args.size
-    cam = Camera.orbit(vol, azimuth=20, elevation=-60, zoom=1.3 if not args.data else 2.0)
+    cam = Camera.orbit(vol, azimuth=20, elevation=-60, zoom=1.3 if not data else 2.0)
     views = exercise_views(vol, cam, size)
     written = []
     rows = []

@@ -586,3 +586,151 @@ impl RenderSettings {
         Ok(s)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn s(x: &str) -> Value {
+        Value::Str(x.into())
+    }
+    fn f(x: f64) -> Value {
+        Value::Float(x)
+    }
+    fn list(v: Vec<Value>) -> Value {
+        Value::List(v)
+    }
+
+    #[test]
+    fn each_choice_reads_its_one_name_and_writes_it_back() {
+        fn round_trip<T: FromStr<Err = Error> + fmt::Display + PartialEq + fmt::Debug>(names: &[&str]) {
+            for n in names {
+                let v: T = n.parse().unwrap();
+                assert_eq!(v.to_string(), *n);
+            }
+            let e = "cubic".parse::<T>().unwrap_err().to_string();
+            assert!(e.contains("\"cubic\"") && e.contains(&names.join(", ")), "{e}");
+        }
+        round_trip::<Mode>(Mode::CHOICES);
+        round_trip::<ProjectionKind>(ProjectionKind::CHOICES);
+        round_trip::<Filter>(Filter::CHOICES);
+        round_trip::<Classification>(Classification::CHOICES);
+        round_trip::<OpticalModel>(OpticalModel::CHOICES);
+        round_trip::<Compositing>(Compositing::CHOICES);
+        round_trip::<GradientScheme>(GradientScheme::CHOICES);
+        round_trip::<ShadingModel>(ShadingModel::CHOICES);
+        assert_eq!(Mode::CHOICES, ["dvr", "mip", "minip", "average", "iso"]);
+        // one spelling each: the aliases once accepted here alone are refused
+        for alias in ["linear", "cubic", "tricubic", "b-spline"] {
+            assert!(alias.parse::<Filter>().is_err(), "{alias}");
+        }
+    }
+
+    #[test]
+    fn every_key_is_read_from_plain_values() {
+        let pairs: Vec<(&str, Value)> = vec![
+            ("width", Value::Int(40)),
+            ("height", Value::Int(30)),
+            ("mode", s("iso")),
+            ("interpolation", s("trilinear")),
+            ("step", f(0.25)),
+            ("jitter", Value::Bool(false)),
+            ("seed", Value::Int(u64::MAX as i128)),
+            ("background", list(vec![f(0.1), f(0.2), Value::Int(0)])),
+            ("optical_model", s("absorption")),
+            ("compositing", s("back-to-front")),
+            ("early_termination", f(0.5)),
+            ("classification", s("pre")),
+            ("window_level", list(vec![f(100.0), f(20.0)])),
+            ("empty_space_skipping", Value::Bool(false)),
+            (
+                "surfaces",
+                list(vec![Value::Map(vec![
+                    ("value".into(), f(3.0)),
+                    ("color".into(), list(vec![f(1.0), f(0.5), f(0.0)])),
+                ])]),
+            ),
+            (
+                "shading",
+                Value::Map(vec![
+                    ("model".into(), s("phong")),
+                    ("ambient".into(), f(0.3)),
+                    ("light".into(), list(vec![s("world"), list(vec![f(0.0), f(0.0), f(1.0)])])),
+                ]),
+            ),
+            ("gradient", s("sobel")),
+            ("gradient_threshold", f(2.0)),
+            ("gradient_cache", Value::Bool(true)),
+            ("clip_planes", list(vec![list(vec![list(vec![f(1.0); 3]), list(vec![f(0.0), f(1.0), f(0.0)])])])),
+            ("crop", list(vec![f(-1.0), f(1.0), f(-2.0), f(2.0), f(-3.0), f(3.0)])),
+            ("geometry", Value::None),
+            ("count_samples", Value::Bool(true)),
+        ];
+        let keys: Vec<&str> = pairs.iter().map(|(k, _)| *k).collect();
+        assert_eq!(keys, RenderSettings::KEYS, "every key, in order");
+        let st = RenderSettings::from_values(pairs.iter().map(|(k, v)| (*k, v))).unwrap();
+        assert_eq!((st.width, st.height, st.mode, st.filter), (40, 30, Mode::Iso, Filter::Trilinear));
+        assert_eq!((st.step, st.jitter, st.seed), (Some(0.25), false, u64::MAX));
+        assert_eq!(st.background, [0.1, 0.2, 0.0]);
+        assert_eq!((st.optical, st.compositing), (OpticalModel::Absorption, Compositing::BackToFront));
+        assert_eq!((st.early_termination, st.classification), (0.5, Classification::Pre));
+        assert_eq!((st.window_level, st.empty_space_skipping), (Some((100.0, 20.0)), false));
+        assert_eq!(st.surfaces, vec![IsoSurface { value: 3.0, color: [1.0, 0.5, 0.0], alpha: 1.0 }]);
+        // (absent entries: the model's own material)
+        let phong = Shading::phong();
+        assert_eq!(st.shading, Shading { ambient: 0.3, light: Light::World([0.0, 0.0, 1.0]), ..phong });
+        assert_eq!((st.gradient, st.gradient_threshold, st.gradient_cache), (GradientScheme::Sobel, Some(2.0), true));
+        assert_eq!(st.clip_planes, vec![([1.0; 3], [0.0, 1.0, 0.0])]);
+        assert_eq!(st.crop, Some([-1.0, 1.0, -2.0, 2.0, -3.0, 3.0]));
+        assert!(st.count_samples && st.geometry.is_none());
+    }
+
+    #[test]
+    fn a_wrong_value_or_key_is_an_error_naming_it() {
+        let err = |k: &str, v: Value| RenderSettings::default().set(k, &v).unwrap_err().to_string();
+        assert!(err("colour", f(1.0)).starts_with("unknown render setting \"colour\"; the settings are width, height"));
+        assert_eq!(err("step", s("fine")), "step must be a number, got \"fine\"");
+        assert_eq!(err("step", f(-1.0)), "step must be a positive number of mm, got -1");
+        assert_eq!(err("early_termination", f(2.0)), "early_termination must lie in (0, 1], got 2");
+        assert_eq!(err("seed", Value::Int(-1)), format!("seed must be an integer in [0, {}], got -1", u64::MAX));
+        assert_eq!(err("jitter", Value::Int(1)), "jitter must be True or False, got 1");
+        assert!(err("mode", s("volume")).contains("unknown mode \"volume\"; choose one of dvr, mip"));
+        assert!(err("background", list(vec![f(0.0); 2])).starts_with("background must be 3 values"));
+        assert!(err("background", list(vec![f(f64::NAN), f(0.0), f(0.0)])).starts_with("background must be finite"));
+        assert!(err("window_level", list(vec![f(0.0), f(1.0)])).starts_with("window_level needs a positive"));
+        assert!(err("crop", list(vec![f(1.0), f(0.0), f(0.0), f(1.0), f(0.0), f(1.0)])).contains("min ≤ max"));
+        let plane = list(vec![list(vec![f(0.0); 3]), list(vec![f(0.0); 3])]);
+        assert!(err("clip_planes", list(vec![plane])).contains("non-zero normal"));
+        let light = Value::Map(vec![("model".into(), s("lambert")), ("light".into(), s("sun"))]);
+        assert!(err("shading", light).starts_with("shading.light must be \"headlight\""));
+        let extra = Value::Map(vec![("value".into(), f(1.0)), ("colour".into(), f(1.0))]);
+        assert!(err("surfaces", list(vec![extra])).contains("has no entry \"colour\""));
+        assert!(err("geometry", f(1.0)).contains("pass it as the layer"));
+        // a failed set leaves the setting as it was
+        let mut st = RenderSettings::default();
+        assert!(st.set("step", &f(0.0)).is_err());
+        assert_eq!(st.step, None);
+    }
+
+    #[test]
+    fn cameras_read_as_voxray_camera_to_dict_writes_them() {
+        let m = |extra: Vec<(String, Value)>| {
+            let mut v = vec![
+                ("position".to_string(), list(vec![f(0.0), f(0.0), f(10.0)])),
+                ("focal_point".to_string(), list(vec![f(0.0); 3])),
+                ("view_up".to_string(), list(vec![f(0.0), f(1.0), f(0.0)])),
+            ];
+            v.extend(extra);
+            Value::Map(v)
+        };
+        let c = Camera::from_value("camera", &m(vec![])).unwrap();
+        assert_eq!(c.projection, Projection::Perspective { view_angle: 30.0 });
+        let ortho = vec![("projection".into(), s("orthographic")), ("parallel_scale".into(), f(4.0))];
+        let c = Camera::from_value("camera", &m(ortho)).unwrap();
+        assert_eq!(c.projection, Projection::Orthographic { parallel_scale: 4.0 });
+        let e = Camera::from_value("camera", &m(vec![("projection".into(), s("orthographic"))])).unwrap_err();
+        assert_eq!(e, "camera needs \"parallel_scale\"");
+        let e = Camera::from_value("camera", &m(vec![("view_angle".into(), f(200.0))])).unwrap_err();
+        assert!(e.contains("view_angle must lie in (0, 180)"), "{e}");
+    }
+}

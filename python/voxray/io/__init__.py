@@ -9,6 +9,7 @@ from pathlib import Path
 
 from ..errors import FormatError, LoadError
 from ..volume import Volume
+from ._common import human_bytes
 from .dicom import list_series, load_dicom
 from .dicom_write import save_dicom_series
 from .metaimage import load_metaimage, save_metaimage
@@ -19,6 +20,7 @@ from .raw import load_raw, load_slices, parse_scivis_name
 from .tiff import load_tiff, save_tiff
 
 __all__ = [
+    "human_bytes",
     "load",
     "detect_format",
     "resolve_path",

@@ -263,3 +263,21 @@ def test_importing_voxray_loads_neither_the_benchmarks_nor_vtk():
     loaded = {line.rsplit("|", 1)[-1].strip() for line in out.stderr.splitlines() if "|" in line}
     assert "voxray" in loaded and "voxray.render" in loaded
     assert not {m for m in loaded if m.startswith(("voxray_bench", "vtk"))}
+
+
+def test_density_scale_is_the_unit_distance_divided(vol):
+    """`density_scale` (one field in RenderSettings, one line in settings.rs) multiplies every
+    extinction: the same picture as an opacity unit distance that many times shorter."""
+    u = min(vol.spacing)
+    kw = dict(tf="ct-bone-skin", size=(24, 20), seed=1)
+    dense = voxray.render(vol, density_scale=2.5, **kw)
+    np.testing.assert_allclose(
+        dense, voxray.render(vol, opacity_unit_distance=u / 2.5, **kw), atol=1e-6
+    )
+    assert dense[..., 3].mean() > voxray.render(vol, **kw)[..., 3].mean()
+    with pytest.raises(ValueError, match="density_scale must be a positive number"):
+        voxray.render(vol, density_scale=0, **kw)
+    assert (
+        "--density-scale"
+        in build_parser()._subparsers._group_actions[0].choices["render"].format_help()
+    )

@@ -19,7 +19,7 @@ import numpy as np
 
 from . import _core
 from .camera import Camera
-from .shading import SHADINGS, engine_shading, material
+from .shading import SHADINGS, engine_shading, material, parse_light
 from .transfer import TransferFunction, TransferFunction2D, TransferFunctionSet
 
 # the engine's own lists of names: one spelling of each, shared by every interface
@@ -33,34 +33,84 @@ _ISO_PALETTE = [(0.93, 0.78, 0.68), (0.95, 0.93, 0.85), (0.55, 0.75, 0.95), (0.9
 
 
 def option(
-    default, help: str, *, choices=None, flag=None, cli=True, metavar=None, group="appearance"
+    default,
+    help: str,
+    *,
+    check=None,
+    choices=None,
+    flag=None,
+    cli=True,
+    metavar=None,
+    group="appearance",
 ):
-    """A settings field: `flag` is its command-line spelling (default ``--name``); ``cli=False``
-    keeps it off the command line (it has its own flags there, or no text form)."""
-    meta = dict(help=help, choices=choices, flag=flag, cli=cli, metavar=metavar, group=group)
-    if isinstance(default, (list, dict)):
-        return field(default_factory=lambda: default, metadata=meta)
+    """A settings field: `check(name, value)` returns the value normalised or raises naming it
+    (`choices` alone checks membership); `flag` is its command-line spelling (default
+    ``--name``); ``cli=False`` keeps it off the command line (it has its own flags there, or no
+    text form)."""
+    if check is None and choices is not None:
+        check = lambda name, x: _choice(name, x, choices)  # noqa: E731
+    meta = dict(
+        help=help, check=check, choices=choices, flag=flag, cli=cli, metavar=metavar, group=group
+    )
     return field(default=default, metadata=meta)
-
-
-def _number(name, x, *, positive=False, allow_none=True, unit=""):
-    if x is None and allow_none:
-        return None
-    try:
-        v = float(x)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a number{unit}, got {x!r}") from None
-    if not math.isfinite(v) or (positive and not v > 0):
-        raise ValueError(
-            f"{name} must be a {'positive' if positive else 'finite'} number{unit}, got {x!r}"
-        )
-    return v
 
 
 def _choice(name, x, choices):
     if x not in choices:
         raise ValueError(f"unknown {name} {x!r}; choose one of {', '.join(choices)}")
     return x
+
+
+def _optional(check):
+    return lambda name, x: None if x is None else check(name, x)
+
+
+def _number(name, x, *, positive=False, unit=""):
+    if isinstance(x, (bool, np.bool_)):
+        raise ValueError(f"{name} must be a number{unit}, got {x!r}")
+    try:
+        v = float(x)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a number{unit}, got {x!r}") from None
+    if not math.isfinite(v) or (positive and not v > 0):
+        kind = "positive" if positive else "finite"
+        raise ValueError(f"{name} must be a {kind} number{unit}, got {x!r}")
+    return v
+
+
+def _positive(name, x):
+    return _number(name, x, positive=True)
+
+
+def _mm(name, x):
+    return _number(name, x, positive=True, unit=" of mm")
+
+
+def _finite(name, x):
+    return _number(name, x)
+
+
+def _fraction(name, x):
+    v = _number(name, x)
+    if not 0 < v <= 1:
+        raise ValueError(f"{name} must lie in (0, 1], got {x!r}")
+    return v
+
+
+def _flag(name, x):
+    if not isinstance(x, (bool, np.bool_)):
+        raise ValueError(f"{name} must be True or False, got {x!r}")
+    return bool(x)
+
+
+def _seed(name, x):
+    if (
+        isinstance(x, (bool, np.bool_))
+        or not isinstance(x, (int, np.integer))
+        or not 0 <= x < 2**64
+    ):
+        raise ValueError(f"{name} must be an integer in [0, 2**64), got {x!r}")
+    return int(x)
 
 
 def _triple(name, x, what="(r, g, b)"):
@@ -71,6 +121,43 @@ def _triple(name, x, what="(r, g, b)"):
     if len(v) != 3 or not all(math.isfinite(c) for c in v):
         raise ValueError(f"{name} must be {what} of finite numbers, got {x!r}")
     return v
+
+
+def _camera(name, x):
+    if x is not None and not isinstance(x, Camera):
+        raise TypeError(f"{name} must be a voxray.Camera, got {type(x).__name__}")
+    return x
+
+
+def _light(name, x):
+    parse_light(x)  # (raises naming the accepted forms)
+    return x
+
+
+def _material(name, x):
+    if x is None:
+        return None
+    if not isinstance(x, dict):
+        raise ValueError(
+            f"{name} must be a mapping of ambient, diffuse, specular, shininess, got {x!r}"
+        )
+    material("lambert", x)  # (checks the keys and values)
+    return dict(x)
+
+
+def _crop(name, x):
+    if x is None:
+        return None
+    try:
+        box = tuple(float(v) for v in x)
+    except (TypeError, ValueError):
+        box = ()
+    ok = len(box) == 6 and all(math.isfinite(v) for v in box)
+    if not ok or box[0] > box[1] or box[2] > box[3] or box[4] > box[5]:
+        raise ValueError(
+            f"{name} is (xmin, xmax, ymin, ymax, zmin, zmax) with min ≤ max, got {x!r}"
+        )
+    return box
 
 
 @dataclass(frozen=True)
@@ -92,13 +179,20 @@ class RenderSettings:
         "transfer function: a preset name, a TransferFunction, a list of them, a TransferFunction2D or a JSON path; DVR defaults to ct-bone-skin for CT in HU, else 'auto'",
         cli=False,
     )
-    camera: object = option(None, "a voxray.Camera (default Camera.orbit(volume))", cli=False)
+    camera: object = option(
+        None, "a voxray.Camera (default Camera.orbit(volume))", check=_camera, cli=False
+    )
     size: tuple = option(
-        (512, 512), "image size in pixels, (width, height)", metavar="WxH", group="output"
+        (512, 512),
+        "image size in pixels, (width, height)",
+        check=lambda name, x: _size(x),
+        metavar="WxH",
+        group="output",
     )
     step: float | None = option(
         None,
         "sample distance in mm (default half the smallest spacing)",
+        check=_optional(_mm),
         metavar="MM",
         group="quality",
     )
@@ -114,15 +208,25 @@ class RenderSettings:
         "interpolate then classify (post) or classify the voxels then interpolate (pre)",
         choices=CLASSIFICATIONS,
     )
+    density_scale: float = option(
+        1.0,
+        "multiplies every extinction the transfer function gives (a denser or thinner medium)",
+        check=_positive,
+        metavar="S",
+    )
     optical_model: str = option(
         "emission-absorption", "the optical model of the DVR integral", choices=OPTICAL_MODELS
     )
     opacity_unit_distance: float | None = option(
-        None, "the length in mm a TF opacity refers to (default the smallest spacing)", metavar="MM"
+        None,
+        "the length in mm a TF opacity refers to (default the smallest spacing)",
+        check=_optional(_mm),
+        metavar="MM",
     )
     early_termination: float = option(
         0.99,
         "front to back stops once the accumulated opacity reaches this, in (0, 1]",
+        check=_fraction,
         metavar="A",
         group="quality",
     )
@@ -132,26 +236,44 @@ class RenderSettings:
     jitter: bool = option(
         True,
         "offset each pixel's first sample by a hashed fraction of a step (no wood-grain artefacts)",
+        check=_flag,
         group="quality",
     )
     seed: int = option(
-        0, "the jitter's seed: the same seed gives the same image", metavar="N", group="quality"
+        0,
+        "the jitter's seed: the same seed gives the same image",
+        check=_seed,
+        metavar="N",
+        group="quality",
     )
     background: tuple = option(
-        (0.0, 0.0, 0.0), "background colour: a name, #rrggbb or r,g,b in [0, 1]", metavar="COLOR"
+        (0.0, 0.0, 0.0),
+        "background colour: a name, #rrggbb or r,g,b in [0, 1]",
+        check=_triple,
+        metavar="COLOR",
     )
     window: float | None = option(
-        None, "window width of the projections' grey map (default the value range)", metavar="W"
+        None,
+        "window width of the projections' grey map (default the value range)",
+        check=_optional(_positive),
+        metavar="W",
     )
     level: float | None = option(
-        None, "window centre of the projections' grey map (default mid-range)", metavar="L"
+        None,
+        "window centre of the projections' grey map (default mid-range)",
+        check=_optional(_finite),
+        metavar="L",
     )
     empty_space_skipping: bool = option(
-        True, "skip macrocells that cannot contribute (never changes the image)", group="quality"
+        True,
+        "skip macrocells that cannot contribute (never changes the image)",
+        check=_flag,
+        group="quality",
     )
     iso: object = option(
         None,
         "iso-value(s) for mode iso (repeat the flag for several surfaces)",
+        check=_optional(lambda name, x: _iso_values(x)),
         metavar="V",
         group="mode",
     )
@@ -164,106 +286,54 @@ class RenderSettings:
     )
     gradient: str = option("central", "the gradient scheme of the normals", choices=GRADIENTS)
     shading: str | None = option(
-        None, "local shading (default lambert for iso, none otherwise)", choices=SHADINGS
+        None,
+        "local shading (default lambert for iso, none otherwise)",
+        check=_optional(lambda name, x: _choice(name, x, SHADINGS)),
+        choices=SHADINGS,
     )
     light: object = option(
         None,
         "'headlight', ('camera', (x, y, z)) or ('world', (x, y, z)): toward the light",
+        check=_light,
         cli=False,
     )
     material: object = option(
-        None, "overrides of the shading's ambient, diffuse, specular, shininess", cli=False
+        None,
+        "overrides of the shading's ambient, diffuse, specular, shininess",
+        check=_material,
+        cli=False,
     )
     gradient_threshold: float | None = option(
-        None, "DVR shading fades out below this gradient magnitude (value per mm)", metavar="G"
+        None,
+        "DVR shading fades out below this gradient magnitude (value per mm)",
+        check=_optional(_positive),
+        metavar="G",
     )
     gradient_cache: bool = option(
         False,
         "precompute the gradient once (6 bytes per voxel) instead of at every sample",
+        check=_flag,
         group="quality",
     )
     clip_planes: tuple = option(
-        (), "[(point, normal), ...] in world mm: the side the normal points to is kept", cli=False
+        (),
+        "[(point, normal), ...] in world mm: the side the normal points to is kept",
+        check=lambda name, x: _clip_planes(x),
+        cli=False,
     )
     crop: tuple | None = option(
         None,
         "(xmin, xmax, ymin, ymax, zmin, zmax) in world mm: only its inside is drawn",
+        check=_crop,
         cli=False,
     )
 
     def __post_init__(self):
-        set_ = lambda k, v: object.__setattr__(self, k, v)  # noqa: E731 (frozen: normalise once)
-        _choice("mode", self.mode, MODES)
-        _choice("interpolation", self.interpolation, INTERPOLATIONS)
-        _choice("classification", self.classification, CLASSIFICATIONS)
-        _choice("optical_model", self.optical_model, OPTICAL_MODELS)
-        _choice("compositing", self.compositing, COMPOSITINGS)
-        _choice("gradient", self.gradient, GRADIENTS)
-        if self.shading is not None:
-            _choice("shading", self.shading, SHADINGS)
-        set_("size", _size(self.size))
-        set_("step", _number("step", self.step, positive=True, unit=" of mm"))
-        set_(
-            "opacity_unit_distance",
-            _number(
-                "opacity_unit_distance", self.opacity_unit_distance, positive=True, unit=" of mm"
-            ),
-        )
-        e = _number("early_termination", self.early_termination, allow_none=False)
-        if not 0 < e <= 1:
-            raise ValueError(
-                f"early_termination must lie in (0, 1], got {self.early_termination!r}"
-            )
-        set_("early_termination", e)
-        if not isinstance(self.jitter, (bool, np.bool_)):
-            raise ValueError(f"jitter must be True or False, got {self.jitter!r}")
-        set_("jitter", bool(self.jitter))
-        if not isinstance(self.empty_space_skipping, (bool, np.bool_)):
-            raise ValueError(
-                f"empty_space_skipping must be True or False, got {self.empty_space_skipping!r}"
-            )
-        set_("empty_space_skipping", bool(self.empty_space_skipping))
-        if not isinstance(self.gradient_cache, (bool, np.bool_)):
-            raise ValueError(f"gradient_cache must be True or False, got {self.gradient_cache!r}")
-        set_("gradient_cache", bool(self.gradient_cache))
-        if (
-            isinstance(self.seed, (bool, np.bool_))
-            or not isinstance(self.seed, (int, np.integer))
-            or not 0 <= self.seed < 2**64
-        ):
-            raise ValueError(f"seed must be an integer in [0, 2**64), got {self.seed!r}")
-        set_("seed", int(self.seed))
-        set_("background", _triple("background", self.background))
-        set_("window", _number("window", self.window, positive=True))
-        set_("level", _number("level", self.level))
-        set_(
-            "gradient_threshold",
-            _number("gradient_threshold", self.gradient_threshold, positive=True),
-        )
-        if self.camera is not None and not isinstance(self.camera, Camera):
-            raise TypeError(f"camera must be a voxray.Camera, got {type(self.camera).__name__}")
-        if self.iso is not None:
-            set_("iso", _iso_values(self.iso))
-        if self.material is not None:
-            material(self.shading or "lambert", self.material)  # (checks the keys and values)
-            set_("material", dict(self.material))
-        set_("clip_planes", _clip_planes(self.clip_planes))
-        if self.crop is not None:
-            try:
-                box = tuple(float(x) for x in self.crop)
-            except (TypeError, ValueError):
-                box = ()
-            if (
-                len(box) != 6
-                or not all(math.isfinite(x) for x in box)
-                or box[0] > box[1]
-                or box[2] > box[3]
-                or box[4] > box[5]
-            ):
-                raise ValueError(
-                    f"crop is (xmin, xmax, ymin, ymax, zmin, zmax) with min ≤ max, got {self.crop!r}"
-                )
-            set_("crop", box)
+        # each field's own check, which also normalises it (frozen: set once, here)
+        for f in dataclasses.fields(self):
+            check = f.metadata["check"]
+            if check is not None:
+                object.__setattr__(self, f.name, check(f.name, getattr(self, f.name)))
 
     # ---- changing and saving ------------------------------------------------------------
 
@@ -367,31 +437,20 @@ class RenderSettings:
             if self.iso is None:
                 raise ValueError("mode='iso' needs iso=VALUE (or a list of values)")
             surfaces = _surfaces(self.iso, self.iso_colors)
-        shading = self.resolved_shading()
+        shared = {n: getattr(self, n) for n in self.names() if n in _ENGINE_KEYS}
         return {
+            **shared,
             "width": w,
             "height": h,
-            "mode": self.mode,
-            "interpolation": self.interpolation,
-            "step": self.step,
-            "jitter": self.jitter,
-            "seed": self.seed,
-            "background": list(self.background),
-            "optical_model": self.optical_model,
-            "compositing": self.compositing,
-            "early_termination": self.early_termination,
-            "classification": self.classification,
             "window_level": _window_level(volume, self.window, self.level),
-            "empty_space_skipping": self.empty_space_skipping,
             "surfaces": surfaces,
-            "shading": engine_shading(shading, self.light, self.material),
-            "gradient": self.gradient,
-            "gradient_threshold": self.gradient_threshold,
-            "gradient_cache": self.gradient_cache,
-            "clip_planes": [[list(p), list(n)] for p, n in self.clip_planes],
-            "crop": None if self.crop is None else list(self.crop),
+            "shading": engine_shading(self.resolved_shading(), self.light, self.material),
             "count_samples": bool(count_samples),
         }
+
+
+# the options the engine reads as they are (the others it gets in its own form: see `engine`)
+_ENGINE_KEYS = set(_core.SETTINGS) - {"shading"}
 
 
 def _size(size):

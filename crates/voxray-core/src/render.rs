@@ -47,6 +47,11 @@ pub fn render_prepared<T: Voxel>(
     prepared: &Prepared,
 ) -> Result<Image> {
     let step = st.validate(volume.geometry(), classifier)?;
+    let scaled = match classifier {
+        Some(c) if st.density_scale != 1.0 => Some(c.scaled(st.density_scale)?),
+        _ => None,
+    };
+    let classifier = scaled.as_ref().or(classifier);
     // (the volume's fingerprint checked once for the whole frame)
     let prepared = prepared.of(volume);
     let frame = frame::Frame::new(volume, camera, classifier, st, step, &prepared)?;

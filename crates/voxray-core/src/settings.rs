@@ -459,6 +459,11 @@ settings! {
             if *e > 0.0 && *e <= 1.0 { Ok(()) } else { Err(format!("must lie in (0, 1], got {e}")) }
         };
         classification "classification": Classification = Classification::Post;
+        /// Multiplies every extinction the transfer functions give (a denser or thinner
+        /// medium with the same colours): the same as dividing `opacity_unit_distance` by it.
+        density_scale "density_scale": f64 = 1.0, check |d| {
+            if d.is_finite() && *d > 0.0 { Ok(()) } else { Err(format!("must be a positive number, got {d}")) }
+        };
         /// Projections: `(window, level)` of the grey map; `None` spans the value range.
         window_level "window_level": Option<(f64, f64)> = None, check |wl| match wl {
             Some((w, l)) if !(*w > 0.0 && w.is_finite() && l.is_finite() && (w / 2.0).is_finite()) => {
@@ -641,6 +646,7 @@ mod tests {
             ("compositing", s("back-to-front")),
             ("early_termination", f(0.5)),
             ("classification", s("pre")),
+            ("density_scale", f(2.5)),
             ("window_level", list(vec![f(100.0), f(20.0)])),
             ("empty_space_skipping", Value::Bool(false)),
             (
@@ -661,7 +667,10 @@ mod tests {
             ("gradient", s("sobel")),
             ("gradient_threshold", f(2.0)),
             ("gradient_cache", Value::Bool(true)),
-            ("clip_planes", list(vec![list(vec![list(vec![f(1.0); 3]), list(vec![f(0.0), f(1.0), f(0.0)])])])),
+            (
+                "clip_planes",
+                list(vec![list(vec![list(vec![f(1.0); 3]), list(vec![f(0.0), f(1.0), f(0.0)])])]),
+            ),
             ("crop", list(vec![f(-1.0), f(1.0), f(-2.0), f(2.0), f(-3.0), f(3.0)])),
             ("geometry", Value::None),
             ("count_samples", Value::Bool(true)),
@@ -674,12 +683,16 @@ mod tests {
         assert_eq!(st.background, [0.1, 0.2, 0.0]);
         assert_eq!((st.optical, st.compositing), (OpticalModel::Absorption, Compositing::BackToFront));
         assert_eq!((st.early_termination, st.classification), (0.5, Classification::Pre));
+        assert_eq!(st.density_scale, 2.5);
         assert_eq!((st.window_level, st.empty_space_skipping), (Some((100.0, 20.0)), false));
         assert_eq!(st.surfaces, vec![IsoSurface { value: 3.0, color: [1.0, 0.5, 0.0], alpha: 1.0 }]);
         // (absent entries: the model's own material)
         let phong = Shading::phong();
         assert_eq!(st.shading, Shading { ambient: 0.3, light: Light::World([0.0, 0.0, 1.0]), ..phong });
-        assert_eq!((st.gradient, st.gradient_threshold, st.gradient_cache), (GradientScheme::Sobel, Some(2.0), true));
+        assert_eq!(
+            (st.gradient, st.gradient_threshold, st.gradient_cache),
+            (GradientScheme::Sobel, Some(2.0), true)
+        );
         assert_eq!(st.clip_planes, vec![([1.0; 3], [0.0, 1.0, 0.0])]);
         assert_eq!(st.crop, Some([-1.0, 1.0, -2.0, 2.0, -3.0, 3.0]));
         assert!(st.count_samples && st.geometry.is_none());
@@ -688,15 +701,20 @@ mod tests {
     #[test]
     fn a_wrong_value_or_key_is_an_error_naming_it() {
         let err = |k: &str, v: Value| RenderSettings::default().set(k, &v).unwrap_err().to_string();
-        assert!(err("colour", f(1.0)).starts_with("unknown render setting \"colour\"; the settings are width, height"));
+        assert!(err("colour", f(1.0))
+            .starts_with("unknown render setting \"colour\"; the settings are width, height"));
         assert_eq!(err("step", s("fine")), "step must be a number, got \"fine\"");
         assert_eq!(err("step", f(-1.0)), "step must be a positive number of mm, got -1");
         assert_eq!(err("early_termination", f(2.0)), "early_termination must lie in (0, 1], got 2");
-        assert_eq!(err("seed", Value::Int(-1)), format!("seed must be an integer in [0, {}], got -1", u64::MAX));
+        assert_eq!(
+            err("seed", Value::Int(-1)),
+            format!("seed must be an integer in [0, {}], got -1", u64::MAX)
+        );
         assert_eq!(err("jitter", Value::Int(1)), "jitter must be True or False, got 1");
         assert!(err("mode", s("volume")).contains("unknown mode \"volume\"; choose one of dvr, mip"));
         assert!(err("background", list(vec![f(0.0); 2])).starts_with("background must be 3 values"));
-        assert!(err("background", list(vec![f(f64::NAN), f(0.0), f(0.0)])).starts_with("background must be finite"));
+        assert!(err("background", list(vec![f(f64::NAN), f(0.0), f(0.0)]))
+            .starts_with("background must be finite"));
         assert!(err("window_level", list(vec![f(0.0), f(1.0)])).starts_with("window_level needs a positive"));
         assert!(err("crop", list(vec![f(1.0), f(0.0), f(0.0), f(1.0), f(0.0), f(1.0)])).contains("min ≤ max"));
         let plane = list(vec![list(vec![f(0.0); 3]), list(vec![f(0.0); 3])]);

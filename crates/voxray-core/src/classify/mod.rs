@@ -89,6 +89,14 @@ impl Classifier {
         &self.tfs
     }
 
+    /// The same transfer functions with every extinction multiplied by `density` (their
+    /// opacities referred to a unit distance `density` times shorter).
+    pub fn scaled(&self, density: f64) -> Result<Self> {
+        let unit = f64::from(self.unit_distance) / density;
+        Self::check_unit(unit)?;
+        Ok(Classifier { unit_distance: unit as f32, ..self.clone() })
+    }
+
     pub fn unit_distance(&self) -> f32 {
         self.unit_distance
     }

@@ -67,6 +67,22 @@ fn constant_slab_matches_closed_form_for_any_step() {
 }
 
 #[test]
+fn density_scale_multiplies_the_extinction() {
+    // a slab of length L: A = 1 − e^(−s·κ·L) = 1 − (1 − α)^(s·L)
+    let (c, alpha, l) = ([0.9f32, 0.5, 0.2], 0.05f32, 8.0f32);
+    let v = constant([9, 9, 9], [1.0; 3], 1.0);
+    let cls = Classifier::new(vec![flat_tf(c, alpha)], 1.0).unwrap();
+    let cam = axis_camera(v.geometry(), 2);
+    for density in [0.25, 1.0, 3.0] {
+        let st = RenderSettings { density_scale: density, early_termination: 1.0, ..settings(0.37) };
+        let p = render(&v, &cam, Some(&cls), &st, None).unwrap().pixel(1, 1);
+        let want = 1.0 - (1.0 - alpha).powf(density as f32 * l);
+        assert!((p[3] - want).abs() < 1e-3, "density {density}: alpha {} vs {want}", p[3]);
+        assert!((p[0] - c[0] * want).abs() < 1e-3, "density {density}: {p:?}");
+    }
+}
+
+#[test]
 fn constant_slab_with_anisotropic_spacing_along_every_axis() {
     let alpha = 0.1f32;
     let v = constant([6, 7, 5], [1.0, 1.0, 3.0], 0.0);

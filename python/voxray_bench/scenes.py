@@ -25,10 +25,10 @@ CASES = {
 
 
 def ankle_candidates() -> list[Path]:
-    """Where the ankle CT is looked for: ``$VOXRAY_DATA``, then ``../shared/data`` beside the
+    """Where the ankle CT is looked for: ``$VOXRAY_SHARED_DATA``, then ``../shared/data`` beside the
     working directory and beside the checkout."""
     roots = [
-        os.environ.get("VOXRAY_DATA"),
+        os.environ.get("VOXRAY_SHARED_DATA"),
         Path.cwd().parent / "shared" / "data",
         _CHECKOUT.parent / "shared" / "data",
     ]
@@ -74,6 +74,6 @@ def scenes(which: str = "all", data: str | None = None, phantom_size: int = 256)
         elif which == "ankle":
             looked = [str(data)] if data else [str(p) for p in ankle_candidates()]
             raise FileNotFoundError(
-                f"the ankle CT is not at {', '.join(looked)}; pass --data PATH or set VOXRAY_DATA"
+                f"the ankle CT is not at {', '.join(looked)}; pass --data PATH or set VOXRAY_SHARED_DATA"
             )
     return out

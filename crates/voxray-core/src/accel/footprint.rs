@@ -2,9 +2,9 @@
 //!
 //! With skipping, a DVR ray takes samples only inside the runs of macrocells that are not
 //! empty for the transfer function; a ray that crosses none of them adds nothing and returns
-//! the background. About half the rays of the bench's views are such rays (45 % of the
-//! phantom's 512², 57 % of the ankle's): they hit the volume's box but only its air, and each
-//! still paid for its camera ray, its clipping, its jitter and a leaping walk out of the box.
+//! the background. About half the rays of a typical view are such rays: they hit the
+//! volume's box but only its air, and each would still pay for its camera ray, its clipping,
+//! its jitter and a leaping walk out of the box.
 //! So once per frame the visible cells are projected onto the image, and the pixels outside
 //! every projection are given the background without a ray. Iso-surfaces use it the same
 //! way, with the cells whose value range holds an iso-value (the only ones a surface can

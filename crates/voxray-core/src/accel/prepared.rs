@@ -78,10 +78,10 @@ impl Kept {
 /// or pre-classification), one "nothing to see" flag per macrocell and the leap distances
 /// made from them.
 ///
-/// An orbit or a zoom renders frame after frame with the same transfer function; making
-/// these anew each time cost 1-3 ms of a 70 ms frame on the 2-core VM (4096 evaluations of
-/// the transfer functions, a range test per macrocell, and the one-sided distances that the
-/// first rays of an octant wait for). So the last few are kept ([`KEPT`]), and one is made
+/// An orbit or a zoom renders frame after frame with the same transfer function, and making
+/// these (4096 evaluations of the transfer functions, a range test per macrocell, and the
+/// one-sided distances that the first rays of an octant wait for) is a noticeable part of a
+/// frame. So the last few are kept ([`KEPT`]), and one is made
 /// only when the transfer function, the step or the filter is new: dragging a
 /// transfer-function point still reclassifies every frame, in milliseconds, but a progressive
 /// render's levels (each its own step) no longer make theirs anew every frame.
@@ -102,10 +102,8 @@ impl Classified {
 }
 
 /// How many DVR classifications a volume keeps, the least recently used dropped first:
-/// enough for `render_progressive`'s three levels and one more. (With one kept, each level
-/// of an interactive viewer's coarse-to-fine frames made its own anew: 3–4 ms of the 10 ms
-/// quarter-size level of the phantom at 1.15 GHz.) Each holds a 144 KiB table and a few bytes
-/// per macrocell.
+/// enough for `render_progressive`'s three levels (each its own step) and one more. Each
+/// holds a 144 KiB table and a few bytes per macrocell.
 pub const KEPT: usize = 4;
 
 /// Per-volume acceleration structures, built lazily and shared by every render of it.

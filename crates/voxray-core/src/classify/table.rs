@@ -36,7 +36,7 @@ pub struct OpticalTable {
 const SEEN: usize = 4;
 
 /// `f` at [`TABLE_SIZE`] values evenly over `[lo, hi]` (one value where `hi ≤ lo`), in
-/// parallel (4096 evaluations of every transfer function took 0.7 ms of a frame), and the
+/// parallel (a frame waits for them), and the
 /// reciprocal of their spacing; `None` for a 2D transfer function, which needs the gradient
 /// magnitude too, or a range that is not finite.
 fn tabulate(
@@ -350,7 +350,7 @@ mod tests {
 /// [`OpticalTable`] at `TABLE_SIZE` values over `[lo, hi]`: what pre-classification asks of
 /// every tap of every sample's stencil (eight for trilinear), which evaluated the transfer
 /// functions' control points, and for several of them a logarithm and an exponential, at
-/// each (8.5× the time of a post-classified frame). Linear between entries: within about
+/// each. Linear between entries: within about
 /// 3·10⁻⁴ in opacity of the exact curve for the CT presets, as the post-classification table.
 #[derive(Debug, Clone)]
 pub struct PreTable {

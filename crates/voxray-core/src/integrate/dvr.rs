@@ -479,7 +479,7 @@ fn dvr<T: Voxel, const COUNT: bool, const PATH: u8>(
             });
             // Tabulated, each range is sampled and looked up a batch at a time from its far
             // end (the batch's lanes then composited last first), as front to back does: the
-            // same values, bit for bit, as one sample at a time (which took 7x the time)
+            // same values, bit for bit, as one sample at a time
             let batched = tabulated.is_some();
             for &(ka, kb) in ranges.iter().rev() {
                 let mut k1 = kb;

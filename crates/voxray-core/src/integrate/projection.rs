@@ -40,7 +40,7 @@ pub fn integrate_projection<T: Voxel, const COUNT: bool>(
     bound: f32,
 ) -> (Option<f32>, u64) {
     // (one instance per kind, so that every test of the kind, and of whether a value beats
-    // the running extreme, is decided at compile time: 1.3 % fewer instructions a MIP frame)
+    // the running extreme, is decided at compile time)
     match kind {
         ProjectionKind::Max => project::<T, COUNT, 0>(s, ray, jitter, step, grid, guess),
         ProjectionKind::Min => project::<T, COUNT, 1>(s, ray, jitter, step, grid, guess),

@@ -55,8 +55,7 @@ impl Segments {
         // a segment that neither end of the span cuts is one step long, exactly: `b − a`
         // rounds away from the step by an ulp or so for most steps (all but a few like 1 and
         // ½ at the times of a ray), and only a segment of exactly one step is looked up in
-        // the table of full steps; the others take a logarithm and an exponential (a 0.45 mm
-        // step took twice the time per sample of a 0.5 mm one)
+        // the table of full steps; the others take a logarithm and an exponential
         let len = if a0 >= self.t0 && b0 <= self.t1 { self.step } else { b - a };
         (0.5 * (a + b), len)
     }
@@ -156,8 +155,8 @@ impl Segments {
 
     /// The segments whose indices are the two halves' lanes, and their positions. Four lanes
     /// per SSE instruction (the same operations as `get_f`: `max` and `min` there are the
-    /// comparisons it makes, and no fused multiply-adds); the compiler's code for the
-    /// lane-by-lane loop took about 135 instructions a batch.
+    /// comparisons it makes, and no fused multiply-adds), rather than the lane-by-lane loop
+    /// the compiler makes of it.
     ///
     /// # Safety
     /// None beyond SSE2, which is part of the x86-64 baseline.

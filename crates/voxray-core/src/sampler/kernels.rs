@@ -1,7 +1,7 @@
 //! One-dimensional reconstruction kernels; 3D filters are their tensor products.
 
 /// `floor` without a libm call: the x86-64 baseline has no SSE4.1 `roundss`, and `f32::floor`
-/// compiles to a function call there, which cost a fifth of the ray loop. Exact for |t| < 2³¹.
+/// compiles to a function call there, in the ray loop's innermost path. Exact for |t| < 2³¹.
 #[inline(always)]
 pub fn fast_floor(t: f32) -> f32 {
     let i = t as i32 as f32;

@@ -4,13 +4,9 @@
 //! CPU, so it is measured once per process ([`chosen`]).
 //!
 //! Why not always gather: `vpgatherdd` is microcoded on AMD's Zen 1–3, and Intel's microcode
-//! against Gather Data Sampling (2023) slowed it on Skylake to Ice Lake by up to 3×. On the
-//! Zen 2 VM the benches ran on, eight L1-resident 32-bit reads took 9.3 ns by one gather and
-//! 3.7 ns by loads (7.0 against 12.2 ns in L2, the same from DRAM). Frames with loads, A/B
-//! medians of 7 interleaved rounds (the same binary against itself: 1.02): phantom DVR 0.91×,
-//! shaded 0.96×, MIP 0.96×; ankle DVR 0.96×, shaded 0.94×, MIP 1.03× (its quartiles
-//! 0.96–1.10); phantom DVR shaded with Sobel gradients (27 batches per eight lanes) 0.80×.
-//! Where gathers are fast (Zen 4, unpatched Intel) the measurement keeps them.
+//! against Gather Data Sampling (2023) slows it on Skylake to Ice Lake; where gathers are fast
+//! (Zen 4, unpatched Intel) the measurement keeps them (docs/performance-notes.md has the
+//! figures).
 
 #![cfg(target_arch = "x86_64")]
 

@@ -8,7 +8,7 @@
 //! thread; no classification, compositing or skipping.
 //!
 //! Beside it, the clock this core runs at now ([`core_clock_ghz`]): on a virtual machine it
-//! can wander by 2× within minutes (the Zen 2 VM's went between 1.2 and 2.5 GHz), so a bench
+//! can wander by 2× within minutes, so a bench
 //! prints it beside its times to say which of them may be compared.
 
 use std::hint::black_box;

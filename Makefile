@@ -20,7 +20,7 @@ build: $(STAMP)
 	$(VENV)/bin/maturin develop --release --quiet --features bench
 
 demo: build
-	$(VENV)/bin/voxray demo --out demo-out
+	$(VENV)/bin/voxray demo --out demo-out --force
 
 lint: $(STAMP)
 	cargo fmt --all -- --check
@@ -45,7 +45,7 @@ bench-deps: $(STAMP)
 
 bench: build bench-deps
 	cargo bench -p voxray-core
-	$(VENV)/bin/voxray bench --against vtk --mesh --json bench-results.json --images bench-figures
+	$(VENV)/bin/voxray bench --against vtk --mesh --json bench-results.json --images bench-figures --force
 
 fmt: $(STAMP)
 	cargo fmt --all

@@ -14,6 +14,7 @@ from . import datasets
 from .camera import Camera
 from .errors import VoxrayError
 from .io import detect_format, human_bytes, load
+from .paths import output_path
 from .settings import INTERPOLATIONS, RenderSettings
 
 _COLORS = {"black": (0, 0, 0), "white": (1, 1, 1), "grey": (0.5, 0.5, 0.5), "gray": (0.5, 0.5, 0.5)}
@@ -190,6 +191,23 @@ def _render_settings(args, vol) -> RenderSettings:
     return base.replace(**given)
 
 
+def _output(args, path):
+    """`path` checked by the one rule, in the CLI's spelling (--force, --parents)."""
+    return output_path(
+        path,
+        overwrite=args.force,
+        parents=args.parents,
+        overwrite_hint="--force",
+        parents_hint="--parents",
+    )
+
+
+def _add_output_args(p, what="-o/--out"):
+    g = p.add_argument_group("output")
+    g.add_argument("--force", action="store_true", help=f"replace {what} if it exists")
+    g.add_argument("--parents", action="store_true", help=f"create {what}'s missing folders")
+
+
 def _render(args) -> int:
     from .image import save_image
     from .render import render, set_num_threads
@@ -200,6 +218,7 @@ def _render(args) -> int:
     src = Path(args.input)
     if src.exists() and out.resolve() == src.resolve():
         raise VoxrayError(f"{out}: refusing to overwrite the input")
+    _output(args, out)
     if args.threads is not None:
         set_num_threads(args.threads)
     vol, _ = _open(args)
@@ -222,11 +241,11 @@ def _render(args) -> int:
             shading=settings.shading or "lambert",
             background=settings.background,
         )
-        save_image(img, out)
+        save_image(img, out, overwrite=True)
         print(f"wrote {out} ({size[0]}×{size[1]}, {mode}: {mesh})")
         return 0
     img = render(vol, settings=settings)
-    save_image(img, out)
+    save_image(img, out, overwrite=True)
     note = ""
     from .transfer import auto, default_name
 
@@ -251,6 +270,7 @@ def _slice(args) -> int:
     out = Path(args.out)
     if out.suffix.lower() != ".png":
         raise VoxrayError(f"{out}: --out must name a .png file")
+    _output(args, out)
     vol, _ = _open(args)
     if args.layout == "mpr":
         from .mpr import mpr_image
@@ -300,9 +320,10 @@ def _mesh(args) -> int:
     src = Path(args.input)
     if src.exists() and out.resolve() == src.resolve():
         raise VoxrayError(f"{out}: refusing to overwrite the input")
+    _output(args, out)
     vol, _ = _open(args)
     m = marching_cubes(vol, args.iso, largest=args.largest)
-    m.save(out)
+    m.save(out, overwrite=True)
     print(
         f"wrote {out}: {len(m.vertices)} vertices, {len(m.faces)} triangles, "
         f"area {m.area():.1f} mm², volume {m.volume():.1f} mm³"
@@ -326,7 +347,12 @@ def _demo(args) -> int:
     hints = {
         k: getattr(args, k) for k in ("dims", "dtype", "endian", "offset", "spacing", "series")
     }
-    run_demo(args.out, data=args.data, size=args.size, **hints)
+    out = Path(args.out)
+    if out.is_dir() and (out / "index.html").exists() and not args.force:
+        raise VoxrayError(f"{out}: already holds a demo; pass --force to replace it")
+    if not out.parent.exists() and not args.parents:
+        _output(args, out)  # (says which folder is missing, and the flag)
+    run_demo(out, data=args.data, size=args.size, overwrite=True, parents=args.parents, hints=hints)
     return 0
 
 
@@ -339,6 +365,11 @@ def _bench(args) -> int:
             "installed package): run it there, after `make build`"
         ) from None
     against = [a for a in (args.against or "").split(",") if a]
+    if args.json:
+        _output(args, args.json)
+    if args.images and Path(args.images).is_dir() and any(Path(args.images).iterdir()):
+        if not args.force:
+            raise VoxrayError(f"{args.images}: is not empty; pass --force to replace its figures")
     if set(against) - {"vtk"}:
         raise ValueError(f"--against takes 'vtk', got {args.against!r}")
     try:
@@ -375,7 +406,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("render", help="render a volume to a PNG")
     _add_volume_args(p)
     _add_render_args(p)
-    p.add_argument("-o", "--out", required=True, metavar="FILE.png")
+    p.add_argument("-o", "--out", required=True, metavar="FILE.png", help="the PNG to write")
+    _add_output_args(p)
     p.set_defaults(func=_render)
     p = sub.add_parser("slice", help="cut a slice (or an MPR layout) to a PNG")
     _add_volume_args(p)
@@ -396,13 +428,21 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--colormap", choices=("grey", "hot", "bone", "viridis"), default="grey")
     p.add_argument("--layout", choices=("single", "mpr"), default="single")
     p.add_argument("--tile", type=int, default=256, help="pixels per MPR tile")
-    p.add_argument("-o", "--out", required=True, metavar="FILE.png")
+    p.add_argument("-o", "--out", required=True, metavar="FILE.png", help="the PNG to write")
+    _add_output_args(p)
     p.set_defaults(func=_slice)
     p = sub.add_parser("mesh", help="marching cubes to an STL, PLY or OBJ mesh")
     _add_volume_args(p)
     p.add_argument("--iso", type=float, required=True, metavar="V")
     p.add_argument("--largest", action="store_true", help="keep only the largest connected piece")
-    p.add_argument("-o", "--out", required=True, metavar="FILE.stl")
+    p.add_argument(
+        "-o",
+        "--out",
+        required=True,
+        metavar="FILE.stl",
+        help="the mesh to write: .stl, .ply or .obj",
+    )
+    _add_output_args(p)
     p.set_defaults(func=_mesh)
     p = sub.add_parser("bench", help="time the standard scenes (optionally against VTK)")
     p.add_argument("--scene", choices=("all", "phantom", "ankle"), default="all")
@@ -429,6 +469,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="write each case's images side by side (voxray, VTK, the 4×-finer reference) "
         "and a chart of the times, as PNGs",
     )
+    _add_output_args(p, "--json and --images")
     p.set_defaults(func=_bench)
     p = sub.add_parser("presets", help="list the transfer function presets")
     p.set_defaults(func=_presets)
@@ -437,8 +478,17 @@ def build_parser() -> argparse.ArgumentParser:
         "--data", metavar="PATH", help="a dataset to use instead of the built-in phantom"
     )
     _add_volume_args(p, positional=False)
-    p.add_argument("-o", "--out", default="demo-out", metavar="DIR")
-    p.add_argument("--size", type=_size, default=(512, 512), metavar="WxH")
+    p.add_argument(
+        "-o",
+        "--out",
+        default="demo-out",
+        metavar="DIR",
+        help="the folder to write (default demo-out)",
+    )
+    p.add_argument(
+        "--size", type=_size, default=(512, 512), metavar="WxH", help="image size (default 512x512)"
+    )
+    _add_output_args(p, "the folder's files")
     p.set_defaults(func=_demo)
     return ap
 
@@ -452,7 +502,7 @@ def main(argv=None) -> int:
                 f"voxray: warning: {m}", file=sys.stderr
             )
             return args.func(args)
-    except (VoxrayError, ValueError, FileExistsError, KeyError, TypeError) as e:
+    except (VoxrayError, ValueError, FileExistsError, FileNotFoundError, KeyError, TypeError) as e:
         msg = e.args[0] if isinstance(e, KeyError) and e.args else e
         print(f"voxray: error: {msg}", file=sys.stderr)
         return 2

@@ -11,6 +11,7 @@ from . import datasets
 from .camera import Camera
 from .image import save_image
 from .io import load
+from .paths import output_path
 from .render import render
 
 ATTRIBUTION = {
@@ -25,11 +26,22 @@ def _volume(data, hints):
     return vol, str(data)
 
 
-def run_demo(out, data=None, size=(512, 512), **hints) -> list[Path]:
+def run_demo(
+    out, data=None, size=(512, 512), *, overwrite=False, parents=False, hints=None
+) -> list[Path]:
     """Renders the course exercise into the folder `out` with an ``index.html`` showing it:
-    on the built-in phantom, or on `data` (a path, loaded with the loader `hints`)."""
+    on the built-in phantom, or on `data` (a path, loaded with the loader `hints`). Files
+    already there are replaced only with `overwrite`; a missing parent folder is made only
+    with `parents`."""
     out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
+    hints = hints or {}
+    page = (
+        output_path(out / "index.html", overwrite=overwrite, parents=True) if out.is_dir() else None
+    )
+    if page is None:
+        output_path(out, parents=parents)
+        out.mkdir()
+        page = out / "index.html"
     vol, label = _volume(data, hints)
     print(vol)
     for k, v in vol.info().items():
@@ -42,12 +54,11 @@ def run_demo(out, data=None, size=(512, 512), **hints) -> list[Path]:
         t0 = time.perf_counter()
         img = render(vol, **kw)
         dt = time.perf_counter() - t0
-        save_image(img, out / name)
+        save_image(img, out / name, overwrite=overwrite)
         written.append(out / name)
         params = {k: (v if not isinstance(v, Camera) else v.to_dict()) for k, v in kw.items()}
         rows.append((name, title, params, dt))
         print(f"wrote {out / name} in {dt * 1000:.0f} ms")
-    page = out / "index.html"
     page.write_text(_page(label, vol, rows))
     print(f"wrote {page}")
     return written + [page]

@@ -6,6 +6,8 @@ from pathlib import Path
 
 import numpy as np
 
+from .paths import output_path
+
 
 def linear_to_srgb(x: np.ndarray) -> np.ndarray:
     """The sRGB transfer curve (IEC 61966-2-1) on values in [0, 1]."""
@@ -32,16 +34,17 @@ def to_srgb8(image: np.ndarray, alpha: bool = False) -> np.ndarray:
     return out
 
 
-def save_image(array, path, alpha: bool = False) -> Path:
+def save_image(
+    array, path, alpha: bool = False, *, overwrite: bool = False, parents: bool = False
+) -> Path:
     """Writes an image from :func:`voxray.render` as an 8-bit sRGB PNG.
 
     By default the PNG holds RGB as rendered (the background is already composited); with
     ``alpha=True`` it keeps the opacity as a straight alpha channel (render on a black
-    background for that)."""
+    background for that). An existing file is replaced only with ``overwrite=True``, and a
+    missing folder made only with ``parents=True``."""
     from PIL import Image
 
-    p = Path(path)
-    if p.parent and not p.parent.exists():
-        p.parent.mkdir(parents=True, exist_ok=True)
+    p = output_path(path, overwrite=overwrite, parents=parents)
     Image.fromarray(to_srgb8(array, alpha=alpha)).save(str(p), format="PNG")
     return p

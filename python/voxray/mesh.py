@@ -15,6 +15,7 @@ import numpy as np
 
 from . import _core
 from .camera import Camera
+from .paths import output_path
 from .shading import engine_shading
 from .volume import Volume
 
@@ -107,20 +108,20 @@ class Mesh:
             float(point_size),
         )
 
-    def save(self, path, overwrite: bool = True) -> Path:
-        """Writes ``.stl`` (binary), ``.ply`` (binary, with normals) or ``.obj``."""
-        p = Path(path)
-        if p.exists() and not overwrite:
-            raise FileExistsError(f"{p}: already exists")
-        ext = p.suffix.lower()
+    def save(self, path, overwrite: bool = False, parents: bool = False) -> Path:
+        """Writes ``.stl`` (binary), ``.ply`` (binary, with normals) or ``.obj``; an existing
+        file is replaced only with ``overwrite=True``, a missing folder made only with
+        ``parents=True``."""
+        ext = Path(path).suffix.lower()
+        if ext not in (".stl", ".ply", ".obj"):
+            raise ValueError(f"{path}: choose .stl, .ply or .obj")
+        p = output_path(path, overwrite=overwrite, parents=parents)
         if ext == ".stl":
             _write_stl(self, p)
         elif ext == ".ply":
             _write_ply(self, p)
-        elif ext == ".obj":
-            _write_obj(self, p)
         else:
-            raise ValueError(f"{p}: choose .stl, .ply or .obj")
+            _write_obj(self, p)
         return p
 
 

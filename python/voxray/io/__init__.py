@@ -8,6 +8,7 @@ import re
 from pathlib import Path
 
 from ..errors import FormatError, LoadError
+from ..paths import output_path
 from ..volume import Volume
 from ._common import human_bytes
 from .dicom import list_series, load_dicom
@@ -185,13 +186,18 @@ _WRITERS = {
 }
 
 
-def save(volume: Volume, path, format: str | None = None, overwrite: bool = False) -> Path:
+def save(
+    volume: Volume,
+    path,
+    format: str | None = None,
+    overwrite: bool = False,
+    *,
+    parents: bool = False,
+) -> Path:
     """Writes `volume`; the format follows the extension (``format='dicom'`` writes a folder,
     ``format='raw'`` headerless voxels). Existing files are never replaced unless
-    ``overwrite=True``."""
-    p = Path(path)
-    if p.exists() and not overwrite:
-        raise FileExistsError(f"{p}: already exists; pass overwrite=True to replace it")
+    ``overwrite=True``, nor missing folders made unless ``parents=True``."""
+    p = output_path(path, overwrite=overwrite, parents=parents)
     if format == "dicom" or (format is None and p.suffix == ""):
         return save_dicom_series(volume, p)
     if format == "raw" or p.suffix.lower() == ".raw":

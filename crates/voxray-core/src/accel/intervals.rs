@@ -1,10 +1,13 @@
 //! The interval iterator: the stretches of a ray that an integrator must sample, front to
 //! back, as Open VKL's interval iterators and pbrt-v4's majorant iterators hand them over.
 //!
-//! Integrators see only this, never the grids and leap tables behind it, so a new way of
-//! finding the stretches (another grid, per-pixel entry and exit depths) changes no
-//! integrator. Each interval may be widened by the caller (`Segments::span` takes a segment
-//! or two more on each side), so its ends need not be exact to the ulp.
+//! The DVR integrator (and the light-transport integrators after it) sees only this, never
+//! the grids and leap tables behind it, so a new way of finding the stretches (another grid,
+//! per-pixel entry and exit depths) changes no integrator. Each interval may be widened by
+//! the caller (`Segments::span` takes a segment or two more on each side), so its ends need
+//! not be exact to the ulp. (MIP and MinIP walk the grid themselves: which cells they need
+//! depends on the extreme found so far, a feedback a fixed list of intervals cannot carry;
+//! the average's walk sums stretches of one value in closed form, and iso walks every cell.)
 
 use super::{EmptySpace, MacroGrid};
 

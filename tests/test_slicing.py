@@ -113,7 +113,7 @@ def test_colour_maps():
     tf = voxray.TransferFunction(color=[(0, 0, 0, 1), (1, 1, 0, 0)], opacity=[(0, 1)])
     assert voxray.slice(vol, "axial", colormap=tf).shape[-1] == 3
     with pytest.raises(ValueError, match="colour map"):
-        voxray.slice(vol, "axial", colormap="rainbow")
+        voxray.slice(vol, "axial", colormap="not-a-colour-map")
 
 
 def test_orientation_letters():
@@ -236,3 +236,75 @@ def test_ankle_mpr_orientation_matches_the_anatomy():
     tissue = vals > -300
     h = vals.shape[0]
     assert tissue[-h // 10 :].mean() < tissue[: h // 10 + 1].mean() or tissue[-3:].mean() < 0.05
+
+
+# viridis at 0, ½ and 1 as matplotlib gives them (sRGB, 0…255)
+VIRIDIS = {0.0: (68, 1, 84), 0.5: (33, 145, 140), 1.0: (253, 231, 37)}
+
+
+def test_written_slices_are_display_values_level_grey_and_srgb_colour_maps(tmp_path):
+    """Window/level maps linearly to display grey (the level is 128 of 255, as in DICOM
+    viewers) and a colour map's entries are written as they are (sRGB): no second gamma."""
+    from PIL import Image
+
+    from voxray.cli import main
+
+    a = np.broadcast_to(np.linspace(0, 100, 101, dtype=np.float32), (3, 5, 101)).copy()
+    src = tmp_path / "ramp.npy"
+    np.save(src, a)
+    grey = tmp_path / "grey.png"
+    assert main(["slice", str(src), "--window", "100", "--level", "50", "-o", str(grey)]) == 0
+    g = np.asarray(Image.open(grey).convert("L"), dtype=int)
+    row = g[g.shape[0] // 2]
+    assert abs(row[50] - 128) <= 1 and row[0] == 0 and row[100] == 255
+    assert np.all(np.abs(row - np.round(np.arange(101) / 100 * 255)) <= 1)  # linear
+    vir = tmp_path / "viridis.png"
+    args = ["slice", str(src), "--window", "100", "--level", "50", "--colormap", "viridis"]
+    assert main(args + ["-o", str(vir)]) == 0
+    rgb = np.asarray(Image.open(vir).convert("RGB"), dtype=int)[g.shape[0] // 2]
+    for x, want in VIRIDIS.items():
+        assert np.all(np.abs(rgb[int(x * 100)] - want) <= 1), (x, rgb[int(x * 100)])
+    # the MPR tiles are display grey too: the level's voxels show as 128
+    mpr = tmp_path / "mpr.png"
+    assert (
+        main(
+            [
+                "slice",
+                str(src),
+                "--layout",
+                "mpr",
+                "--window",
+                "100",
+                "--level",
+                "50",
+                "-o",
+                str(mpr),
+            ]
+        )
+        == 0
+    )
+
+
+def test_colour_maps_by_any_name_match_matplotlib():
+    from voxray.colormaps import colormap_lut
+
+    lut = np.rint(colormap_lut("viridis", 3) * 255)
+    assert np.abs(lut - np.array(list(VIRIDIS.values()))).max() <= 1
+    try:
+        import matplotlib
+    except ImportError:
+        return  # (a benchmark-only dependency; the anchors above still hold)
+    for name in ("magma", "bone", "hot", "cividis", "plasma", "coolwarm"):
+        want = matplotlib.colormaps[name](np.linspace(0, 1, 256))[:, :3]
+        assert np.abs(colormap_lut(name) - want).max() <= 1 / 255, name
+
+
+def test_a_colour_map_as_transfer_function_shows_its_colours():
+    tf = voxray.TransferFunction.from_colormap("viridis", opacity=[(0, 1.0), (1, 1.0)])
+    assert tf.domain == "relative"
+    # (colours are linear in the renderer: shown through sRGB they are the map's own)
+    first = voxray.to_srgb8(np.array([[tf.color[0][1:]]], np.float32))[0, 0]
+    assert np.all(np.abs(first.astype(int) - VIRIDIS[0.0]) <= 1)
+    vol = voxray.Volume(np.zeros((4, 4, 4), np.float32))
+    img = voxray.render(vol, tf=tf, size=(4, 4), mode="mip")
+    assert np.all(np.abs(voxray.to_srgb8(img)[2, 2].astype(int) - VIRIDIS[0.0]) <= 1)

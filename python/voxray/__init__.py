@@ -9,8 +9,9 @@
 from . import datasets, io
 from ._core import __version__ as _core_version
 from .camera import Camera
+from .colormaps import to_display8
 from .errors import FormatError, LoadError, VoxrayError
-from .image import save_image
+from .image import save_image, to_srgb8
 from .io import (
     detect_format,
     load,
@@ -79,5 +80,7 @@ __all__ = [
     "render",
     "save",
     "save_image",
+    "to_display8",
+    "to_srgb8",
     "set_num_threads",
 ]

@@ -264,7 +264,7 @@ def _render(args) -> int:
 def _slice(args) -> int:
     from PIL import Image
 
-    from .image import to_srgb8
+    from .colormaps import to_display8
     from .slicing import apply_window
 
     out = Path(args.out)
@@ -289,8 +289,8 @@ def _slice(args) -> int:
     from .slicing import colorize
 
     vals = _slice_values(vol, args)
-    rgb = np.nan_to_num(colorize(apply_window(vals, vol, args.window, args.level), args.colormap))
-    Image.fromarray(to_srgb8(rgb)).save(out)
+    rgb = colorize(apply_window(vals, vol, args.window, args.level), args.colormap)
+    Image.fromarray(to_display8(rgb)).save(out)
     print(f"wrote {out} ({vals.shape[1]}×{vals.shape[0]})")
     return 0
 
@@ -425,7 +425,12 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--window", type=float)
     p.add_argument("--level", type=float)
-    p.add_argument("--colormap", choices=("grey", "hot", "bone", "viridis"), default="grey")
+    p.add_argument(
+        "--colormap",
+        default="grey",
+        metavar="NAME",
+        help="grey or any matplotlib/cmap colour map: viridis, magma, bone, hot, ... (default grey)",
+    )
     p.add_argument("--layout", choices=("single", "mpr"), default="single")
     p.add_argument("--tile", type=int, default=256, help="pixels per MPR tile")
     p.add_argument("-o", "--out", required=True, metavar="FILE.png", help="the PNG to write")

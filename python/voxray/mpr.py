@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 
 from .camera import Camera
+from .colormaps import to_display8
 from .image import to_srgb8
 from .slicing import AXES, apply_window, make_plane
 from .slicing import slice as slice_volume
@@ -72,7 +73,7 @@ def mpr_image(volume, index=None, window=None, level=None, size=256, render_kwar
         # square pixels on screen: scale by the physical size of the slice
         wmm, hmm = plane.size[0] * plane.pixel[0], plane.size[1] * plane.pixel[1]
         s = size / max(wmm, hmm)
-        img = Image.fromarray(to_srgb8(grey)).resize(
+        img = Image.fromarray(to_display8(grey)).resize(
             (max(1, round(wmm * s)), max(1, round(hmm * s)))
         )
         tile = Image.new("RGB", (size, size))

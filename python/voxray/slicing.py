@@ -20,6 +20,7 @@ from __future__ import annotations
 import numpy as np
 
 from . import _core
+from .colormaps import colormap_lut, srgb_to_linear
 from .volume import Volume
 
 AXES = {
@@ -163,41 +164,27 @@ def make_plane(
     return Plane(centre, u, v, size, (pu, pv))
 
 
-COLORMAPS = {
-    "grey": [(0.0, 0.0, 0.0, 0.0), (1.0, 1.0, 1.0, 1.0)],
-    "hot": [(0.0, 0.0, 0.0, 0.0), (0.4, 1.0, 0.0, 0.0), (0.8, 1.0, 1.0, 0.0), (1.0, 1.0, 1.0, 1.0)],
-    "bone": [
-        (0.0, 0.0, 0.0, 0.0),
-        (0.375, 0.32, 0.32, 0.45),
-        (0.75, 0.65, 0.78, 0.78),
-        (1.0, 1.0, 1.0, 1.0),
-    ],
-    "viridis": [
-        (0.0, 0.267, 0.005, 0.329),
-        (0.25, 0.229, 0.322, 0.546),
-        (0.5, 0.128, 0.567, 0.551),
-        (0.75, 0.369, 0.789, 0.383),
-        (1.0, 0.993, 0.906, 0.144),
-    ],
-}
-
-
 def colorize(grey, colormap):
-    """Grey values in [0, 1] (NaN allowed) → RGB (h, w, 3) through a named colour map
-    (grey, hot, bone, viridis) or a :class:`voxray.TransferFunction`'s colour curve over
-    [0, 1]. NaN stays NaN."""
+    """Grey display values in [0, 1] (NaN allowed) → sRGB (h, w, 3) in [0, 1] through a colour
+    map: ``grey``, any matplotlib or ``cmap`` name (viridis, magma, bone, hot, ...), or a
+    :class:`voxray.TransferFunction`'s colour curve over [0, 1] (its colours are linear, as
+    the renderer's, and are shown as the renderer would show them). NaN stays NaN."""
+    from .image import linear_to_srgb
     from .transfer import TransferFunction
 
+    g = np.asarray(grey, dtype=np.float64)
     if isinstance(colormap, TransferFunction):
         pts = np.array(colormap.color)
-    elif isinstance(colormap, str) and colormap in COLORMAPS:
-        pts = np.array(COLORMAPS[colormap])
+        rgb = np.stack([np.interp(g, pts[:, 0], pts[:, k]) for k in (1, 2, 3)], axis=-1)
+        rgb = linear_to_srgb(rgb)
+    elif isinstance(colormap, str):
+        lut = colormap_lut(colormap)
+        x = np.linspace(0.0, 1.0, len(lut))
+        rgb = np.stack([np.interp(g, x, lut[:, k]) for k in range(3)], axis=-1)
     else:
         raise ValueError(
-            f"unknown colour map {colormap!r}; choose one of {', '.join(COLORMAPS)} or a TransferFunction"
+            f"colormap must be a colour map name or a TransferFunction, got {type(colormap).__name__}"
         )
-    g = np.asarray(grey, dtype=np.float64)
-    rgb = np.stack([np.interp(g, pts[:, 0], pts[:, k]) for k in (1, 2, 3)], axis=-1)
     rgb[np.isnan(g)] = np.nan
     return rgb.astype(np.float32)
 
@@ -228,8 +215,9 @@ def slice(
       ``points=(p1, p2, p3)``;
     * ``thickness`` > 0 (mm) makes a slab reduced by ``mode`` (mip, minip, average);
     * ``pixel`` (mm) and ``size`` ((w, h)) override the resolution (default: the volume's);
-    * ``window``/``level`` map the values to grey in [0, 1]; ``colormap`` (grey, hot, bone,
-      viridis, or a TransferFunction over [0, 1]) then gives RGB ``(h, w, 3)``;
+    * ``window``/``level`` map the values linearly to display grey in [0, 1] (the level is
+      mid-grey); ``colormap`` (grey, any matplotlib or cmap name, or a TransferFunction over
+      [0, 1]) then gives sRGB ``(h, w, 3)``; both are display-ready (see ``to_display8``);
     * ``return_coords=True`` also returns the world coordinates (h, w, 3) of the pixels.
     """
     if not isinstance(volume, Volume):
@@ -303,8 +291,11 @@ class SlicePlane:
         hit = o + np.where(np.isfinite(t), t, 0.0)[..., None] * d
         vals = sample(self.volume, hit, self.interpolation)
         vals = np.where(np.isfinite(t), vals, np.nan)
+        # (display grey, made linear: the render's one conversion to sRGB shows it as the
+        # 2D slice shows it)
         grey = apply_window(vals, self.volume, self.window, self.level)
         ok = np.isfinite(grey)
+        grey = np.where(ok, srgb_to_linear(np.nan_to_num(grey)), np.nan)
         a = np.where(ok, self.opacity, 0.0).astype(np.float32)
         rgba = np.zeros((*t.shape, 4), np.float32)
         rgba[..., :3] = np.where(ok, grey, 0.0)[..., None] * a[..., None]

@@ -113,6 +113,21 @@ class TransferFunction:
             )
         return self
 
+    @classmethod
+    def from_colormap(cls, name: str, opacity, n: int = 32, name_as: str = "") -> TransferFunction:
+        """A relative transfer function (over the volume's value range, 0 … 1) whose colours
+        are the colour map `name` (any matplotlib or ``cmap`` name), made linear so that an
+        opaque sample shows the map's own colour, with `opacity` points ``[(x, alpha), ...]``
+        over 0 … 1."""
+        from .colormaps import colormap_lut, srgb_to_linear
+
+        if not 2 <= int(n) <= 4096:
+            raise TransferFunctionError(f"n must be between 2 and 4096 colour points, got {n}")
+        lut = srgb_to_linear(colormap_lut(name, int(n)))
+        x = np.linspace(0.0, 1.0, len(lut))
+        color = [(float(v), *map(float, c)) for v, c in zip(x, lut, strict=True)]
+        return cls(color, opacity, domain="relative", name=name_as or name)
+
     def arrays(self):
         """``(color (N, 4), opacity (M, 2))`` float64 arrays, as the engine takes them."""
         return np.array(self.color, dtype=np.float64), np.array(self.opacity, dtype=np.float64)

@@ -12,6 +12,17 @@ import numpy as np
 
 from . import _core
 
+# Named views: (the side of the volume the camera is on, the view up), world LPS directions.
+VIEWS = {
+    "anterior": ((0.0, -1.0, 0.0), (0.0, 0.0, 1.0)),
+    "posterior": ((0.0, 1.0, 0.0), (0.0, 0.0, 1.0)),
+    "left": ((1.0, 0.0, 0.0), (0.0, 0.0, 1.0)),
+    "right": ((-1.0, 0.0, 0.0), (0.0, 0.0, 1.0)),
+    "superior": ((0.0, 0.0, 1.0), (0.0, -1.0, 0.0)),
+    "inferior": ((0.0, 0.0, -1.0), (0.0, -1.0, 0.0)),
+    "neutral": ((0.0, 0.0, 1.0), (0.0, 1.0, 0.0)),
+}
+
 
 class Camera:
     """A perspective or orthographic camera. Build one with :meth:`look_at` or :meth:`orbit`."""
@@ -68,15 +79,35 @@ class Camera:
 
     @classmethod
     def orbit(
-        cls, volume, azimuth=0.0, elevation=0.0, roll=0.0, zoom=1.0, projection="perspective"
+        cls,
+        volume,
+        azimuth=0.0,
+        elevation=0.0,
+        roll=0.0,
+        zoom=1.0,
+        projection="perspective",
+        view=None,
     ) -> Camera:
-        """Frames `volume` as VTK's ResetCamera does (looking down −z with +y up), then applies
-        Azimuth, Elevation and Roll (degrees) about the volume's centre and divides the view
-        angle or parallel scale by `zoom`."""
+        """Frames `volume` from the named `view` (its bounding sphere filling the view, 30°, as
+        VTK's ResetCamera), then applies Azimuth (about the view up), Elevation and Roll
+        (degrees) about the volume's centre and divides the view angle or parallel scale by
+        `zoom`.
+
+        Views (see ``VIEWS``): ``anterior`` (in front of the patient looking posterior, head
+        up: the radiological default), ``posterior``, ``left``, ``right`` (from the patient's
+        side), ``superior``, ``inferior`` (from the head or the feet, anterior up), and
+        ``neutral`` (VTK's: looking down −z with +y up). The default is ``anterior`` for a
+        volume in a patient frame (``volume.patient``: DICOM, NIfTI, NRRD with an anatomical
+        space) and ``neutral`` for other data (simulations, microscopy)."""
         if projection not in ("perspective", "orthographic"):
             raise ValueError(
                 f"projection must be 'perspective' or 'orthographic', got {projection!r}"
             )
+        if view is None:
+            view = "anterior" if getattr(volume, "patient", False) else "neutral"
+        if view not in VIEWS:
+            raise ValueError(f"unknown view {view!r}; choose one of {', '.join(VIEWS)}")
+        toward, up = VIEWS[view]
         persp = projection == "perspective"
         pos, fp, up, p = _core.orbit_camera(
             volume,
@@ -85,6 +116,8 @@ class Camera:
             float(roll),
             float(zoom),
             persp,
+            toward,
+            up,
         )
         if persp:
             return cls(pos, fp, up, projection, view_angle=p)

@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from . import datasets
-from .camera import Camera
+from .camera import VIEWS, Camera
 from .errors import VoxrayError
 from .io import detect_format, human_bytes, load
 from .paths import output_path
@@ -164,28 +164,38 @@ def _add_render_args(p):
     cam.add_argument(
         "--projection", choices=("perspective", "orthographic"), help="default perspective"
     )
-    p.add_argument(
+    cam.add_argument(
         "--view",
-        metavar="FILE.json",
-        help="render the settings saved in FILE.json (RenderSettings.to_json); flags given beside it replace its entries",
+        metavar="NAME|FILE.json",
+        help="a named view (anterior, posterior, left, right, superior, inferior, neutral; default "
+        "anterior for a patient's data, neutral otherwise), or the settings saved in FILE.json "
+        "(RenderSettings.to_json), whose entries the flags given beside it replace",
     )
     p.add_argument("--threads", type=int, help="render threads (default: all cores)")
 
 
 def _render_settings(args, vol) -> RenderSettings:
     """The settings the flags (over a --view file's) describe."""
-    given = {name: getattr(args, name) for name in RenderSettings.names() if hasattr(args, name)}
-    base = RenderSettings.from_json(args.view) if args.view else RenderSettings()
+    # (--tf and --view are read below: their values are not the fields' own)
+    given = {
+        name: getattr(args, name)
+        for name in RenderSettings.names()
+        if hasattr(args, name) and name not in ("tf", "view")
+    }
+    named = args.view if args.view in VIEWS else None
+    base = RenderSettings.from_json(args.view) if args.view and not named else RenderSettings()
+    if named:
+        given["view"] = named
     tf = args.tf_file or args.preset
     if tf is not None:
         given["tf"] = tf
     orbit = [args.azimuth, args.elevation, args.roll, args.zoom, args.projection]
-    if base.camera is None or any(x is not None for x in orbit):
+    if base.camera is None or any(x is not None for x in orbit) or named:
         az, el, roll, zoom, proj = (
             x if x is not None else d
             for x, d in zip(orbit, (0.0, 0.0, 0.0, 1.0, "perspective"), strict=True)
         )
-        given["camera"] = Camera.orbit(vol, az, el, roll, zoom, proj)
+        given["camera"] = Camera.orbit(vol, az, el, roll, zoom, proj, view=named or base.view)
     if given.get("mode") in ("mesh", "points"):
         given.pop("mode")
     return base.replace(**given)

@@ -46,7 +46,12 @@ def run_demo(
     print(vol)
     for k, v in vol.info().items():
         print(f"  {k:10s} {v}")
-    cam = Camera.orbit(vol, azimuth=20, elevation=-60, zoom=1.3 if not data else 2.0)
+    # (a patient's data from the front, turned a little and seen from slightly above; the
+    # phantom, which has no patient frame, from below and the side)
+    if vol.patient:
+        cam = Camera.orbit(vol, azimuth=30, elevation=15, zoom=1.6)
+    else:
+        cam = Camera.orbit(vol, azimuth=20, elevation=-60, zoom=1.3 if not data else 2.0)
     views = exercise_views(vol, cam, size)
     written = []
     rows = []

@@ -110,7 +110,7 @@ def render(
     if mode is not None:
         options["mode"] = mode
     s = _settings(settings, options)
-    camera = s.camera if s.camera is not None else Camera.orbit(volume)
+    camera = s.camera if s.camera is not None else Camera.orbit(volume, view=s.view)
     if s.mode == "dvr" or (s.tf is not None and s.mode != "iso"):
         tfs, tf2d = resolve(s.tf, volume)
     else:

@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from . import _core
-from .camera import Camera
+from .camera import VIEWS, Camera
 from .shading import SHADINGS, engine_shading, material, parse_light
 from .transfer import TransferFunction, TransferFunction2D, TransferFunctionSet
 
@@ -180,7 +180,14 @@ class RenderSettings:
         cli=False,
     )
     camera: object = option(
-        None, "a voxray.Camera (default Camera.orbit(volume))", check=_camera, cli=False
+        None, "a voxray.Camera (default Camera.orbit(volume, view=view))", check=_camera, cli=False
+    )
+    view: str | None = option(
+        None,
+        "the named view a default camera starts from: anterior (the default for a patient's "
+        "data), posterior, left, right, superior, inferior, or neutral (other data's default)",
+        check=_optional(lambda name, x: _choice(name, x, tuple(VIEWS))),
+        cli=False,
     )
     size: tuple = option(
         (512, 512),

@@ -55,7 +55,9 @@ class Volume:
     """A regular grid of scalars with spacing, origin and orientation.
 
     ``Volume(array, spacing=..., origin=..., direction=...)`` wraps a numpy array without
-    copying it (a 2D array becomes a single slice). Arrays of a non-native byte order, of
+    copying it (a 2D array becomes a single slice). ``patient=True`` says the world frame is
+    a patient's (LPS mm, as the medical loaders set it), so the default 3D view is the
+    anterior one; ``unit="HU"`` says the values are Hounsfield units. Arrays of a non-native byte order, of
     ``bool``, ``float16`` or 64-bit integer type are converted once, with a warning.
     """
 
@@ -70,6 +72,7 @@ class Volume:
         modality: str = "",
         description: str = "",
         metadata: dict | None = None,
+        patient: bool = False,
     ):
         a = np.asarray(array)
         if a.ndim == 2:
@@ -87,6 +90,7 @@ class Volume:
         self.modality = modality
         self.description = description
         self.metadata = dict(metadata or {})
+        self.patient = bool(patient)
         self._range = None
         self._nan_count = None
         self._auto_tf = None  # (`transfer.auto`, made on first use)
@@ -218,6 +222,7 @@ class Volume:
             modality=self.modality,
             description=self.description,
             metadata=self.metadata,
+            patient=self.patient,
         )
 
     def info(self) -> dict:
@@ -233,6 +238,7 @@ class Volume:
             "unit": self.unit,
             "nbytes": self.nbytes,
             "modality": self.modality,
+            "patient": self.patient,
         }
 
     def __repr__(self) -> str:

@@ -76,6 +76,44 @@ impl Camera {
         zoom: f64,
         perspective: bool,
     ) -> Result<Self> {
+        Self::orbit_from(
+            geometry,
+            [0.0, 0.0, 1.0],
+            [0.0, 1.0, 0.0],
+            azimuth,
+            elevation,
+            roll,
+            zoom,
+            perspective,
+        )
+    }
+
+    /// [`orbit`](Self::orbit) about another starting view: the camera on the side `toward`
+    /// of the volume's centre (a world direction), with `up` as the view up (orthogonalised).
+    /// `toward = +z, up = +y` is VTK's view; `toward = −y, up = +z` is the anterior view of a
+    /// patient in LPS.
+    #[allow(clippy::too_many_arguments)]
+    pub fn orbit_from(
+        geometry: &Geometry,
+        toward: V3,
+        up: V3,
+        azimuth: f64,
+        elevation: f64,
+        roll: f64,
+        zoom: f64,
+        perspective: bool,
+    ) -> Result<Self> {
+        let n = math::norm(toward);
+        if !(n > 0.0 && n.is_finite()) || up.iter().any(|x| !x.is_finite()) {
+            return invalid(format!(
+                "an orbit needs a finite, non-zero direction and up, got {toward:?}, {up:?}"
+            ));
+        }
+        let toward = math::scale(toward, 1.0 / n);
+        let side = math::cross(toward, up);
+        if !(math::norm(side) > 1e-9 * math::norm(up)) {
+            return invalid(format!("the view up {up:?} is parallel to the direction {toward:?}"));
+        }
         if !(zoom > 0.0 && zoom.is_finite()) {
             return invalid(format!("zoom must be positive, got {zoom}"));
         }
@@ -85,8 +123,8 @@ impl Camera {
         let radius = if r2 > 0.0 { 0.5 * r2.sqrt() } else { 0.5 };
         let view_angle: f64 = 30.0;
         let distance = radius / (view_angle.to_radians() * 0.5).sin();
-        let mut offset = [0.0, 0.0, distance]; // position − focal point
-        let mut up = [0.0, 1.0, 0.0];
+        let mut offset = math::scale(toward, distance); // position − focal point
+        let mut up = math::normalize(math::cross(math::normalize(side), toward));
         // Azimuth: rotate the position about the view up, around the focal point.
         let az = math::rotation(up, azimuth.to_radians());
         offset = math::mat_vec(&az, offset);

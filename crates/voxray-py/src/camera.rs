@@ -19,8 +19,11 @@ pub fn camera_of(obj: &Bound<'_, PyAny>) -> PyResult<Camera> {
     extract(obj, "camera")
 }
 
-/// The camera of `Camera.orbit`: `(position, focal_point, view_up, angle_or_scale)`.
+/// The camera of `Camera.orbit`: `(position, focal_point, view_up, angle_or_scale)`, about
+/// the view from the side `toward` with `up` (world directions).
 #[pyfunction]
+#[allow(clippy::too_many_arguments)]
+#[pyo3(signature = (volume, azimuth, elevation, roll, zoom, perspective, toward=[0.0, 0.0, 1.0], up=[0.0, 1.0, 0.0]))]
 fn orbit_camera(
     volume: &Bound<'_, PyAny>,
     azimuth: f64,
@@ -28,9 +31,11 @@ fn orbit_camera(
     roll: f64,
     zoom: f64,
     perspective: bool,
+    toward: [f64; 3],
+    up: [f64; 3],
 ) -> PyResult<OrbitResult> {
     let g = PyVolume::of(volume)?.geometry;
-    let c = Camera::orbit(&g, azimuth, elevation, roll, zoom, perspective).map_err(to_py)?;
+    let c = Camera::orbit_from(&g, toward, up, azimuth, elevation, roll, zoom, perspective).map_err(to_py)?;
     let p = match c.projection {
         Projection::Perspective { view_angle } => view_angle,
         Projection::Orthographic { parallel_scale } => parallel_scale,

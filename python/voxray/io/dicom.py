@@ -325,6 +325,7 @@ def _volume(ds, source, data, spacing, origin=(0.0, 0.0, 0.0), direction=None, *
         unit=_unit(ds),
         modality=str(getattr(ds, "Modality", "")),
         description=str(getattr(ds, "SeriesDescription", "")),
+        patient=True,
         metadata={
             "format": "dicom",
             "path": str(source),
@@ -409,6 +410,7 @@ def load_dicom(path, series: str | None = None, **meta) -> Volume:
             unit=_unit(ds),
             modality=modality,
             description=description,
+            patient=True,
             metadata=info,
             **meta,
         )
@@ -465,6 +467,7 @@ def load_dicom(path, series: str | None = None, **meta) -> Volume:
         unit=_unit(ds0),
         modality=modality,
         description=description,
+        patient=True,
         metadata=info,
         **meta,
     )

@@ -138,7 +138,14 @@ def load_metaimage(path, **meta) -> Volume:
     a = to_native(a).reshape(nz, ny, nx)
     try:
         return Volume(
-            a, spacing, origin, direction, metadata={"format": "metaimage", "path": str(p)}, **meta
+            a,
+            spacing,
+            origin,
+            direction,
+            metadata={"format": "metaimage", "path": str(p)},
+            # (an AnatomicalOrientation says the axes are the patient's)
+            patient=bool(str(fields.get("AnatomicalOrientation", "")).strip("? ")),
+            **meta,
         )
     except ValueError as e:
         raise LoadError(p, str(e)) from None

@@ -58,6 +58,7 @@ def load_nifti(path, **meta) -> Volume:
             aff[:, 3] * scale,
             m / spacing,
             metadata={"format": "nifti", "path": str(p)},
+            patient=True,  # (NIfTI's world is the subject's RAS, made LPS here)
             **meta,
         )
     except ValueError as e:

@@ -8,6 +8,15 @@ from ..errors import LoadError
 from ..volume import Volume
 from ._common import check_allocation, require_file, to_native
 
+# the NRRD spaces named after the patient's axes
+_ANATOMICAL = {
+    "left-posterior-superior",
+    "lps",
+    "right-anterior-superior",
+    "ras",
+    "left-anterior-superior",
+    "las",
+}
 # NRRD space → sign flips that take it to LPS
 _SPACES = {
     "left-posterior-superior": (1, 1, 1),
@@ -60,6 +69,8 @@ def load_nrrd(path, **meta) -> Volume:
             origin,
             direction,
             metadata={"format": "nrrd", "path": str(p)},
+            # (an anatomical space makes the world a patient's; scanner and plain 3D spaces do not)
+            patient=str(header.get("space", "")).lower() in _ANATOMICAL,
             **meta,
         )
     except ValueError as e:
@@ -100,8 +111,10 @@ def save_nrrd(volume: Volume, path):
     import nrrd
 
     sd = (volume.direction * np.asarray(volume.spacing)).T  # row k: axis k's vector in LPS
+    # (a patient's frame is named as such; other data keep plain 3D coordinates)
+    space = {"space": "left-posterior-superior"} if volume.patient else {"space dimension": 3}
     header = {
-        "space": "left-posterior-superior",
+        **space,
         "space directions": sd,
         "space origin": np.asarray(volume.origin),
         "kinds": ["domain", "domain", "domain"],

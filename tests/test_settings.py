@@ -281,3 +281,83 @@ def test_density_scale_is_the_unit_distance_divided(vol):
         "--density-scale"
         in build_parser()._subparsers._group_actions[0].choices["render"].format_help()
     )
+
+
+def test_a_hu_preset_on_data_without_a_unit_says_it_is_remapped():
+    ct = voxray.datasets.phantom("ct", 24)
+    assert ct.unit == "HU"
+    bare = voxray.Volume(ct.array)  # the same voxels, no unit
+    with pytest.warns(UserWarning, match=r"is in HU but the volume has no unit.*unit='HU'"):
+        remapped = voxray.render(bare, tf="ct-bone", size=(12, 12))
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        same = voxray.render(voxray.Volume(ct.array, unit="HU"), tf="ct-bone", size=(12, 12))
+    assert np.array_equal(same, voxray.render(ct, tf="ct-bone", size=(12, 12)))
+    assert not np.array_equal(remapped, same)
+
+
+def test_version_and_python_m_voxray(capsys):
+    with pytest.raises(SystemExit):
+        main(["--version"])
+    assert capsys.readouterr().out.strip() == f"voxray {voxray.__version__}"
+    out = subprocess.run(
+        [sys.executable, "-m", "voxray", "--version"], capture_output=True, text=True
+    )
+    assert out.returncode == 0 and out.stdout.strip() == f"voxray {voxray.__version__}"
+
+
+def test_options_a_mode_ignores_are_said_and_empty_images_explained(vol, tmp_path, capsys):
+    with pytest.warns(
+        UserWarning, match=r"shading does nothing in mode 'mip'; it applies to dvr, iso"
+    ):
+        voxray.render(vol, mode="mip", shading="phong", size=(8, 8))
+    with pytest.warns(UserWarning, match=r"window does nothing in mode 'dvr'"):
+        voxray.render(vol, window=100, size=(8, 8))
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # (a settings object may carry other modes' options)
+        voxray.render(vol, settings=RenderSettings(mode="mip", shading="phong", size=(8, 8)))
+    lo, hi = vol.range
+    with pytest.warns(
+        UserWarning, match=r"image is empty: the iso-value 1e\+09 lies outside the data range"
+    ):
+        voxray.render(vol, mode="iso", iso=1e9, size=(8, 8))
+    clear = TransferFunction(color=[(0, 1, 1, 1)], opacity=[(0, 0.0)])
+    with pytest.warns(
+        UserWarning, match="image is empty: the transfer function makes every sample"
+    ):
+        voxray.render(vol, tf=clear, size=(8, 8))
+    # on the command line a flag the mode ignores is an error naming the flag and the mode
+    out = tmp_path / "x.png"
+    assert main(["render", "phantom:ct:16", "--iso", "100", "-o", str(out)]) == 2
+    assert "--iso does nothing with --mode dvr; it applies to iso" in capsys.readouterr().err
+    assert (
+        main(["render", "phantom:ct:16", "--mode", "mip", "--shading", "phong", "-o", str(out)])
+        == 2
+    )
+    assert "--shading does nothing with --mode mip" in capsys.readouterr().err
+    assert not out.exists()
+    assert (
+        main(
+            [
+                "render",
+                "phantom:ct:16",
+                "--mode",
+                "iso",
+                "--iso",
+                "1e9",
+                "--size",
+                "8x8",
+                "-o",
+                str(out),
+            ]
+        )
+        == 0
+    )
+    assert (
+        "voxray: warning: the image is empty: the iso-value 1e+09 lies outside"
+        in capsys.readouterr().err
+    )

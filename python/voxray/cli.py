@@ -196,9 +196,22 @@ def _render_settings(args, vol) -> RenderSettings:
             for x, d in zip(orbit, (0.0, 0.0, 0.0, 1.0, "perspective"), strict=True)
         )
         given["camera"] = Camera.orbit(vol, az, el, roll, zoom, proj, view=named or base.view)
-    if given.get("mode") in ("mesh", "points"):
+    mesh = given.get("mode") in ("mesh", "points")
+    if mesh:
         given.pop("mode")
-    return base.replace(**given)
+    s = base.replace(**given)
+    flags = {a.dest: a.option_strings[0] for a in _render_actions()}
+    for name, modes in [] if mesh else s.unused(given):
+        raise VoxrayError(
+            f"{flags.get(name, name)} does nothing with --mode {s.mode}; it applies to {', '.join(modes)}"
+        )
+    return s
+
+
+def _render_actions():
+    p = argparse.ArgumentParser(add_help=False)
+    _add_render_args(p)
+    return p._actions
 
 
 def _output(args, path):
@@ -408,6 +421,9 @@ def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(
         prog="voxray", description="Volume visualization that is correct first and fast on a CPU."
     )
+    from . import __version__
+
+    ap.add_argument("--version", action="version", version=f"voxray {__version__}")
     sub = ap.add_subparsers(dest="command", required=True)
     p = sub.add_parser("info", help="print a volume's format, geometry and value range")
     _add_volume_args(p)

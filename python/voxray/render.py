@@ -110,6 +110,14 @@ def render(
     if mode is not None:
         options["mode"] = mode
     s = _settings(settings, options)
+    # (an option given here that this mode ignores is most likely a mistake: said, not
+    # refused, since scripts pass one set of options to every mode; a settings object may
+    # carry other modes' options, as a viewer's does when it switches modes)
+    for name, modes in s.unused(options):
+        warnings.warn(
+            f"{name} does nothing in mode {s.mode!r}; it applies to {', '.join(modes)}",
+            stacklevel=2,
+        )
     camera = s.camera if s.camera is not None else Camera.orbit(volume, view=s.view)
     if s.mode == "dvr" or (s.tf is not None and s.mode != "iso"):
         tfs, tf2d = resolve(s.tf, volume)
@@ -139,10 +147,30 @@ def render(
         )
 
     rgba, depth, samples, rays = run_with_progress(call, progress, label=f"render {s.mode} {w}×{h}")
+    if s.mode in ("dvr", "iso") and not rgba[..., 3].any():
+        _say_why_empty(s, volume)
     out = (rgba, depth) if return_depth else (rgba,)
     if return_stats:
         out += ({"samples": samples, "rays": rays},)
     return out if len(out) > 1 else rgba
+
+
+def _say_why_empty(s, volume):
+    """Warns that a DVR or iso image shows nothing, with the likely reason."""
+    lo, hi = volume.range
+    if s.mode == "iso":
+        values = [s.iso] if np.isscalar(s.iso) else list(s.iso)
+        out = [v for v in values if not lo <= v <= hi]
+        why = (
+            f"the iso-value {', '.join(f'{v:g}' for v in out)} lies outside the data range {lo:g} … {hi:g}"
+            if out
+            else "no iso-surface is in view"
+        )
+    elif not (np.isfinite(lo) and np.isfinite(hi)):
+        why = "the volume holds no finite value"
+    else:
+        why = f"the transfer function makes every sample of the range {lo:g} … {hi:g} transparent, or nothing is in view"
+    warnings.warn(f"the image is empty: {why}", stacklevel=3)
 
 
 def _options_doc() -> str:

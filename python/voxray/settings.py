@@ -29,6 +29,12 @@ CLASSIFICATIONS = tuple(_core.CHOICES["classification"])
 OPTICAL_MODELS = tuple(_core.CHOICES["optical_model"])
 COMPOSITINGS = tuple(_core.CHOICES["compositing"])
 GRADIENTS = tuple(_core.CHOICES["gradient"])
+# which modes use an option (see `option`'s `modes`)
+_DVR = ("dvr",)
+_PROJECTIONS = ("mip", "minip", "average")
+_SAMPLED = _DVR + _PROJECTIONS
+_SURFACES = ("dvr", "iso")
+_ISO = ("iso",)
 _ISO_PALETTE = [(0.93, 0.78, 0.68), (0.95, 0.93, 0.85), (0.55, 0.75, 0.95), (0.9, 0.45, 0.4)]
 
 
@@ -42,15 +48,23 @@ def option(
     cli=True,
     metavar=None,
     group="appearance",
+    modes=None,
 ):
     """A settings field: `check(name, value)` returns the value normalised or raises naming it
     (`choices` alone checks membership); `flag` is its command-line spelling (default
     ``--name``); ``cli=False`` keeps it off the command line (it has its own flags there, or no
-    text form)."""
+    text form); `modes` are the modes that use it (None: every mode)."""
     if check is None and choices is not None:
         check = lambda name, x: _choice(name, x, choices)  # noqa: E731
     meta = dict(
-        help=help, check=check, choices=choices, flag=flag, cli=cli, metavar=metavar, group=group
+        help=help,
+        check=check,
+        choices=choices,
+        flag=flag,
+        cli=cli,
+        metavar=metavar,
+        group=group,
+        modes=modes,
     )
     return field(default=default, metadata=meta)
 
@@ -178,6 +192,7 @@ class RenderSettings:
         None,
         "transfer function: a preset name, a TransferFunction, a list of them, a TransferFunction2D or a JSON path; DVR defaults to ct-bone-skin for CT in HU, else 'auto'",
         cli=False,
+        modes=_SAMPLED,
     )
     camera: object = option(
         None, "a voxray.Camera (default Camera.orbit(volume, view=view))", check=_camera, cli=False
@@ -202,6 +217,7 @@ class RenderSettings:
         check=_optional(_mm),
         metavar="MM",
         group="quality",
+        modes=_SAMPLED,
     )
     interpolation: str = option(
         "trilinear",
@@ -214,21 +230,27 @@ class RenderSettings:
         "post",
         "interpolate then classify (post) or classify the voxels then interpolate (pre)",
         choices=CLASSIFICATIONS,
+        modes=_DVR,
     )
     density_scale: float = option(
         1.0,
         "multiplies every extinction the transfer function gives (a denser or thinner medium)",
         check=_positive,
         metavar="S",
+        modes=_DVR,
     )
     optical_model: str = option(
-        "emission-absorption", "the optical model of the DVR integral", choices=OPTICAL_MODELS
+        "emission-absorption",
+        "the optical model of the DVR integral",
+        choices=OPTICAL_MODELS,
+        modes=_DVR,
     )
     opacity_unit_distance: float | None = option(
         None,
         "the length in mm a TF opacity refers to (default the smallest spacing)",
         check=_optional(_mm),
         metavar="MM",
+        modes=_DVR,
     )
     early_termination: float = option(
         0.99,
@@ -236,15 +258,21 @@ class RenderSettings:
         check=_fraction,
         metavar="A",
         group="quality",
+        modes=_SURFACES,
     )
     compositing: str = option(
-        "front-to-back", "the compositing order", choices=COMPOSITINGS, group="quality"
+        "front-to-back",
+        "the compositing order",
+        choices=COMPOSITINGS,
+        group="quality",
+        modes=_DVR,
     )
     jitter: bool = option(
         True,
         "offset each pixel's first sample by a hashed fraction of a step (no wood-grain artefacts)",
         check=_flag,
         group="quality",
+        modes=_SAMPLED,
     )
     seed: int = option(
         0,
@@ -252,6 +280,7 @@ class RenderSettings:
         check=_seed,
         metavar="N",
         group="quality",
+        modes=_SAMPLED,
     )
     background: tuple = option(
         (0.0, 0.0, 0.0),
@@ -264,12 +293,14 @@ class RenderSettings:
         "window width of the projections' grey map (default the value range)",
         check=_optional(_positive),
         metavar="W",
+        modes=_PROJECTIONS,
     )
     level: float | None = option(
         None,
         "window centre of the projections' grey map (default mid-range)",
         check=_optional(_finite),
         metavar="L",
+        modes=_PROJECTIONS,
     )
     empty_space_skipping: bool = option(
         True,
@@ -283,6 +314,7 @@ class RenderSettings:
         check=_optional(lambda name, x: _iso_values(x)),
         metavar="V",
         group="mode",
+        modes=_ISO,
     )
     iso_colors: object = option(
         None,
@@ -290,37 +322,45 @@ class RenderSettings:
         flag="--iso-color",
         metavar="COLOR",
         group="mode",
+        modes=_ISO,
     )
-    gradient: str = option("central", "the gradient scheme of the normals", choices=GRADIENTS)
+    gradient: str = option(
+        "central", "the gradient scheme of the normals", choices=GRADIENTS, modes=_SURFACES
+    )
     shading: str | None = option(
         None,
         "local shading (default lambert for iso, none otherwise)",
         check=_optional(lambda name, x: _choice(name, x, SHADINGS)),
         choices=SHADINGS,
+        modes=_SURFACES,
     )
     light: object = option(
         None,
         "'headlight', ('camera', (x, y, z)) or ('world', (x, y, z)): toward the light",
         check=_light,
         cli=False,
+        modes=_SURFACES,
     )
     material: object = option(
         None,
         "overrides of the shading's ambient, diffuse, specular, shininess",
         check=_material,
         cli=False,
+        modes=_SURFACES,
     )
     gradient_threshold: float | None = option(
         None,
         "DVR shading fades out below this gradient magnitude (value per mm)",
         check=_optional(_positive),
         metavar="G",
+        modes=_DVR,
     )
     gradient_cache: bool = option(
         False,
         "precompute the gradient once (6 bytes per voxel) instead of at every sample",
         check=_flag,
         group="quality",
+        modes=_SURFACES,
     )
     clip_planes: tuple = option(
         (),
@@ -352,6 +392,17 @@ class RenderSettings:
                 f"unknown render settings {sorted(unknown)}; the settings are {', '.join(self.names())}"
             )
         return dataclasses.replace(self, **changes)
+
+    def unused(self, names) -> list[tuple[str, tuple]]:
+        """Those of `names` (options given explicitly) that this mode does not use and that are
+        set away from their defaults, each with the modes that do use it."""
+        out = []
+        for f in dataclasses.fields(self):
+            modes = f.metadata["modes"]
+            if f.name in names and modes and self.mode not in modes:
+                if getattr(self, f.name) != getattr(RenderSettings, f.name, f.default):
+                    out.append((f.name, modes))
+        return out
 
     @classmethod
     def names(cls) -> tuple[str, ...]:

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import json
 import math
+import warnings
 from collections.abc import Iterable, Mapping
 from pathlib import Path
 
@@ -104,6 +105,12 @@ class TransferFunction:
         if self.domain == "relative":
             return self.scaled(lo, hi)
         if self.domain == "HU" and getattr(volume, "unit", "") != "HU":
+            warnings.warn(
+                f"the transfer function {self.name or ''} is in HU but the volume has no unit: it "
+                f"is mapped onto the volume's value range {lo:g} … {hi:g} instead; if the values "
+                "are HU, say so with Volume(..., unit='HU')".replace("function  is", "function is"),
+                stacklevel=4,  # (the caller of render)
+            )
             r0, r1 = CT_REFERENCE_RANGE
             g = lambda v: lo + (v - r0) / (r1 - r0) * (hi - lo)  # noqa: E731
             return TransferFunction(

@@ -23,7 +23,7 @@ def _vec3(name, v, positive=False) -> np.ndarray:
     if a.shape != (3,) or not np.all(np.isfinite(a)):
         raise ValueError(f"{name} must be three finite numbers (x, y, z), got {v!r}")
     if positive and np.any(a <= 0):
-        raise ValueError(f"{name} must be positive, got {tuple(a)}")
+        raise ValueError(f"{name} must be positive, got ({', '.join(f'{x:g}' for x in a)})")
     return a
 
 

@@ -79,9 +79,9 @@ def _voxray(scene, case, size, step, camera, **extra):
         kw["iso"] = scene["iso"]
     if kw["mode"] == "dvr":
         kw["tf"] = scene["tf"]
-    return lambda: render(
-        scene["volume"], camera=camera, size=(size, size), step=step, progress=False, **kw
-    )
+    if kw["mode"] != "iso":  # (iso-surfaces are found exactly: no step)
+        kw["step"] = step
+    return lambda: render(scene["volume"], camera=camera, size=(size, size), progress=False, **kw)
 
 
 def to_u8(rgba) -> np.ndarray:

@@ -1,6 +1,8 @@
 """The same synthetic volume — non-identity direction, anisotropic spacing, offset origin — is
 written in every format and loads back identical, in voxels and in world geometry."""
 
+import json
+
 import numpy as np
 import pytest
 
@@ -138,3 +140,83 @@ def test_rle_compressed_dicom_series(tmp_path, rotated_volume):
         ds.save_as(f)
     assert pydicom.dcmread(next(folder.iterdir())).file_meta.TransferSyntaxUID == RLELossless
     _same(rotated_volume, voxray.load(folder))
+
+
+def test_dicom_slice_step_is_the_least_squares_fit_and_gaps_are_named(tmp_path):
+    """Positions jittered about a 7.0005 mm grid: the step is the least-squares one (a median
+    of the steps would be off, and the last slice with it); a missing slice is reported."""
+    import warnings
+
+    import pydicom
+
+    rng = np.random.default_rng(3)
+    n = 24
+    a = rng.integers(-100, 100, size=(n, 6, 5)).astype(np.int16)
+    folder = voxray.save(voxray.Volume(a, (1, 1, 7), unit="HU"), tmp_path / "s", format="dicom")
+    # alternating short and long steps about the grid, so that the median step is 6.972 mm
+    offsets = np.where(np.arange(n) % 2 == 0, 0.0, -0.0285) + rng.uniform(-0.001, 0.001, n)
+    z = 7.0005 * np.arange(n) + offsets
+    assert abs(np.median(np.diff(z)) - 7.0005) > 0.02
+    for f in folder.iterdir():
+        ds = pydicom.dcmread(f)
+        k = int(round(float(ds.ImagePositionPatient[2]) / 7))
+        ds.ImagePositionPatient = [0, 0, float(z[k])]
+        ds.save_as(f)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        back = voxray.load(folder)
+    assert abs(back.spacing[2] - 7.0005) < 2e-3
+    last = back.index_to_world((0, 0, n - 1))[2]
+    assert abs(last - z[-1]) < 0.05  # (the median would put it 0.6 mm off)
+    # a slice missing from the middle: said, with where
+    victim = next(
+        f
+        for f in folder.iterdir()
+        if abs(float(pydicom.dcmread(f).ImagePositionPatient[2]) - z[10]) < 1e-3
+    )
+    victim.unlink()
+    with pytest.warns(
+        UserWarning,
+        match=r"off a regular grid.*largest irregularity is 14 mm between slices 9 and 10",
+    ):
+        voxray.load(folder)
+
+
+def test_list_series_names_keys_and_orientations_and_info_lists_them(tmp_path, capsys):
+    """Two orientations of one volume in one folder: listed with keys, planes and sizes;
+    `voxray info` prints the list (a choice to make, not an error) and loads the one picked."""
+    import shutil
+
+    from voxray.cli import main
+
+    a = np.arange(4 * 5 * 6, dtype=np.int16).reshape(4, 5, 6)
+    axial = voxray.save(voxray.Volume(a, (1, 1, 2), unit="HU"), tmp_path / "ax", format="dicom")
+    cor = np.array([[1, 0, 0], [0, 0, 1], [0, -1, 0]], float)
+    coronal = voxray.save(
+        voxray.Volume(a, (1, 1, 2), direction=cor, unit="HU"), tmp_path / "co", format="dicom"
+    )
+    both = tmp_path / "both"
+    both.mkdir()
+    for f in list(axial.iterdir()) + list(coronal.iterdir()):
+        shutil.copy(f, both / f"{f.parent.name}-{f.name}")
+    series = voxray.list_series(both)
+    assert sorted(s["orientation"] for s in series) == ["axial", "coronal"]
+    assert all(s["slices"] == 4 and s["size"] == [6, 5] and s["modality"] == "CT" for s in series)
+    assert main(["info", str(both)]) == 0
+    out = capsys.readouterr().out
+    assert "2 series (pick one with --series KEY)" in out
+    for s in series:
+        assert s["key"] in out
+    key = next(s["key"] for s in series if s["orientation"] == "coronal")
+    assert main(["info", str(both), "--series", key, "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["dims"] == [6, 5, 4]
+    with pytest.raises(voxray.LoadError, match="coronal"):
+        voxray.load(both)  # (the error's list says which is which too)
+
+
+def test_a_folder_of_several_volume_files_lists_them(tmp_path):
+    v = voxray.Volume(np.zeros((3, 3, 3), np.uint8))
+    voxray.save(v, tmp_path / "image.nrrd")
+    voxray.save(v, tmp_path / "labels.nrrd")
+    with pytest.raises(voxray.FormatError, match="holds 2 volume files.*image.nrrd, labels.nrrd"):
+        voxray.load(tmp_path)

@@ -14,6 +14,7 @@ from .errors import FormatError, LoadError, VoxrayError
 from .image import save_image, to_srgb8
 from .io import (
     detect_format,
+    list_series,
     load,
     load_dicom,
     load_metaimage,
@@ -55,6 +56,7 @@ __all__ = [
     "VoxrayError",
     "datasets",
     "detect_format",
+    "list_series",
     "get_num_threads",
     "gradient",
     "Mesh",

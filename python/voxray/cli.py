@@ -37,8 +37,11 @@ def _add_volume_args(p: argparse.ArgumentParser, positional=True):
     g.add_argument(
         "--spacing", type=float, nargs=3, metavar=("SX", "SY", "SZ"), help="voxel spacing in mm"
     )
-    g.add_argument(
-        "--series", metavar="UID", help="the DICOM series to load from a folder of several"
+    d = p.add_argument_group("DICOM")
+    d.add_argument(
+        "--series",
+        metavar="KEY",
+        help="the series to load from a folder of several (`voxray info FOLDER` lists their keys)",
     )
 
 
@@ -60,6 +63,25 @@ def _open(args):
 
 
 def _info(args) -> int:
+    src = Path(args.input)
+    if not args.series and src.is_dir() and not args.input.startswith("phantom:"):
+        if detect_format(src) == "dicom":
+            from .io import list_series
+
+            series = list_series(src)
+            if len(series) > 1:  # (a listing to pick from, not an error)
+                if args.json:
+                    print(json.dumps({"format": "dicom", "series": series}))
+                    return 0
+                print(f"{src}: {len(series)} series (pick one with --series KEY)")
+                for s in series:
+                    cols, rows = s["size"]
+                    desc = f"  {s['description']!r}" if s["description"] else ""
+                    print(
+                        f"  {s['key']}  {s['orientation']:8s} {s['modality'] or '?':3s} "
+                        f"{s['slices']:4d} slices of {cols}×{rows}{desc}"
+                    )
+                return 0
     vol, fmt = _open(args)
     d = {"format": fmt, **vol.info()}
     if args.json:

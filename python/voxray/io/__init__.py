@@ -72,6 +72,13 @@ def resolve_path(path) -> Path:
     return p
 
 
+_VOLUME_SUFFIXES = (".nii", ".nii.gz", ".nrrd", ".nhdr", ".mhd", ".mha", ".npy", ".npz")
+
+
+def _is_volume_file(f: Path) -> bool:
+    return f.name.lower().endswith(_VOLUME_SUFFIXES)
+
+
 def detect_format(path, **hints) -> str:
     """The format name of `path` from its name, its contents and the hints given."""
     p = resolve_path(path)
@@ -98,6 +105,13 @@ def detect_format(path, **hints) -> str:
             and f.name != "SHA256SUMS"
         ):
             return "raw-slices"
+        volumes = sorted(f.name for f in files if _is_volume_file(f))
+        if volumes:
+            raise FormatError(
+                p,
+                f"holds {len(volumes)} volume file{'s' if len(volumes) > 1 else ''}, not one series; "
+                "load one of them: " + ", ".join(volumes),
+            )
         raise FormatError(
             p,
             "cannot tell the format of this folder (expected DICOM files, TIFF "

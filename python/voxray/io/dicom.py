@@ -41,16 +41,42 @@ class _Group:
     uid: str
     slices: list = field(default_factory=list)
 
-    def describe(self) -> str:
+    def info(self) -> dict:
+        """The series as `voxray.list_series` lists it."""
         ds = self.slices[0].ds
-        mod = getattr(ds, "Modality", "?")
-        desc = str(getattr(ds, "SeriesDescription", "")).strip()
-        rows, cols = getattr(ds, "Rows", "?"), getattr(ds, "Columns", "?")
         frames = int(getattr(ds, "NumberOfFrames", 1) or 1)
-        n = len(self.slices) * frames
-        return f"{self.key} ({mod}, {n} slice{'s' if n != 1 else ''} of {cols}×{rows}" + (
-            f", {desc!r})" if desc else ")"
+        return {
+            "key": self.key,
+            "uid": self.uid,
+            "modality": str(getattr(ds, "Modality", "")),
+            "orientation": _plane(self.slices[0].orientation),
+            "slices": len(self.slices) * frames,
+            "size": [int(getattr(ds, "Columns", 0) or 0), int(getattr(ds, "Rows", 0) or 0)],
+            "description": str(getattr(ds, "SeriesDescription", "")).strip(),
+        }
+
+    def describe(self) -> str:
+        i = self.info()
+        n = i["slices"]
+        cols, rows = i["size"]
+        return (
+            f"{i['key']} ({i['orientation']} {i['modality'] or '?'}, {n} slice{'s' if n != 1 else ''} "
+            f"of {cols}×{rows}" + (f", {i['description']!r})" if i["description"] else ")")
         )
+
+
+def _plane(orientation) -> str:
+    """axial, coronal, sagittal or oblique: the patient axis the slices' normal lies along
+    (within 15°); "unknown" without ImageOrientationPatient."""
+    if orientation is None:
+        return "unknown"
+    o = np.asarray(orientation, dtype=float)
+    n = np.cross(o[:3], o[3:])
+    n = n / (np.linalg.norm(n) or 1.0)
+    k = int(np.argmax(np.abs(n)))
+    if abs(n[k]) < np.cos(np.radians(15)):
+        return "oblique"
+    return ("sagittal", "coronal", "axial")[k]
 
 
 def _read_header(path: Path, *, strict: bool):
@@ -158,9 +184,12 @@ def _groups(files: list[Path], source) -> list[_Group]:
     return out
 
 
-def list_series(path) -> list[str]:
-    """Descriptions of the series (and orientations) in a DICOM folder."""
-    return [g.describe() for g in _groups(_collect(path), path)]
+def list_series(path) -> list[dict]:
+    """The series (one per orientation where a series holds several) in a DICOM folder, each
+    ``{key, uid, modality, orientation, slices, size, description}``: ``key`` is what
+    ``load(path, series=key)`` and ``--series KEY`` take; ``orientation`` is axial, coronal,
+    sagittal or oblique."""
+    return [g.info() for g in _groups(_collect(path), path)]
 
 
 def _pixels(s: _Slice):
@@ -253,11 +282,19 @@ def _spacing_from_positions(positions, normal, source):
             "two slices share the same position: the series holds several "
             "acquisitions (echoes, phases or repeats); split them before loading",
         )
-    step = float(np.median(d))
-    if len(d) and (np.max(d) - np.min(d)) > 0.01 * abs(step) + 1e-3:
+    # the regular grid nearest the positions: p_k ≈ p_0 + k·step by least squares (a median of
+    # the steps would put the last slice off by every step's rounding added up)
+    p = np.asarray(positions) @ normal
+    k = np.arange(len(p), dtype=np.float64)
+    step, p0 = np.polyfit(k, p, 1) if len(p) > 1 else (1.0, p[0])
+    step = float(step)
+    residual = float(np.max(np.abs(p - (p0 + k * step)))) if len(p) > 1 else 0.0
+    if residual > 0.01 * abs(step) + 1e-3:
+        i = int(np.argmax(np.abs(d - step)))
         warnings.warn(
-            f"{source}: slice spacing varies from {np.min(d):.4g} to {np.max(d):.4g} mm "
-            f"(gaps or uneven slices); using the median {step:.4g} mm",
+            f"{source}: the slice positions lie up to {residual:.3g} mm off a regular grid of "
+            f"{step:.6g} mm (least squares); the largest irregularity is {d[i]:.4g} mm between "
+            f"slices {i} and {i + 1} (a gap or uneven slices)",
             stacklevel=3,
         )
     return step

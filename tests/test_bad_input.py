@@ -160,3 +160,22 @@ def test_cli_info_with_hints(tmp_path, capsys):
     )
     d = json.loads(capsys.readouterr().out)
     assert d["dims"] == [4, 3, 2] and d["range"] == [0, 23] and d["spacing"] == [1, 2, 3]
+
+
+def test_empty_files_and_messages_in_the_interfaces_spelling(tmp_path, capsys):
+    from voxray.cli import main
+
+    for name in ("empty.nrrd", "empty.nii", "empty.mhd", "empty.npy"):
+        p = tmp_path / name
+        p.write_bytes(b"")
+        with pytest.raises(voxray.LoadError, match=f"{name}: the file is empty"):
+            voxray.load(p)
+    raw = tmp_path / "scan.raw"
+    raw.write_bytes(b"\0" * 64)
+    with pytest.raises(voxray.LoadError, match=r"pass dims=\(nx, ny, nz\) and dtype=TYPE"):
+        voxray.load(raw)
+    assert main(["info", str(raw)]) == 2
+    err = capsys.readouterr().err
+    assert "pass --dims NX NY NZ and --dtype TYPE" in err and "dims=" not in err
+    with pytest.raises(ValueError, match=r"spacing must be positive, got \(0, 1, 1\)"):
+        voxray.Volume(np.zeros((2, 2, 2)), spacing=(0, 1, 1))

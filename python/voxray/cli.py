@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import re
 import sys
 import warnings
 from pathlib import Path
@@ -546,6 +547,25 @@ def build_parser() -> argparse.ArgumentParser:
     return ap
 
 
+# the library's keyword hints in the command line's spelling
+_FLAGS = [
+    (re.compile(r"\bdims=\(nx, ny, nz\)"), "--dims NX NY NZ"),
+    (re.compile(r"\bdims=\.\.\."), "--dims NX NY NZ"),
+    (re.compile(r"\bdtype=(TYPE|\.\.\.)"), "--dtype TYPE"),
+    (re.compile(r"\bendian='big' or endian='little'"), "--endian big or --endian little"),
+    (re.compile(r"\bseries=KEY"), "--series KEY"),
+    (re.compile(r"\boverwrite=True"), "--force"),
+    (re.compile(r"\bparents=True"), "--parents"),
+    (re.compile(r"\boffset=(\d+)"), r"--offset \1"),
+]
+
+
+def _cli_spelling(msg: str) -> str:
+    for pattern, flag in _FLAGS:
+        msg = pattern.sub(flag, msg)
+    return msg
+
+
 def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
     try:
@@ -557,7 +577,7 @@ def main(argv=None) -> int:
             return args.func(args)
     except (VoxrayError, ValueError, FileExistsError, FileNotFoundError, KeyError, TypeError) as e:
         msg = e.args[0] if isinstance(e, KeyError) and e.args else e
-        print(f"voxray: error: {msg}", file=sys.stderr)
+        print(f"voxray: error: {_cli_spelling(str(msg))}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("voxray: interrupted", file=sys.stderr)

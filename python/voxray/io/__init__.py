@@ -140,7 +140,7 @@ def detect_format(path, **hints) -> str:
     raise FormatError(
         p,
         "unknown format; voxray reads DICOM, NIfTI (.nii/.nii.gz), NRRD (.nrrd/.nhdr), "
-        "MetaImage (.mhd/.mha), TIFF, NumPy (.npy/.npz), raw (.raw with --dims/--dtype "
+        "MetaImage (.mhd/.mha), TIFF, NumPy (.npy/.npz), raw (.raw with dims=... and dtype=... "
         "or name_XxYxZ_type.raw) and numbered raw slices (name.1, name.2, …)",
     )
 

@@ -128,6 +128,12 @@ def require_file(path) -> Path:
     p = Path(path)
     if not p.exists():
         raise LoadError(p, "no such file or directory")
+    if p.is_dir():
+        return p  # (a series: its loader reads the files in it)
+    if not p.is_file():
+        raise LoadError(p, "is not a regular file (a device, a pipe or a socket)")
+    if p.stat().st_size == 0:
+        raise LoadError(p, "the file is empty")
     return p
 
 

@@ -403,7 +403,7 @@ def load_dicom(path, series: str | None = None, **meta) -> Volume:
     elif len(groups) > 1:
         raise LoadError(
             path,
-            f"holds {len(groups)} series or orientations; pick one with series=KEY (--series KEY):\n  "
+            f"holds {len(groups)} series or orientations; pick one with series=KEY:\n  "
             + "\n  ".join(g.describe() for g in groups),
         )
     else:

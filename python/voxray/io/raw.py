@@ -46,8 +46,8 @@ def load_raw(
         if parsed is None:
             raise LoadError(
                 p,
-                "a raw file needs its dims and voxel type: pass dims=(nx, ny, nz) and dtype=... "
-                "(--dims NX NY NZ --dtype TYPE), or name it name_XxYxZ_type.raw",
+                "a raw file needs its dims and voxel type: pass dims=(nx, ny, nz) and dtype=TYPE, "
+                "or name it name_XxYxZ_type.raw",
             )
         dims = dims if dims is not None else parsed[0]
         dtype = dtype if dtype is not None else parsed[1]
@@ -176,7 +176,7 @@ def load_slices(
             endian = _guess_endian(probe.view(np.uint16) if itemsize == 2 else probe)
             warnings.warn(
                 f"{path}: byte order not given; the data look {endian}-endian "
-                "(pass endian=... / --endian to set it)",
+                "(pass endian='big' or endian='little' to set it)",
                 stacklevel=2,
             )
     dt = parse_dtype(dtype, endian, path=first)

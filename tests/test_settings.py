@@ -361,3 +361,17 @@ def test_options_a_mode_ignores_are_said_and_empty_images_explained(vol, tmp_pat
         "voxray: warning: the image is empty: the iso-value 1e+09 lies outside"
         in capsys.readouterr().err
     )
+
+
+def test_every_command_line_option_has_a_help_line():
+    import argparse
+
+    sub = build_parser()._subparsers._group_actions[0]
+    for name, p in sub.choices.items():
+        for a in p._actions:
+            if isinstance(a, argparse._HelpAction) or not a.option_strings:
+                continue
+            assert a.help, f"voxray {name} {a.option_strings[0]} has no help"
+            shown = a.default not in (None, False, argparse.SUPPRESS)
+            if shown and a.dest not in ("out",):
+                assert "default" in a.help, f"voxray {name} {a.option_strings[0]} hides its default"

@@ -27,16 +27,26 @@ def _add_volume_args(p: argparse.ArgumentParser, positional=True):
             "input", help="a volume file or folder, or phantom:NAME[:SIZE] for built-in data"
         )
     g = p.add_argument_group("hints for headerless data")
-    g.add_argument("--dims", type=int, nargs=3, metavar=("NX", "NY", "NZ"))
+    g.add_argument(
+        "--dims", type=int, nargs=3, metavar=("NX", "NY", "NZ"), help="voxels along x, y and z"
+    )
     g.add_argument(
         "--dtype",
         metavar="TYPE",
-        help="uint8, int8, uint16, int16, uint32, int32, float32, float64",
+        help="the voxel type: uint8, int8, uint16, int16, uint32, int32, float32, float64",
     )
-    g.add_argument("--endian", choices=("little", "big"))
-    g.add_argument("--offset", type=int, metavar="BYTES", help="header bytes to skip")
     g.add_argument(
-        "--spacing", type=float, nargs=3, metavar=("SX", "SY", "SZ"), help="voxel spacing in mm"
+        "--endian",
+        choices=("little", "big"),
+        help="byte order of multi-byte voxels (default little; guessed for raw slices)",
+    )
+    g.add_argument("--offset", type=int, metavar="BYTES", help="header bytes to skip (default 0)")
+    g.add_argument(
+        "--spacing",
+        type=float,
+        nargs=3,
+        metavar=("SX", "SY", "SZ"),
+        help="voxel spacing in mm (default 1 1 1)",
     )
     d = p.add_argument_group("DICOM")
     d.add_argument(
@@ -460,34 +470,64 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_render)
     p = sub.add_parser("slice", help="cut a slice (or an MPR layout) to a PNG")
     _add_volume_args(p)
-    p.add_argument("--axis", choices=("axial", "coronal", "sagittal"), default="axial")
-    pos = p.add_mutually_exclusive_group()
-    pos.add_argument("--index", type=int, help="voxel index along the axis")
+    g = p.add_argument_group("plane")
+    g.add_argument(
+        "--axis",
+        choices=("axial", "coronal", "sagittal"),
+        default="axial",
+        help="the patient plane (default axial)",
+    )
+    pos = g.add_mutually_exclusive_group()
+    pos.add_argument("--index", type=int, help="voxel index along the axis (default the middle)")
     pos.add_argument("--position", type=float, metavar="MM", help="world coordinate along the axis")
     pos.add_argument(
         "--plane", metavar="PX,PY,PZ,NX,NY,NZ", help="an oblique plane: a point and a normal"
     )
-    p.add_argument("--thickness", type=float, default=0.0, metavar="MM", help="slab thickness")
-    p.add_argument("--slab-mode", default="mip", choices=("mip", "minip", "average"))
-    p.add_argument(
-        "--interpolation", "--interp", dest="interp", default="trilinear", choices=INTERPOLATIONS
+    g.add_argument(
+        "--thickness",
+        type=float,
+        default=0.0,
+        metavar="MM",
+        help="slab thickness (default 0: a plane)",
     )
-    p.add_argument("--window", type=float)
-    p.add_argument("--level", type=float)
-    p.add_argument(
+    g.add_argument(
+        "--slab-mode",
+        default="mip",
+        choices=("mip", "minip", "average"),
+        help="how a slab is reduced (default mip)",
+    )
+    g.add_argument(
+        "--interpolation",
+        "--interp",
+        dest="interp",
+        default="trilinear",
+        choices=INTERPOLATIONS,
+        help="how the field is reconstructed between voxels (default trilinear)",
+    )
+    a = p.add_argument_group("appearance")
+    a.add_argument("--window", type=float, help="window width (default the value range)")
+    a.add_argument(
+        "--level", type=float, help="window centre, shown as mid-grey (default mid-range)"
+    )
+    a.add_argument(
         "--colormap",
         default="grey",
         metavar="NAME",
         help="grey or any matplotlib/cmap colour map: viridis, magma, bone, hot, ... (default grey)",
     )
-    p.add_argument("--layout", choices=("single", "mpr"), default="single")
-    p.add_argument("--tile", type=int, default=256, help="pixels per MPR tile")
+    a.add_argument(
+        "--layout",
+        choices=("single", "mpr"),
+        default="single",
+        help="one slice, or axial, coronal, sagittal and 3D on one page (default single)",
+    )
+    a.add_argument("--tile", type=int, default=256, help="pixels per MPR tile (default 256)")
     p.add_argument("-o", "--out", required=True, metavar="FILE.png", help="the PNG to write")
     _add_output_args(p)
     p.set_defaults(func=_slice)
     p = sub.add_parser("mesh", help="marching cubes to an STL, PLY or OBJ mesh")
     _add_volume_args(p)
-    p.add_argument("--iso", type=float, required=True, metavar="V")
+    p.add_argument("--iso", type=float, required=True, metavar="V", help="the iso-value")
     p.add_argument("--largest", action="store_true", help="keep only the largest connected piece")
     p.add_argument(
         "-o",
@@ -499,8 +539,17 @@ def build_parser() -> argparse.ArgumentParser:
     _add_output_args(p)
     p.set_defaults(func=_mesh)
     p = sub.add_parser("bench", help="time the standard scenes (optionally against VTK)")
-    p.add_argument("--scene", choices=("all", "phantom", "ankle"), default="all")
-    p.add_argument("--data", metavar="PATH", help="the ankle CT (default ../shared/data/...)")
+    p.add_argument(
+        "--scene",
+        choices=("all", "phantom", "ankle"),
+        default="all",
+        help="which scenes (default all)",
+    )
+    p.add_argument(
+        "--data",
+        metavar="PATH",
+        help="the ankle CT (default $VOXRAY_SHARED_DATA or ../shared/data/vhp-female-ankle-ct)",
+    )
     p.add_argument(
         "--cases",
         default="dvr,dvr-shaded,mip,iso",
@@ -508,13 +557,15 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--against", metavar="vtk", help="also render each scene with VTK")
     p.add_argument("--mesh", action="store_true", help="also marching cubes vs scikit-image/VTK")
-    p.add_argument("--size", type=int, default=512, help="image side in pixels")
-    p.add_argument("--phantom-size", type=int, default=256, help="the phantom's voxels per side")
+    p.add_argument("--size", type=int, default=512, help="image side in pixels (default 512)")
+    p.add_argument(
+        "--phantom-size", type=int, default=256, help="the phantom's voxels per side (default 256)"
+    )
     p.add_argument(
         "--repeat",
         type=int,
         default=5,
-        help="timed rounds (median) after a warm-up: one frame of each renderer a round",
+        help="timed rounds (median) after a warm-up: one frame of each renderer a round (default 5)",
     )
     p.add_argument("--json", metavar="FILE", help="write the results as JSON")
     p.add_argument(

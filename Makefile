@@ -8,7 +8,7 @@ export VIRTUAL_ENV := $(abspath $(VENV))
 export PYO3_PYTHON := $(abspath $(PY))
 export PATH := $(abspath $(VENV))/bin:$(PATH)
 
-.PHONY: demo test build lint rust-test py-test bench bench-deps fmt clean
+.PHONY: demo test build lint rust-test py-test wheel wheel-test bench bench-deps fmt clean
 
 $(STAMP): requirements/runtime.txt requirements/dev.txt
 	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -34,7 +34,16 @@ rust-test:
 py-test: build
 	$(PY) -m pytest -q
 
-test: lint rust-test py-test
+# An abi3 wheel of the product (no benchmark probes, no voxray_bench), in target/wheels.
+wheel: $(STAMP)
+	rm -f target/wheels/voxray-*.whl
+	$(VENV)/bin/maturin build --release --quiet --out target/wheels
+
+# That wheel in a fresh venv, no Rust toolchain on PATH: `voxray render` and Python work.
+wheel-test: wheel
+	PYTHON=$(PYTHON) bash tests/wheel_test.sh
+
+test: lint rust-test wheel-test py-test
 
 # Benchmarks (not tests): VTK and scikit-image are benchmark-only dependencies; VTK renders
 # offscreen through Mesa's OSMesa (Debian's libosmesa6).

@@ -26,7 +26,7 @@ def _add_volume_args(p: argparse.ArgumentParser, positional=True):
         p.add_argument(
             "input", help="a volume file or folder, or phantom:NAME[:SIZE] for built-in data"
         )
-    g = p.add_argument_group("hints for headerless data")
+    g = p.add_argument_group("data (hints for headerless files)")
     g.add_argument(
         "--dims", type=int, nargs=3, metavar=("NX", "NY", "NZ"), help="voxels along x, y and z"
     )

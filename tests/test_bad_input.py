@@ -179,3 +179,50 @@ def test_empty_files_and_messages_in_the_interfaces_spelling(tmp_path, capsys):
     assert "pass --dims NX NY NZ and --dtype TYPE" in err and "dims=" not in err
     with pytest.raises(ValueError, match=r"spacing must be positive, got \(0, 1, 1\)"):
         voxray.Volume(np.zeros((2, 2, 2)), spacing=(0, 1, 1))
+
+
+def _hostile_api_cases():
+    vol = voxray.datasets.phantom("ct", 20)
+    mesh = voxray.marching_cubes(vol, 100.0)
+    f64 = voxray.Volume(np.array([-1.7e308, 1.7e308, 0, 1] * 16, dtype=np.float64).reshape(4, 4, 4))
+    r = voxray.render
+    return {
+        "opacity_unit_distance": lambda: r(vol, opacity_unit_distance=1e-300, size=(8, 8)),
+        "window": lambda: r(vol, mode="mip", window=1e300, size=(8, 8)),
+        "level": lambda: r(vol, mode="mip", level=-1e300, size=(8, 8)),
+        "background": lambda: r(vol, background=(float("nan"), 0, 0), size=(8, 8)),
+        "shininess": lambda: r(vol, shading="phong", material={"shininess": -1}, size=(8, 8)),
+        "material": lambda: r(
+            vol, shading="phong", material={"diffuse": float("inf")}, size=(8, 8)
+        ),
+        "seed": lambda: r(vol, seed=-1, size=(8, 8)),
+        "light": lambda: r(vol, shading="phong", light="sun", size=(8, 8)),
+        "tf": lambda: r(vol, tf="", size=(8, 8)),
+        "camera": lambda: r(vol, camera="front", size=(8, 8)),
+        "size": lambda: r(vol, size=(100000, 100000), geometry=[mesh]),
+        "iso": lambda: voxray.marching_cubes(vol, None),
+        "table": lambda: voxray.TransferFunction2D(np.zeros((0, 0, 4)), (0, 1), (0, 1)),
+        "volume's values": lambda: r(f64, size=(8, 8)),
+        "level ": lambda: voxray.slice(vol, "axial", level=float("nan")),
+        "window ": lambda: voxray.slice(vol, "axial", window=float("inf")),
+        "spacing": lambda: voxray.dividing_cubes(vol, 100.0, spacing=0),
+    }
+
+
+@pytest.mark.parametrize("name", list(_hostile_api_cases()))
+def test_hostile_arguments_are_refused_by_name(name):
+    """What the fuzzing campaign found: each is a ValueError or TypeError naming the argument,
+    never a NaN image, an abort, or another library's exception."""
+    with pytest.raises((ValueError, TypeError)) as e:
+        _hostile_api_cases()[name]()
+    assert name.strip() in str(e.value), str(e.value)
+
+
+def test_slabs_thicker_than_the_volume_are_the_whole_volume():
+    vol = voxray.datasets.phantom("ct", 20)
+    whole = voxray.slice(vol, "axial", thickness=100.0)
+    for t in (1e9, 1e300):
+        assert np.array_equal(voxray.slice(vol, "axial", thickness=t), whole, equal_nan=True)
+    tiny = voxray.Volume(vol.array, spacing=(1e-9, 1, 1))
+    with pytest.raises(ValueError, match="samples per pixel"):
+        voxray.slice(tiny, "axial", thickness=1e9)

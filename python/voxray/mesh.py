@@ -172,6 +172,16 @@ def _write_obj(m: Mesh, p: Path):
         np.savetxt(f, np.repeat(idx, 2, axis=1), fmt="f %d//%d %d//%d %d//%d")
 
 
+def _iso(iso) -> float:
+    try:
+        v = float(iso)
+    except (TypeError, ValueError):
+        raise TypeError(f"iso must be a number, got {iso!r}") from None
+    if not np.isfinite(v):
+        raise ValueError(f"iso must be a finite number, got {iso!r}")
+    return v
+
+
 def marching_cubes(volume: Volume, iso: float, largest: bool = False, closed: bool = True) -> Mesh:
     """The iso-surface `iso` of the trilinear interpolant as an oriented mesh in world mm.
 
@@ -181,7 +191,7 @@ def marching_cubes(volume: Volume, iso: float, largest: bool = False, closed: bo
     keeps only the biggest connected component."""
     if not isinstance(volume, Volume):
         volume = Volume(volume)
-    v, f, n = _core.marching_cubes_volume(volume, float(iso), bool(closed))
+    v, f, n = _core.marching_cubes_volume(volume, _iso(iso), bool(closed))
     m = Mesh(v, f, n)
     return m.largest() if largest else m
 
@@ -192,7 +202,9 @@ def dividing_cubes(volume: Volume, iso: float, spacing: float | None = None) -> 
     if not isinstance(volume, Volume):
         volume = Volume(volume)
     spacing = 0.5 * min(volume.spacing) if spacing is None else float(spacing)
-    v, f, n = _core.dividing_cubes_volume(volume, float(iso), spacing)
+    if not (np.isfinite(spacing) and spacing > 0):
+        raise ValueError(f"spacing must be a positive number of mm, got {spacing}")
+    v, f, n = _core.dividing_cubes_volume(volume, _iso(iso), spacing)
     return Mesh(v, f, n)
 
 

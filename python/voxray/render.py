@@ -124,6 +124,14 @@ def render(
     else:
         tfs, tf2d = [], None
     engine = s.engine(volume, count_samples=return_stats)
+    if volume.dtype == np.float64:
+        lo, hi = volume.range
+        big = float(np.finfo(np.float32).max)
+        if max(abs(lo), abs(hi)) > big:
+            raise ValueError(
+                f"the volume's values ({lo:g} … {hi:g}) exceed float32's range (±{big:.3g}), "
+                "in which the renderer samples; rescale them first"
+            )
     if volume.dtype.kind == "f" and volume.nan_count:
         warnings.warn(
             f"the volume has {volume.nan_count} NaN voxels; they are treated as empty space",
@@ -200,7 +208,10 @@ render.__doc__ = f"""Renders `volume`; returns float32 ``(h, w, 4)`` premultipli
       skipping and early termination (DVR and projections; ``None`` for iso) and the rays cast.
 
     RGB is the accumulated colour plus (1 − A)·background; alpha is the accumulated opacity A
-    (projections: 1 where the ray crosses the volume). NaN voxels are empty space.
+    (projections: 1 where the ray crosses the volume). NaN voxels are empty space. RGB lies in
+    [0, A] but for light the model adds: a Phong highlight can raise it above A (and above 1
+    with a specular above 1), and the emission-only model's RGB, c·κ·L, is not bounded by 1;
+    ``to_srgb8`` clamps at display.
     """
 
 

@@ -96,8 +96,22 @@ def _positive(name, x):
     return _number(name, x, positive=True)
 
 
+_F32_MAX = float(np.finfo(np.float32).max)
+
+
+def _window(name, x):
+    """A window width or level: the engine maps it in float32."""
+    v = _number(name, x, positive=name == "window")
+    if abs(v) > _F32_MAX:
+        raise ValueError(f"{name} must lie within ±{_F32_MAX:.3g}, got {x!r}")
+    return v
+
+
 def _mm(name, x):
-    return _number(name, x, positive=True, unit=" of mm")
+    v = _number(name, x, positive=True, unit=" of mm")
+    if not 1e-30 <= v <= 1e30:  # (lengths the engine holds in float32)
+        raise ValueError(f"{name} must lie in [1e-30, 1e30] mm, got {x!r}")
+    return v
 
 
 def _finite(name, x):
@@ -291,14 +305,14 @@ class RenderSettings:
     window: float | None = option(
         None,
         "window width of the projections' grey map (default the value range)",
-        check=_optional(_positive),
+        check=_optional(_window),
         metavar="W",
         modes=_PROJECTIONS,
     )
     level: float | None = option(
         None,
         "window centre of the projections' grey map (default mid-range)",
-        check=_optional(_finite),
+        check=_optional(_window),
         metavar="L",
         modes=_PROJECTIONS,
     )
@@ -531,6 +545,8 @@ def _size(size):
         raise ValueError(f"size must be (width, height), got {size!r}") from None
     if w < 1 or h < 1:
         raise ValueError(f"image size must be at least 1×1, got {w}×{h}")
+    if w * h > 1 << 28:  # (the engine's limit, checked before any geometry layer is drawn)
+        raise ValueError(f"image size {w}×{h} is too large (at most 2**28 pixels)")
     return w, h
 
 

@@ -244,11 +244,18 @@ def slice(
 def apply_window(values, volume, window=None, level=None):
     """grey = clamp((v − (level − window/2)) / window, 0, 1); NaN stays NaN."""
     lo, hi = volume.range
+    for name, x in (("window", window), ("level", level)):
+        if x is not None and (
+            isinstance(x, (bool, np.bool_)) or not isinstance(x, (int, float, np.number))
+        ):
+            raise ValueError(f"{name} must be a number, got {x!r}")
     window = float(hi - lo) if window is None else float(window)
     level = float(lo + hi) / 2 if level is None else float(level)
-    if not window > 0:
-        raise ValueError(f"window must be positive, got {window}")
-    with np.errstate(invalid="ignore"):
+    if not (window > 0 and np.isfinite(window)):
+        raise ValueError(f"window must be a positive finite number, got {window}")
+    if not np.isfinite(level):
+        raise ValueError(f"level must be a finite number, got {level}")
+    with np.errstate(invalid="ignore", over="ignore"):
         return np.clip((values - (level - window / 2)) / window, 0.0, 1.0).astype(np.float32)
 
 

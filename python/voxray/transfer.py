@@ -236,7 +236,7 @@ class TransferFunction2D:
 
     def __init__(self, table, value_range, gradient_range):
         t = np.asarray(table, dtype=np.float64)
-        if t.ndim != 3 or t.shape[2] != 4:
+        if t.ndim != 3 or t.shape[2] != 4 or t.shape[0] < 1 or t.shape[1] < 1:
             raise TransferFunctionError(
                 f"a 2D transfer function table must be (n_gradient, n_value, 4), got {t.shape}"
             )
@@ -382,6 +382,8 @@ _AUTO_SAMPLE = 2_000_000
 def _otsu(values: np.ndarray, lo: float, hi: float, bins: int = 256) -> float:
     """Otsu's threshold: the value that splits the histogram into two classes of the most
     between-class variance (Otsu 1979)."""
+    if not np.isfinite(hi - lo):  # (a range wider than float64 holds: halve everything)
+        return 2.0 * _otsu(np.asarray(values, np.float64) * 0.5, lo * 0.5, hi * 0.5, bins)
     h, edges = np.histogram(values, bins=bins, range=(lo, hi))
     p = h / max(h.sum(), 1)
     c = 0.5 * (edges[:-1] + edges[1:])
@@ -417,8 +419,15 @@ def auto(volume) -> TransferFunction:
     a = v.ravel()[::k] if v.flags.c_contiguous else v.flat[::k]
     if a.dtype.kind == "f":
         a = a[np.isfinite(a)]
+    # (a range wider than float64 holds, ±1.7e308: work on halved values, points doubled back)
+    scale = 1.0 if math.isfinite(hi - lo) else 0.5
+    lo, hi = lo * scale, hi * scale
+    if scale != 1.0:
+        a = a.astype(np.float64) * scale
+        v = np.asarray(v, dtype=np.float64) * scale
     if not (math.isfinite(lo) and math.isfinite(hi)) or hi <= lo or a.size == 0:
         tf = presets["grey-ramp"].for_volume(volume)
+        scale = 1.0
     else:
         th = min(max(_otsu(a, lo, hi), lo), hi)
         # which class is the background: the one the box's faces mostly lie in (a bright
@@ -448,6 +457,12 @@ def auto(volume) -> TransferFunction:
                 [(lo, 0.0), (th, 0.0), (top, 0.6)],
                 name="auto",
             )
+    if scale != 1.0:
+        tf = TransferFunction(
+            [(x / scale, *c) for x, *c in tf.color],
+            [(x / scale, o) for x, o in tf.opacity],
+            name=tf.name,
+        )
     try:
         volume._auto_tf = tf
     except AttributeError:
@@ -466,6 +481,8 @@ def resolve(tf, volume):
     TF, a set of TFs or a 2D TF) → the engine's inputs: ``(list of 1D TFs, 2D TF or None)``."""
     if tf is None:
         tf = default_name(volume)
+    if isinstance(tf, str) and not tf.strip():
+        raise ValueError("tf must name a preset or a JSON file, got ''")
     if isinstance(tf, str) and _normalise(tf) == "auto":
         return [auto(volume)], None
     if isinstance(tf, str):

@@ -466,8 +466,9 @@ settings! {
         };
         /// Projections: `(window, level)` of the grey map; `None` spans the value range.
         window_level "window_level": Option<(f64, f64)> = None, check |wl| match wl {
-            Some((w, l)) if !(*w > 0.0 && w.is_finite() && l.is_finite() && (w / 2.0).is_finite()) => {
-                Err(format!("needs a positive, finite window and a finite level, got window {w}, level {l}"))
+            // (the grey map runs in f32: both must be finite there)
+            Some((w, l)) if !(*w > 0.0 && (*w as f32).is_finite() && (*l as f32).is_finite()) => {
+                Err(format!("needs a positive window and a level within ±3.4e38, got window {w}, level {l}"))
             }
             _ => Ok(()),
         };

@@ -73,6 +73,9 @@ fn inside(q: V3, n: [usize; 3]) -> bool {
     })
 }
 
+/// The most samples a slab takes per pixel (a mistaken thickness fails fast, not for hours).
+pub const MAX_SLAB_LAYERS: f64 = 1e6;
+
 /// Resamples `volume` on `grid`. `thickness` (mm, 0 for a thin slice) with `kind` makes a slab.
 /// Returns row-major values (`height × width`, NaN outside the volume).
 pub fn slice<T: Voxel>(
@@ -91,7 +94,19 @@ pub fn slice<T: Voxel>(
     let s = Sampler::new(volume, filter);
     let normal = grid.normal();
     let step = 0.5 * g.min_spacing();
-    let layers = if thickness > 0.0 { (thickness / step).ceil() as usize + 1 } else { 1 };
+    // (a slab thicker than the volume's diagonal holds nothing more: its layers outside the
+    // box sample nothing; and the layers are counted before anything is allocated)
+    let b = g.world_bounds();
+    let diag = ((b[1] - b[0]).powi(2) + (b[3] - b[2]).powi(2) + (b[5] - b[4]).powi(2)).sqrt();
+    let thickness = thickness.min(2.0 * diag + 2.0 * step);
+    let n_layers = if thickness > 0.0 { (thickness / step).ceil() + 1.0 } else { 1.0 };
+    if !(n_layers <= MAX_SLAB_LAYERS) {
+        return invalid(format!(
+            "a slab {thickness} mm thick would take {n_layers:.0} samples per pixel at this volume's \
+             spacing (limit {MAX_SLAB_LAYERS:.0}); pass a thinner slab"
+        ));
+    }
+    let layers = n_layers as usize;
     let offsets: Vec<f64> = (0..layers)
         .map(
             |k| if layers == 1 { 0.0 } else { -thickness / 2.0 + thickness * k as f64 / (layers - 1) as f64 },
@@ -154,6 +169,36 @@ pub fn sample_points<T: Voxel>(volume: &Volume<'_, T>, points: &[V3], filter: Fi
 mod tests {
     use super::*;
     use crate::volume::Geometry;
+
+    #[test]
+    fn a_slab_thicker_than_the_volume_is_the_whole_volume_and_never_a_huge_allocation() {
+        let g = Geometry::new([6, 5, 4], [1.0, 1.0, 2.0], [0.0; 3], math::IDENTITY).unwrap();
+        let v = Volume::from_fn(g.clone(), |x, y, z| (x * y + 3 * z) as u8);
+        let grid = SliceGrid {
+            centre: g.index_to_world([2.5, 2.0, 1.5]),
+            u: [1.0, 0.0, 0.0],
+            v: [0.0, 1.0, 0.0],
+            width: 6,
+            height: 5,
+            du: 1.0,
+            dv: 1.0,
+        };
+        let whole = slice(&v, &grid, Filter::Nearest, 40.0, ProjectionKind::Max).unwrap();
+        // (the MIP through every voxel of the column: x·y + 3·3)
+        for j in 0..5 {
+            for i in 0..6 {
+                assert_eq!(whole[j * 6 + i], (i * j + 9) as f32);
+            }
+        }
+        for t in [1e9, 1e300] {
+            assert_eq!(slice(&v, &grid, Filter::Nearest, t, ProjectionKind::Max).unwrap(), whole);
+        }
+        // a spacing so fine that even the volume's depth takes too many samples: refused
+        let tiny = Geometry::new([6, 5, 4], [1e-9, 1.0, 1.0], [0.0; 3], math::IDENTITY).unwrap();
+        let v = Volume::from_fn(tiny, |x, _, _| x as u8);
+        let e = slice(&v, &grid, Filter::Nearest, 1e9, ProjectionKind::Max).unwrap_err().to_string();
+        assert!(e.contains("samples per pixel") && e.contains("thinner slab"), "{e}");
+    }
 
     #[test]
     fn axis_aligned_nearest_slice_is_the_array_slice() {

@@ -64,8 +64,9 @@ impl Classifier {
     }
 
     fn check_unit(u: f64) -> Result<()> {
-        if !(u.is_finite() && u > 0.0) {
-            return invalid(format!("opacity_unit_distance must be positive, got {u}"));
+        // (held in f32, and every extinction −ln(1 − α)/u must stay finite there)
+        if !(u.is_finite() && (1e-30..=1e30).contains(&u)) {
+            return invalid(format!("opacity_unit_distance must lie in [1e-30, 1e30] mm, got {u:?}"));
         }
         Ok(())
     }

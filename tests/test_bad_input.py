@@ -82,7 +82,7 @@ def test_two_series_in_one_folder(tmp_path, rotated_volume):
 def test_slice_series_with_gap(tmp_path):
     for k in (1, 2, 4):
         np.zeros((4, 4), np.uint16).tofile(tmp_path / f"s.{k}")
-    with pytest.raises(voxray.LoadError, match="3 are missing"):
+    with pytest.raises(voxray.LoadError, match=r"1 numbers are missing \(3\)"):
         voxray.load(tmp_path / "s.1", endian="little")
 
 
@@ -226,3 +226,97 @@ def test_slabs_thicker_than_the_volume_are_the_whole_volume():
     tiny = voxray.Volume(vol.array, spacing=(1e-9, 1, 1))
     with pytest.raises(ValueError, match="samples per pixel"):
         voxray.slice(tiny, "axial", thickness=1e9)
+
+
+def _mhd(folder, name, data_file, extra="", dims="4 4 4", compressed=False):
+    h = folder / name
+    h.write_text(
+        f"ObjectType = Image\nNDims = 3\nDimSize = {dims}\nElementType = MET_UCHAR\n"
+        f"CompressedData = {compressed}\n{extra}ElementDataFile = {data_file}\n"
+    )
+    return h
+
+
+def test_a_header_cannot_read_files_outside_its_folder(tmp_path):
+    inner = tmp_path / "in"
+    inner.mkdir()
+    (tmp_path / "secret.raw").write_bytes(bytes(range(64)))
+    for data in ("../secret.raw", str(tmp_path / "secret.raw")):
+        h = _mhd(inner, "a.mhd", data)
+        with pytest.raises(
+            voxray.LoadError, match="outside the header's folder; pass allow_outside=True"
+        ):
+            voxray.load(h)
+        v = voxray.load(h, allow_outside=True)
+        assert v.array.ravel()[5] == 5 and v.metadata["data_file"].endswith("secret.raw")
+    nh = inner / "b.nhdr"
+    nh.write_text(
+        "NRRD0004\ntype: uint8\ndimension: 3\nsizes: 4 4 4\nencoding: raw\ndata file: ../secret.raw\n"
+    )
+    with pytest.raises(voxray.LoadError, match="data file '../secret.raw' lies outside"):
+        voxray.load(nh)
+    assert voxray.load(nh, allow_outside=True).array.ravel()[7] == 7
+    # devices are not data files, even when allowed
+    dev = _mhd(inner, "d.mhd", "/dev/zero")
+    with pytest.raises(voxray.LoadError, match="is not a regular file"):
+        voxray.load(dev, allow_outside=True)
+
+
+def test_decompression_stops_at_the_size_the_header_claims(tmp_path):
+    import gzip
+    import zlib
+
+    bomb = zlib.compress(b"\0" * (64 << 20), 9)  # 64 MiB of zeros behind a 4×4×4 header
+    (tmp_path / "b.zraw").write_bytes(bomb)
+    h = _mhd(tmp_path, "b.mhd", "b.zraw", compressed=True)
+    with pytest.raises(voxray.LoadError, match="more than the 64 bytes the header claims"):
+        voxray.load(h)
+    (tmp_path / "g.raw.gz").write_bytes(gzip.compress(b"\0" * (64 << 20)))
+    nh = tmp_path / "g.nhdr"
+    nh.write_text(
+        "NRRD0004\ntype: uint8\ndimension: 3\nsizes: 4 4 4\nencoding: gzip\ndata file: g.raw.gz\n"
+    )
+    with pytest.raises(voxray.LoadError, match="more than the 64 bytes"):
+        voxray.load(nh)
+
+
+@pytest.mark.parametrize(
+    "lines, match",
+    [
+        ("line skip: 99999999999\n", "line skip 99999999999 lies outside"),
+        ("kinds: RGB-color domain domain\n", "not a scalar volume"),
+        ("space: left-right-up\n", "space 'left-right-up' is not one"),
+        ("space: left-posterior-superior\nspace origin: (1,2)\n", "space origin"),
+    ],
+)
+def test_nrrd_header_fields_that_would_mislead_are_refused(tmp_path, lines, match):
+    sizes = "3 4 4 4" if "kinds" in lines else "4 4 4"
+    (tmp_path / "d.raw").write_bytes(bytes(64 * (3 if "kinds" in lines else 1)))
+    nh = tmp_path / "x.nhdr"
+    nh.write_text(
+        f"NRRD0004\ntype: uint8\ndimension: {len(sizes.split())}\nsizes: {sizes}\nencoding: raw\n{lines}data file: d.raw\n"
+    )
+    with pytest.raises(voxray.LoadError, match=match):
+        voxray.load(nh)
+
+
+def test_metaimage_fields_are_checked_by_name(tmp_path):
+    (tmp_path / "d.raw").write_bytes(bytes(64))
+    h = _mhd(tmp_path, "a.mhd", "d.raw", extra="BinaryData = False\n")
+    with pytest.raises(voxray.LoadError, match="BinaryData = False"):
+        voxray.load(h)
+    h = _mhd(tmp_path, "b.mhd", "d.raw", extra="ElementNumberOfChannels = two\n")
+    with pytest.raises(voxray.LoadError, match="ElementNumberOfChannels = 'two' is not an integer"):
+        voxray.load(h)
+    h = tmp_path / "c.mhd"
+    h.write_text("NDims = 3.0\nDimSize = 4 4 4\nElementType = MET_UCHAR\nElementDataFile = d.raw\n")
+    assert voxray.load(h).dims == (4, 4, 4)  # (3.0 is the integer 3)
+
+
+def test_numbered_slices_far_apart_are_a_gap_not_a_trillion_numbers(tmp_path):
+    for n in (1, 1_000_000_000_000):
+        (tmp_path / f"sl.{n}").write_bytes(bytes(16))
+    with pytest.raises(
+        voxray.LoadError, match=r"999999999998 numbers are missing \(2, 3, 4, .*…\)"
+    ):
+        voxray.load(tmp_path / "sl", dims=(4, 4, 2), dtype="uint8")

@@ -48,6 +48,11 @@ def _add_volume_args(p: argparse.ArgumentParser, positional=True):
         metavar=("SX", "SY", "SZ"),
         help="voxel spacing in mm (default 1 1 1)",
     )
+    g.add_argument(
+        "--allow-outside",
+        action="store_true",
+        help="let an NRRD or MetaImage header read a data file outside its folder",
+    )
     d = p.add_argument_group("DICOM")
     d.add_argument(
         "--series",
@@ -70,6 +75,8 @@ def _open(args):
     }
     hints = {k: v for k, v in hints.items() if v is not None}
     fmt = detect_format(src, **hints)
+    if getattr(args, "allow_outside", False):
+        hints["allow_outside"] = True
     return load(src, format=fmt, **hints), fmt
 
 

@@ -151,6 +151,8 @@ def load(path, format: str | None = None, **hints) -> Volume:
     Hints for headerless data: ``dims=(nx, ny, nz)``, ``dtype``, ``endian='little'|'big'``,
     ``offset`` (header bytes), ``spacing=(sx, sy, sz)``; for DICOM ``series=UID``; for ``.npz``
     ``key``. Geometry hints (``spacing``, ``origin``, ``direction``) override the file's.
+    ``allow_outside=True`` lets an NRRD or MetaImage header name a data file outside its own
+    folder (refused otherwise: a header must not be a way to read any file).
     """
     if isinstance(path, (list, tuple)):
         return load_dicom(list(path), series=hints.get("series"))
@@ -161,6 +163,7 @@ def load(path, format: str | None = None, **hints) -> Volume:
     if fmt not in FORMATS:
         raise FormatError(path, f"unknown format {fmt!r}; choose one of {', '.join(FORMATS)}")
     geo = {k: hints.pop(k) for k in ("spacing", "origin", "direction") if k in hints}
+    allow_outside = bool(hints.pop("allow_outside", False))
     series = hints.pop("series", None)
     key = hints.pop("key", None)
     if fmt == "raw":
@@ -174,13 +177,12 @@ def load(path, format: str | None = None, **hints) -> Volume:
         vol = load_dicom(path, series=series)
     elif fmt == "numpy":
         return load_numpy(path, key=key, **geo)
+    elif fmt == "nrrd":
+        vol = load_nrrd(path, allow_outside=allow_outside)
+    elif fmt == "metaimage":
+        vol = load_metaimage(path, allow_outside=allow_outside)
     else:
-        vol = {
-            "tiff": load_tiff,
-            "nrrd": load_nrrd,
-            "metaimage": load_metaimage,
-            "nifti": load_nifti,
-        }[fmt](path)
+        vol = {"tiff": load_tiff, "nifti": load_nifti}[fmt](path)
     if geo:
         vol = vol.with_geometry(**geo)
     return vol

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 import re
+import zlib
 from pathlib import Path
 
 import numpy as np
@@ -154,3 +155,73 @@ def read_exact(path, offset: int, count: int, dtype) -> np.ndarray:
     if a.size != count:
         raise LoadError(p, f"expected {count} voxels, could read only {a.size}")
     return to_native(a)
+
+
+def data_file(header: Path, name: str, allow_outside: bool, field: str) -> Path:
+    """The data file a header names, confined to the header's folder unless `allow_outside`
+    (a header must not be a way to read any file on the machine), and a regular file."""
+    src = Path(name)
+    src = src if src.is_absolute() else header.parent / src
+    try:
+        inside = src.resolve().is_relative_to(header.parent.resolve())
+    except (OSError, ValueError) as e:
+        raise LoadError(header, f"{field} {name!r} cannot be resolved ({e})") from None
+    if not inside and not allow_outside:
+        raise LoadError(
+            header,
+            f"{field} {name!r} lies outside the header's folder; pass allow_outside=True to read it",
+        )
+    try:
+        if not src.exists():
+            raise LoadError(header, f"its data file {src} does not exist")
+        if not src.is_file():
+            raise LoadError(header, f"its data file {src} is not a regular file")
+    except OSError as e:  # (a name too long, or one the system refuses)
+        raise LoadError(
+            header, f"{field} {name!r} is not a usable file name ({e.strerror})"
+        ) from None
+    return src
+
+
+def inflate(src: Path, stream, need: int, wbits: int = zlib.MAX_WBITS) -> bytes:
+    """Decompresses `stream` (zlib; gzip with ``wbits=31``) into exactly `need` bytes: reading
+    stops as soon as the data would exceed what the header claims (a decompression bomb stops
+    there), and a short or corrupt stream is an error naming `src`."""
+    d = zlib.decompressobj(wbits)
+    out = bytearray()
+    try:
+        while True:
+            chunk = stream.read(1 << 20)
+            if not chunk:
+                break
+            out += d.decompress(chunk, need + 1 - len(out))
+            if len(out) > need or d.unconsumed_tail:
+                raise LoadError(
+                    src, f"the compressed data hold more than the {need} bytes the header claims"
+                )
+            if d.eof:
+                break
+        out += d.flush()
+    except zlib.error as e:
+        raise LoadError(src, f"compressed data are corrupt ({e})") from None
+    if len(out) != need:
+        raise LoadError(src, f"decompressed data hold {len(out)} bytes, expected {need}")
+    return bytes(out)
+
+
+def header_int(p: Path, fields: dict, key: str, default: str, lo: int = 0, hi: int = 2**62) -> int:
+    """An integer header field, checked: a LoadError naming the file and the field otherwise."""
+    text = str(fields.get(key, default)).strip()
+    try:
+        v = int(text)
+    except ValueError:
+        try:
+            f = float(text)
+        except ValueError:
+            raise LoadError(p, f"{key} = {text!r} is not an integer") from None
+        if not f.is_integer():
+            raise LoadError(p, f"{key} = {text!r} is not an integer") from None
+        v = int(f)
+    if not lo <= v <= hi:
+        raise LoadError(p, f"{key} = {v} is outside {lo} … {hi}")
+    return v

@@ -11,7 +11,7 @@ import numpy as np
 
 from ..errors import LoadError
 from ..volume import Volume
-from ._common import check_allocation, require_file, to_native
+from ._common import check_allocation, data_file, header_int, inflate, require_file, to_native
 
 _TYPES = {
     "MET_UCHAR": "u1",
@@ -57,10 +57,12 @@ def _nums(p, fields, key, n, cast=float, default=None):
     return v
 
 
-def load_metaimage(path, **meta) -> Volume:
+def load_metaimage(path, allow_outside: bool = False, **meta) -> Volume:
+    """A MetaImage; its ElementDataFile must lie in the header's folder unless
+    ``allow_outside=True`` (then the metadata names it as ``data_file``)."""
     p = require_file(path)
     fields, data_start = _parse_header(p)
-    ndims = int(fields.get("NDims", "3"))
+    ndims = header_int(p, fields, "NDims", "3", 1, 16)
     if ndims not in (2, 3):
         raise LoadError(p, f"only 2D and 3D MetaImages are supported, NDims = {ndims}")
     dims = _nums(p, fields, "DimSize", ndims, int)
@@ -68,7 +70,9 @@ def load_metaimage(path, **meta) -> Volume:
         raise LoadError(p, "the MetaImage header has no DimSize")
     if ndims == 2:
         dims = [*dims, 1]
-    if int(fields.get("ElementNumberOfChannels", "1")) != 1:
+    if fields.get("BinaryData", "True").strip().lower() == "false":
+        raise LoadError(p, "BinaryData = False: MetaImages of ASCII voxels are not supported")
+    if header_int(p, fields, "ElementNumberOfChannels", "1", 1, 2**31) != 1:
         raise LoadError(p, "multi-channel MetaImages are not scalar volumes")
     et = fields.get("ElementType", "")
     if et not in _TYPES:
@@ -105,23 +109,15 @@ def load_metaimage(path, **meta) -> Volume:
     elif name.upper() == "LIST" or "%" in name:
         raise LoadError(p, f"ElementDataFile = {name}: MetaImage file lists are not supported")
     else:
-        src, start = p.parent / name, 0
-        if not src.exists():
-            raise LoadError(p, f"its data file {src} does not exist")
-    header_size = int(fields.get("HeaderSize", "0"))
+        src, start = data_file(p, name, allow_outside, "ElementDataFile"), 0
+    header_size = header_int(p, fields, "HeaderSize", "0", -1)
     with open(src, "rb") as f:
         f.seek(0, 2)
         size = f.tell()
         need = count * dt.itemsize
         if compressed:
             f.seek(start)
-            try:
-                raw = zlib.decompress(f.read())
-            except zlib.error as e:
-                raise LoadError(src, f"compressed data are corrupt ({e})") from None
-            if len(raw) != need:
-                raise LoadError(src, f"decompressed data hold {len(raw)} bytes, expected {need}")
-            a = np.frombuffer(raw, dtype=dt).copy()
+            a = np.frombuffer(inflate(src, f, need), dtype=dt).copy()
         else:
             if header_size == -1:
                 start = size - need
@@ -142,7 +138,11 @@ def load_metaimage(path, **meta) -> Volume:
             spacing,
             origin,
             direction,
-            metadata={"format": "metaimage", "path": str(p)},
+            metadata={
+                "format": "metaimage",
+                "path": str(p),
+                **({"data_file": str(src)} if src != p else {}),
+            },
             # (an AnatomicalOrientation says the axes are the patient's)
             patient=bool(str(fields.get("AnatomicalOrientation", "")).strip("? ")),
             **meta,

@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 
 from ..errors import LoadError
 from ..volume import Volume
-from ._common import check_allocation, require_file, to_native
+from ._common import check_allocation, data_file, inflate, require_file, to_native
 
 # the NRRD spaces named after the patient's axes
 _ANATOMICAL = {
@@ -30,7 +32,44 @@ _SPACES = {
 }
 
 
-def load_nrrd(path, **meta) -> Volume:
+def _header_end(p: Path) -> int:
+    """Where an attached NRRD's data begin: after the blank line that ends the header."""
+    with open(p, "rb") as f:
+        for _ in range(100_000):
+            line = f.readline()
+            if not line or not line.strip():
+                return f.tell()
+    raise LoadError(p, "the NRRD header does not end within 100000 lines")
+
+
+def _check_data(p: Path, header, dt, allow_outside: bool):
+    """What pynrrd would read, checked first: the data file confined to the header's folder,
+    the skips within the file, and compressed data no larger than the header claims."""
+    name = header.get("data file") or header.get("datafile")
+    if name is not None and str(name).strip().upper().startswith("LIST"):
+        raise LoadError(p, "data file LIST: NRRD file lists are not supported")
+    src = data_file(p, str(name), allow_outside, "data file") if name is not None else p
+    start = 0 if name is not None else _header_end(p)
+    size = src.stat().st_size
+    for key in ("line skip", "byte skip"):
+        try:
+            v = int(header.get(key, 0))
+        except (TypeError, ValueError):
+            raise LoadError(p, f"{key} {header.get(key)!r} is not an integer") from None
+        if not (-1 if key == "byte skip" else 0) <= v <= size:
+            raise LoadError(p, f"{key} {v} lies outside the data file's {size} bytes")
+    need = int(np.prod([int(s) for s in header.get("sizes", [])])) * dt.itemsize
+    encoding = str(header.get("encoding", "raw")).lower()
+    if encoding in ("gzip", "gz") and int(header.get("line skip", 0)) == 0:
+        with open(src, "rb") as f:
+            f.seek(start + max(int(header.get("byte skip", 0)), 0))
+            inflate(src, f, need, wbits=47)  # (gzip or zlib: the header says which loosely)
+    return src
+
+
+def load_nrrd(path, allow_outside: bool = False, **meta) -> Volume:
+    """An NRRD (attached or detached); a detached data file must lie in the header's folder
+    unless ``allow_outside=True`` (then the metadata names it as ``data_file``)."""
     import nrrd
 
     p = require_file(path)
@@ -38,11 +77,24 @@ def load_nrrd(path, **meta) -> Volume:
         header = nrrd.read_header(str(p))
     except Exception as e:
         raise LoadError(p, f"not a readable NRRD header ({type(e).__name__}: {e})") from None
+    space = str(header.get("space", "left-posterior-superior")).lower()
+    if "space" in header and space not in _SPACES:
+        raise LoadError(
+            p,
+            f"space {header['space']!r} is not one voxel reads (known: {', '.join(sorted(_SPACES))})",
+        )
+    kinds = [str(k).lower() for k in header.get("kinds", [])]
+    if any(k not in ("domain", "space", "none", "???") for k in kinds):
+        raise LoadError(
+            p,
+            f"kinds {header.get('kinds')} say this is not a scalar volume (only spatial axes are)",
+        )
     sizes = [int(s) for s in header.get("sizes", [])]
     if header.get("dimension", len(sizes)) != 3:
         raise LoadError(p, f"only 3D scalar NRRD volumes are supported, this one has sizes {sizes}")
     dt = _nrrd_dtype(p, header)
     check_allocation(p, sizes, dt)
+    src = _check_data(p, header, dt, allow_outside)
     try:
         data, header = nrrd.read(str(p), index_order="C")
     except Exception as e:
@@ -61,14 +113,21 @@ def load_nrrd(path, **meta) -> Volume:
         spacing = np.asarray(header.get("spacings", [1.0, 1.0, 1.0]), dtype=float)
         spacing = np.where(np.isfinite(spacing), spacing, 1.0)
         direction = np.diag(flip)
-    origin = np.asarray(header.get("space origin", [0.0, 0.0, 0.0]), dtype=float) * flip
+    origin = np.asarray(header.get("space origin", [0.0, 0.0, 0.0]), dtype=float).reshape(-1)
+    if origin.shape != (3,):
+        raise LoadError(p, f"space origin {header.get('space origin')!r} is not three numbers")
+    origin = origin * flip
     try:
         return Volume(
             to_native(np.ascontiguousarray(data)),
             spacing,
             origin,
             direction,
-            metadata={"format": "nrrd", "path": str(p)},
+            metadata={
+                "format": "nrrd",
+                "path": str(p),
+                **({"data_file": str(src)} if src != p else {}),
+            },
             # (an anatomical space makes the world a patient's; scanner and plain 3D spaces do not)
             patient=str(header.get("space", "")).lower() in _ANATOMICAL,
             **meta,

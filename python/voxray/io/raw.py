@@ -114,10 +114,22 @@ def slice_series_files(path) -> list[Path]:
     numbers = [int(_NUMBERED.match(f.name)[2]) for f in files]
     if len(set(numbers)) != len(numbers):
         raise LoadError(p, "two slice files carry the same number")
-    missing = sorted(set(range(numbers[0], numbers[-1] + 1)) - set(numbers))
-    if missing:
-        shown = ", ".join(str(m) for m in missing[:10]) + (" …" if len(missing) > 10 else "")
-        raise LoadError(p, f"the slice series has gaps: numbers {shown} are missing")
+    # (from the sorted numbers' steps, never a set of every number in between: sl.1 and
+    # sl.1000000000000 are two files, not a trillion)
+    gaps = [(a, b) for a, b in zip(numbers, numbers[1:], strict=False) if b - a > 1]
+    if gaps:
+        n_missing = sum(b - a - 1 for a, b in gaps)
+        shown = []
+        for a, b in gaps:
+            shown.extend(range(a + 1, min(b, a + 1 + 10 - len(shown))))
+            if len(shown) >= 10:
+                break
+        more = " …" if n_missing > len(shown) else ""
+        raise LoadError(
+            p,
+            f"the slice series has gaps: {n_missing} numbers are missing "
+            f"({', '.join(map(str, shown))}{more})",
+        )
     return files
 
 

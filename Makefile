@@ -8,7 +8,7 @@ export VIRTUAL_ENV := $(abspath $(VENV))
 export PYO3_PYTHON := $(abspath $(PY))
 export PATH := $(abspath $(VENV))/bin:$(PATH)
 
-.PHONY: demo test build lint rust-test py-test wheel wheel-test bench bench-deps fmt clean
+.PHONY: demo test build lint rust-test py-test wheel wheel-test fuzz fuzz-smoke campaign bench bench-deps fmt clean
 
 $(STAMP): requirements/runtime.txt requirements/dev.txt
 	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -25,8 +25,8 @@ demo: build
 lint: $(STAMP)
 	cargo fmt --all -- --check
 	cargo clippy --workspace --all-targets --quiet -- -D warnings
-	$(VENV)/bin/ruff check python tests
-	$(VENV)/bin/ruff format --check python tests
+	$(VENV)/bin/ruff check python tests fuzz
+	$(VENV)/bin/ruff format --check python tests fuzz
 
 rust-test:
 	cargo test --workspace --quiet
@@ -43,7 +43,26 @@ wheel: $(STAMP)
 wheel-test: wheel
 	PYTHON=$(PYTHON) bash tests/wheel_test.sh
 
-test: lint rust-test wheel-test py-test
+# Fuzzing (fuzz/): each coverage-guided target for FUZZ_SECONDS; what it finds is saved in
+# fuzz/findings/ and stops the run. `make test` runs the short smoke of every target.
+FUZZ_SECONDS ?= 60
+FUZZ_TARGETS := nrrd nhdr metaimage mha nifti numpy npz tiff dicom api
+fuzz: build
+	@for t in $(FUZZ_TARGETS); do $(PY) -m fuzz.run $$t $(FUZZ_SECONDS) || exit 1; done
+
+fuzz-smoke: build
+	@mkdir -p fuzz/findings
+	@for t in $(FUZZ_TARGETS); do \
+		$(PY) -m fuzz.run $$t 2 > fuzz/findings/smoke-$$t.log 2>&1 || { tail -40 fuzz/findings/smoke-$$t.log; exit 1; }; \
+		echo "fuzz $$t: $$(grep -h '^Done' fuzz/findings/smoke-$$t.log)"; \
+	done
+
+# The campaign the hardening work is judged by: mutated files and hostile argument sets, each
+# case in a child process under a 4 GiB address-space limit and a 20 s timeout.
+campaign: build
+	$(PY) -m fuzz.campaign 20000 8000
+
+test: lint rust-test wheel-test fuzz-smoke py-test
 
 # Benchmarks (not tests): VTK and scikit-image are benchmark-only dependencies; VTK renders
 # offscreen through Mesa's OSMesa (Debian's libosmesa6).

@@ -10,7 +10,7 @@ from pathlib import Path
 from ..errors import FormatError, LoadError
 from ..paths import output_path
 from ..volume import Volume
-from ._common import human_bytes
+from ._common import human_bytes, loader
 from .dicom import list_series, load_dicom
 from .dicom_write import save_dicom_series
 from .metaimage import load_metaimage, save_metaimage
@@ -145,6 +145,7 @@ def detect_format(path, **hints) -> str:
     )
 
 
+@loader
 def load(path, format: str | None = None, **hints) -> Volume:
     """Loads a volume, detecting the format.
 

@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import functools
 import os
 import re
+import struct
 import zlib
 from pathlib import Path
 
@@ -225,3 +227,48 @@ def header_int(p: Path, fields: dict, key: str, default: str, lo: int = 0, hi: i
     if not lo <= v <= hi:
         raise LoadError(p, f"{key} = {v} is outside {lo} … {hi}")
     return v
+
+
+# what a parser may raise on a malformed file, besides voxray's own LoadError
+_PARSE_ERRORS = (
+    ValueError,
+    TypeError,
+    IndexError,
+    KeyError,
+    AttributeError,
+    OverflowError,
+    ArithmeticError,
+    EOFError,
+    UnicodeError,
+    OSError,
+    zlib.error,
+    struct.error,
+    RecursionError,
+    MemoryError,
+)
+
+
+def loader(fn):
+    """Makes every failure of a loader a LoadError naming the file: its own checks say what is
+    wrong field by field; this catches what a parser underneath raises on input nobody
+    foresaw, so that no other library's exception reaches the caller."""
+
+    @functools.wraps(fn)
+    def wrapped(path, *args, **kwargs):
+        try:
+            return fn(path, *args, **kwargs)
+        except LoadError:
+            raise
+        except MemoryError:
+            raise LoadError(_name(path), "not enough memory to read it") from None
+        except _PARSE_ERRORS as e:
+            msg = str(e).strip() or "(no message)"
+            raise LoadError(
+                _name(path), f"cannot read it ({type(e).__name__}: {msg[:300]})"
+            ) from None
+
+    return wrapped
+
+
+def _name(path):
+    return path[0] if isinstance(path, (list, tuple)) and path else path

@@ -18,7 +18,7 @@ import numpy as np
 
 from ..errors import LoadError
 from ..volume import Volume
-from ._common import check_allocation, natural_key, require_file, to_native
+from ._common import check_allocation, loader, natural_key, require_file, to_native
 
 
 def _pydicom():
@@ -385,6 +385,7 @@ class _wrap:
         return getattr(self._i, k)
 
 
+@loader
 def load_dicom(path, series: str | None = None, **meta) -> Volume:
     """Reads a DICOM series from a folder, a list of files, or a single (multi-frame) file."""
     files = _collect(path)

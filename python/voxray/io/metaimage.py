@@ -11,7 +11,15 @@ import numpy as np
 
 from ..errors import LoadError
 from ..volume import Volume
-from ._common import check_allocation, data_file, header_int, inflate, require_file, to_native
+from ._common import (
+    check_allocation,
+    data_file,
+    header_int,
+    inflate,
+    loader,
+    require_file,
+    to_native,
+)
 
 _TYPES = {
     "MET_UCHAR": "u1",
@@ -57,6 +65,7 @@ def _nums(p, fields, key, n, cast=float, default=None):
     return v
 
 
+@loader
 def load_metaimage(path, allow_outside: bool = False, **meta) -> Volume:
     """A MetaImage; its ElementDataFile must lie in the header's folder unless
     ``allow_outside=True`` (then the metadata names it as ``data_file``)."""

@@ -9,12 +9,13 @@ import numpy as np
 
 from ..errors import LoadError
 from ..volume import Volume
-from ._common import check_allocation, require_file, to_native
+from ._common import check_allocation, loader, require_file, to_native
 
 RAS_TO_LPS = np.diag([-1.0, -1.0, 1.0])
 _UNIT_MM = {"mm": 1.0, "micron": 1e-3, "meter": 1e3, "unknown": 1.0}
 
 
+@loader
 def load_nifti(path, **meta) -> Volume:
     import nibabel as nib
 

@@ -8,7 +8,7 @@ import numpy as np
 
 from ..errors import LoadError
 from ..volume import Volume
-from ._common import check_allocation, data_file, inflate, require_file, to_native
+from ._common import check_allocation, data_file, inflate, loader, require_file, to_native
 
 # the NRRD spaces named after the patient's axes
 _ANATOMICAL = {
@@ -67,6 +67,7 @@ def _check_data(p: Path, header, dt, allow_outside: bool):
     return src
 
 
+@loader
 def load_nrrd(path, allow_outside: bool = False, **meta) -> Volume:
     """An NRRD (attached or detached); a detached data file must lie in the header's folder
     unless ``allow_outside=True`` (then the metadata names it as ``data_file``)."""

@@ -9,11 +9,12 @@ import numpy as np
 
 from ..errors import LoadError
 from ..volume import Volume
-from ._common import require_file, to_native
+from ._common import loader, require_file, to_native
 
 _GEOMETRY = ("spacing", "origin", "direction")
 
 
+@loader
 def load_numpy(
     path, key: str | None = None, spacing=None, origin=None, direction=None, **meta
 ) -> Volume:

@@ -10,7 +10,7 @@ import numpy as np
 
 from ..errors import LoadError
 from ..volume import Volume
-from ._common import check_allocation, natural_key, parse_dtype, read_exact, require_file
+from ._common import check_allocation, loader, natural_key, parse_dtype, read_exact, require_file
 
 # name_XxYxZ_type.raw, as in the Open SciVis collection
 _SCIVIS = re.compile(r"_(\d+)x(\d+)x(\d+)_(u?int(?:8|16|32)|float(?:32|64))\.raw$", re.I)
@@ -24,6 +24,7 @@ def parse_scivis_name(name: str):
     return (int(m[1]), int(m[2]), int(m[3])), m[4].lower()
 
 
+@loader
 def load_raw(
     path,
     dims=None,
@@ -145,6 +146,7 @@ def _guess_endian(sample: np.ndarray) -> str:
     return "little" if tv(le) <= tv(be) else "big"
 
 
+@loader
 def load_slices(
     path,
     dims=None,

@@ -9,7 +9,7 @@ import numpy as np
 
 from ..errors import LoadError
 from ..volume import Volume
-from ._common import check_allocation, natural_key, require_file, to_native
+from ._common import check_allocation, loader, natural_key, require_file, to_native
 
 # ImageJ unit names → millimetres per unit
 _UNITS = {
@@ -63,6 +63,7 @@ def _spacing(tif, page):
     return (sx * scale, sy * scale, sz * scale), unit
 
 
+@loader
 def load_tiff(path, **meta) -> Volume:
     """Reads a multi-page TIFF, or a folder of single-page TIFF slices in natural order."""
     import tifffile

@@ -107,7 +107,7 @@ def mutate(data: bytes, text: bool, rnd: random.Random) -> bytes:
 
 
 def api_bytes(rnd: random.Random) -> bytes:
-    pick = bytes([rnd.randrange(7)])
+    pick = bytes([rnd.randrange(8)])
     vals = [rnd.choice(EDGE) if rnd.random() < 0.7 else rnd.uniform(-2, 300) for _ in range(8)]
     return pick + struct.pack("<8d", *vals)
 

@@ -56,7 +56,7 @@ def _vol():
 def api_case(data: bytes) -> str:
     """One hostile argument set for render, slice, marching cubes, gradient, Camera.orbit or a
     transfer function, drawn from `data`."""
-    pick = data[0] % 7 if data else 0
+    pick = data[0] % 8 if data else 0
     f = _floats(data[1:], 8)
     vol = _vol()
     try:
@@ -92,6 +92,11 @@ def api_case(data: bytes) -> str:
                 [(f[0], 1, 0.5, 0), (f[1], 1, 1, 1)], [(f[2], 0), (f[3], f[4])]
             )
             out = voxray.render(vol, tf=tf, size=(6, 6), progress=False)
+        elif pick == 7:
+            schemes = ["central", "sobel", "forward", "", "x" * 1000, None, 3, "Central"]
+            out = voxray.gradient(
+                vol, schemes[int(abs(f[0])) % len(schemes)] if math.isfinite(f[0]) else None
+            )
         else:
             out = voxray.render(
                 vol,

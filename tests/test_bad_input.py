@@ -320,3 +320,18 @@ def test_numbered_slices_far_apart_are_a_gap_not_a_trillion_numbers(tmp_path):
         voxray.LoadError, match=r"999999999998 numbers are missing \(2, 3, 4, .*…\)"
     ):
         voxray.load(tmp_path / "sl", dims=(4, 4, 2), dtype="uint8")
+
+
+def test_a_parsers_own_exceptions_become_load_errors_naming_the_file(tmp_path, rotated_volume):
+    """What the campaign found: pydicom's NotImplementedError (an unknown VR) and
+    BytesLengthException (a short value) from a corrupted header."""
+    folder = voxray.save(rotated_volume, tmp_path / "s", format="dicom")
+    f = sorted(folder.iterdir())[0]
+    data = bytearray(f.read_bytes())
+    i = data.find(bytes([0x20, 0x00, 0x32, 0x00]))  # (0020,0032) ImagePositionPatient
+    assert i > 0
+    data[i + 4 : i + 6] = bytes([0x44, 0x13])  # an unknown VR
+    bad = tmp_path / "bad.dcm"
+    bad.write_bytes(bytes(data))
+    with pytest.raises(voxray.LoadError, match=r"bad\.dcm: cannot read it \(NotImplementedError"):
+        voxray.load(bad)

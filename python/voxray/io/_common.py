@@ -261,7 +261,9 @@ def loader(fn):
             raise
         except MemoryError:
             raise LoadError(_name(path), "not enough memory to read it") from None
-        except _PARSE_ERRORS as e:
+        except (*_PARSE_ERRORS, Exception) as e:
+            # (the parsers' own exception classes too: pydicom raises NotImplementedError
+            # for an unknown VR and BytesLengthException for a short value)
             msg = str(e).strip() or "(no message)"
             raise LoadError(
                 _name(path), f"cannot read it ({type(e).__name__}: {msg[:300]})"

@@ -78,3 +78,16 @@ def test_python_writers_refuse_an_existing_file_unless_overwrite(tmp_path):
         write(deep, parents=True)
         assert deep.exists()
         deep.unlink()
+
+
+def test_json_writers_follow_the_rule_too(tmp_path):
+    tf = voxray.presets["ct-bone"]
+    s = voxray.RenderSettings(mode="mip")
+    for obj in (tf, s):
+        p = tmp_path / f"{type(obj).__name__}.json"
+        p.write_text("mine")
+        with pytest.raises(FileExistsError, match="pass overwrite=True"):
+            obj.to_json(p)
+        assert p.read_text() == "mine"
+        obj.to_json(p, overwrite=True)
+        assert p.read_text().startswith("{")

@@ -27,3 +27,15 @@ def output_path(
             )
         folder.mkdir(parents=True, exist_ok=True)
     return p
+
+
+def write_json(
+    d, path=None, indent: int = 2, *, overwrite: bool = False, parents: bool = False
+) -> str:
+    """`d` as JSON text, also written to `path` when one is given (by the rule above)."""
+    import json
+
+    text = json.dumps(d, indent=indent)
+    if path is not None:
+        output_path(path, overwrite=overwrite, parents=parents).write_text(text + "\n")
+    return text

@@ -19,6 +19,7 @@ import numpy as np
 
 from . import _core
 from .camera import VIEWS, Camera
+from .paths import write_json
 from .shading import SHADINGS, engine_shading, material, parse_light
 from .transfer import TransferFunction, TransferFunction2D, TransferFunctionSet
 
@@ -473,11 +474,10 @@ class RenderSettings:
             kw["size"] = tuple(kw["size"])
         return cls(**kw)
 
-    def to_json(self, path=None, indent: int = 2) -> str:
-        text = json.dumps(self.to_dict(), indent=indent)
-        if path is not None:
-            Path(path).write_text(text + "\n")
-        return text
+    def to_json(self, path=None, indent: int = 2, *, overwrite=False, parents=False) -> str:
+        """The settings as JSON; also written to `path` when given (an existing file only with
+        ``overwrite=True``)."""
+        return write_json(self.to_dict(), path, indent, overwrite=overwrite, parents=parents)
 
     @classmethod
     def from_json(cls, text_or_path) -> RenderSettings:

@@ -18,6 +18,8 @@ from pathlib import Path
 
 import numpy as np
 
+from .paths import write_json
+
 # The HU window onto which CT presets map for data that is not in HU (stored CT values).
 CT_REFERENCE_RANGE = (-1024.0, 3071.0)
 
@@ -148,12 +150,10 @@ class TransferFunction:
             d["name"] = self.name
         return d
 
-    def to_json(self, path=None, indent: int = 2) -> str:
-        """The function as JSON; also written to `path` when given."""
-        text = json.dumps(self.to_dict(), indent=indent)
-        if path is not None:
-            Path(path).write_text(text + "\n")
-        return text
+    def to_json(self, path=None, indent: int = 2, *, overwrite=False, parents=False) -> str:
+        """The function as JSON; also written to `path` when given (an existing file only with
+        ``overwrite=True``)."""
+        return write_json(self.to_dict(), path, indent, overwrite=overwrite, parents=parents)
 
     @classmethod
     def from_dict(cls, d: Mapping, source: str = "transfer function") -> TransferFunction:
@@ -215,14 +215,11 @@ class TransferFunctionSet(list):
     def for_volume(self, volume) -> TransferFunctionSet:
         return TransferFunctionSet([t.for_volume(volume) for t in self], name=self.name)
 
-    def to_json(self, path=None, indent: int = 2) -> str:
+    def to_json(self, path=None, indent: int = 2, *, overwrite=False, parents=False) -> str:
         d = {"transfer_functions": [t.to_dict() for t in self]}
         if self.name:
             d["name"] = self.name
-        text = json.dumps(d, indent=indent)
-        if path is not None:
-            Path(path).write_text(text + "\n")
-        return text
+        return write_json(d, path, indent, overwrite=overwrite, parents=parents)
 
     from_json = staticmethod(TransferFunction.from_json)
 

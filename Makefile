@@ -44,7 +44,8 @@ wheel-test: wheel
 	PYTHON=$(PYTHON) bash tests/wheel_test.sh
 
 # Fuzzing (fuzz/): each coverage-guided target for FUZZ_SECONDS; what it finds is saved in
-# fuzz/findings/ and stops the run. `make test` runs the short smoke of every target.
+# fuzz/findings/ and stops the run. `make test` runs a short, repeatable smoke of every target
+# (4,000 inputs each from the generated corpus, libFuzzer's seed fixed).
 FUZZ_SECONDS ?= 60
 FUZZ_TARGETS := nrrd nhdr metaimage mha nifti numpy npz tiff dicom api
 fuzz: build
@@ -53,7 +54,7 @@ fuzz: build
 fuzz-smoke: build
 	@mkdir -p fuzz/findings
 	@for t in $(FUZZ_TARGETS); do \
-		$(PY) -m fuzz.run $$t 2 > fuzz/findings/smoke-$$t.log 2>&1 || { tail -40 fuzz/findings/smoke-$$t.log; exit 1; }; \
+		$(PY) -m fuzz.run $$t 0 --runs 4000 > fuzz/findings/smoke-$$t.log 2>&1 || { tail -40 fuzz/findings/smoke-$$t.log; exit 1; }; \
 		echo "fuzz $$t: $$(grep -h '^Done' fuzz/findings/smoke-$$t.log)"; \
 	done
 

@@ -5,6 +5,7 @@ timeout; counts every outcome. ``python -m fuzz.campaign [FILES] [API_CASES] [SE
 from __future__ import annotations
 
 import json
+import os
 import random
 import re
 import resource
@@ -151,6 +152,8 @@ class Child:
             stderr=subprocess.DEVNULL,
             text=True,
             preexec_fn=_limits,
+            # (a header may claim what this machine could hold: a lower ceiling here)
+            env={**os.environ, "VOXRAY_MAX_BYTES": str(1 << 30)},
         )
 
     def run(self, case) -> str:

@@ -1,5 +1,5 @@
 """Coverage-guided fuzzing with atheris: ``python -m fuzz.run TARGET [SECONDS]`` (``make fuzz``
-runs every target). A crash (an exception other than voxray's, a non-finite image) stops the
+runs every target), or ``--runs N`` for a repeatable run of N inputs (``make test``'s smoke). A crash (an exception other than voxray's, a non-finite image) stops the
 run with the input saved under ``fuzz/findings/``; turn each into a regression test."""
 
 from __future__ import annotations
@@ -14,9 +14,19 @@ TARGETS = ("nrrd", "nhdr", "metaimage", "mha", "nifti", "numpy", "npz", "tiff", 
 
 def main(argv=None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
+    # `--runs N` (with libFuzzer's seed fixed) makes a run repeatable: what `make test` runs
+    runs = None
+    if "--runs" in argv:
+        i = argv.index("--runs")
+        runs = int(argv[i + 1])
+        del argv[i : i + 2]
     target, seconds = argv[0], int(argv[1]) if len(argv) > 1 else 60
     if target not in TARGETS:
         raise SystemExit(f"unknown fuzz target {target!r}; choose one of {', '.join(TARGETS)}")
+    import os
+
+    # (a header may claim what this machine could hold; the fuzzer's ceiling is 4 GiB)
+    os.environ.setdefault("VOXRAY_MAX_BYTES", str(1 << 30))
     import atheris
 
     with atheris.instrument_imports():
@@ -47,7 +57,7 @@ def main(argv=None) -> int:
     atheris.Setup(
         [
             sys.argv[0],
-            f"-max_total_time={seconds}",
+            *([f"-runs={runs}", "-seed=1"] if runs is not None else [f"-max_total_time={seconds}"]),
             "-timeout=20",
             "-rss_limit_mb=4096",
             f"-artifact_prefix={findings}/{target}-",

@@ -335,3 +335,34 @@ def test_a_parsers_own_exceptions_become_load_errors_naming_the_file(tmp_path, r
     bad.write_bytes(bytes(data))
     with pytest.raises(voxray.LoadError, match=r"bad\.dcm: cannot read it \(NotImplementedError"):
         voxray.load(bad)
+
+
+def test_fuzz_finding_a_tiff_that_claims_gigabytes_is_refused_before_allocating():
+    """A 598-byte TIFF the fuzzer mutated to claim 12.9 GB of uncompressed pixels (it drove the
+    fuzzer past its 4 GiB ceiling): refused from the file's size, nothing allocated."""
+    import resource
+    from pathlib import Path
+
+    path = Path(__file__).parent / "data" / "fuzz-tiff-oom.tif"
+    soft, hard = resource.getrlimit(resource.RLIMIT_AS)
+    # (so that a regression fails here rather than allocating 12.9 GB: 2 GiB above what the
+    # process has mapped already)
+    mapped = int(Path("/proc/self/statm").read_text().split()[0]) * resource.getpagesize()
+    resource.setrlimit(resource.RLIMIT_AS, (mapped + (2 << 30), hard))
+    try:
+        with pytest.raises(
+            voxray.LoadError, match="bytes of uncompressed pixels, the file holds 598"
+        ):
+            voxray.load(path)
+    finally:
+        resource.setrlimit(resource.RLIMIT_AS, (soft, hard))
+
+
+def test_voxray_max_bytes_lowers_the_allocation_ceiling(tmp_path, monkeypatch):
+    p = tmp_path / "v.raw"
+    p.write_bytes(bytes(4 * 4 * 4 * 2))
+    monkeypatch.setenv("VOXRAY_MAX_BYTES", "100")
+    with pytest.raises(voxray.LoadError, match="more than the VOXRAY_MAX_BYTES limit of"):
+        voxray.load(p, dims=(4, 4, 4), dtype="uint16")
+    monkeypatch.setenv("VOXRAY_MAX_BYTES", "1000")
+    assert voxray.load(p, dims=(4, 4, 4), dtype="uint16").dims == (4, 4, 4)

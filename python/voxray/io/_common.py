@@ -87,12 +87,15 @@ def check_allocation(path, shape, dtype) -> int:
         raise LoadError(path, f"the header claims invalid dims {shape!r}") from None
     nbytes = n * np.dtype(dtype).itemsize
     mem = physical_memory()
-    if nbytes > mem:
+    cap = os.environ.get("VOXRAY_MAX_BYTES")  # (a lower ceiling, for servers and fuzzing)
+    limit = min(mem, int(cap)) if cap and cap.isdigit() else mem
+    if nbytes > limit:
         dims = " × ".join(str(int(s)) for s in reversed(list(shape)))
+        what = "this machine's" if limit == mem else "the VOXRAY_MAX_BYTES limit of"
         raise LoadError(
             path,
             f"the header claims {dims} {np.dtype(dtype).name} voxels = {human_bytes(nbytes)}, "
-            f"more than this machine's {human_bytes(mem)} of memory",
+            f"more than {what} {human_bytes(limit)}",
         )
     return nbytes
 

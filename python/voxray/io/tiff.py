@@ -95,7 +95,16 @@ def load_tiff(path, **meta) -> Volume:
                         f"the TIFF has axes {axes} {shape}: several channels or time "
                         "points; extract one channel first",
                     )
-                check_allocation(p, shape, series.dtype)
+                need = check_allocation(p, shape, series.dtype)
+                # (uncompressed pages: the file must hold what the header claims, else a
+                # 100-byte file could ask for gigabytes)
+                if all(pg.compression == 1 for pg in series.pages if pg is not None):
+                    size = p.stat().st_size
+                    if size < need:
+                        raise LoadError(
+                            p,
+                            f"the header claims {need} bytes of uncompressed pixels, the file holds {size}",
+                        )
                 a = series.asarray()
                 a = a.reshape([s for i, s in enumerate(shape) if i not in squeeze])
             else:

@@ -41,8 +41,45 @@ def _volumes():
     yield voxray.Volume(rng.random((2, 2, 3)).astype(np.float32), (1, 1, 1))
 
 
+class _Fixed:
+    """The DICOM writer's UIDs and date made fixed, so that the corpus (and with it a fuzz run
+    of a set number of inputs and a fixed seed) is the same every time."""
+
+    def __enter__(self):
+        import datetime
+
+        import pydicom.uid
+
+        from voxray.io import dicom_write
+
+        n = iter(range(1, 1 << 30))
+        self._saved = (pydicom.uid.generate_uid, dicom_write.datetime)
+        pydicom.uid.generate_uid = lambda *a, **k: f"1.2.826.0.1.3680043.10.1.{next(n)}"
+
+        class _Clock:
+            class datetime:
+                @staticmethod
+                def now():
+                    return datetime.datetime(2026, 1, 1, 12, 0, 0)
+
+        dicom_write.datetime = _Clock
+        return self
+
+    def __exit__(self, *exc):
+        import pydicom.uid
+
+        from voxray.io import dicom_write
+
+        pydicom.uid.generate_uid, dicom_write.datetime = self._saved
+
+
 def write_corpus(root: Path) -> dict[str, list[Path]]:
     """Writes the seeds into `root/<target>/` and returns them by target."""
+    with _Fixed():
+        return _write_corpus(root)
+
+
+def _write_corpus(root: Path) -> dict[str, list[Path]]:
     root = Path(root)
     out: dict[str, list[Path]] = {}
     work = root / "_work"

@@ -351,7 +351,8 @@ def test_fuzz_finding_a_tiff_that_claims_gigabytes_is_refused_before_allocating(
     resource.setrlimit(resource.RLIMIT_AS, (mapped + (2 << 30), hard))
     try:
         with pytest.raises(
-            voxray.LoadError, match="bytes of uncompressed pixels, the file holds 598"
+            voxray.LoadError,
+            match="fuzz-tiff-oom.tif: an image directory at offset 808333612 lies past",
         ):
             voxray.load(path)
     finally:
@@ -366,3 +367,29 @@ def test_voxray_max_bytes_lowers_the_allocation_ceiling(tmp_path, monkeypatch):
         voxray.load(p, dims=(4, 4, 4), dtype="uint16")
     monkeypatch.setenv("VOXRAY_MAX_BYTES", "1000")
     assert voxray.load(p, dims=(4, 4, 4), dtype="uint16").dims == (4, 4, 4)
+
+
+def test_fuzz_finding_a_tiff_whose_first_page_claims_billions_of_rows_is_refused_at_once():
+    """TIFFs the fuzzer mutated (409 and 671 bytes) on which tifffile spent minutes: their
+    image directories are walked first now, and the first page's claim checked."""
+    import threading
+    from pathlib import Path
+
+    path = Path(__file__).parent / "data" / "fuzz-tiff-hang.tif"
+    second = Path(__file__).parent / "data" / "fuzz-tiff-hang2.tif"
+    result = {}
+
+    def load():
+        try:
+            voxray.load(path)
+        except voxray.LoadError as e:
+            result["error"] = str(e)
+
+    t = threading.Thread(target=load, daemon=True)
+    t.start()
+    t.join(60)  # (a bound, not a timing: the fixed loader answers at once)
+    assert not t.is_alive(), "the loader hangs on the fuzzer's TIFF"
+    assert "loop back to offset 256" in result["error"]
+    # and a second one: 65,535 tags a page in a directory chain that loops
+    with pytest.raises(voxray.LoadError, match="loop back to offset 8"):
+        voxray.load(second)

@@ -3,6 +3,7 @@ spacing of ImageJ metadata (XResolution/YResolution and ``spacing=``) where pres
 
 from __future__ import annotations
 
+import struct
 from pathlib import Path
 
 import numpy as np
@@ -63,6 +64,48 @@ def _spacing(tif, page):
     return (sx * scale, sy * scale, sz * scale), unit
 
 
+def _check_ifds(p: Path) -> None:
+    """Walks the chain of image file directories before tifffile does: every directory and its
+    tags inside the file, no cycle, no more directories than the file could hold. (A mutated
+    file of a few hundred bytes claiming 65,535 tags a page, or pages without end, kept
+    tifffile busy for minutes.)"""
+    size = p.stat().st_size
+    with open(p, "rb") as f:
+        head = f.read(16)
+        if len(head) < 8 or head[:2] not in (b"II", b"MM"):
+            raise LoadError(p, "not a TIFF file (no II or MM byte-order mark)")
+        bo = "<" if head[:2] == b"II" else ">"
+        magic = struct.unpack(bo + "H", head[2:4])[0]
+        if magic == 42:
+            cnt, tag, off = ("H", 2), 12, ("I", 4)
+            offset = struct.unpack(bo + "I", head[4:8])[0]
+        elif magic == 43 and len(head) >= 16:
+            cnt, tag, off = ("Q", 8), 20, ("Q", 8)
+            offset = struct.unpack(bo + "Q", head[8:16])[0]
+        else:
+            raise LoadError(p, f"not a TIFF file (version {magic})")
+        seen = set()
+        while offset:
+            if offset in seen:
+                raise LoadError(p, f"its image directories loop back to offset {offset}")
+            seen.add(offset)
+            if len(seen) > size // (cnt[1] + tag + off[1]) + 1:
+                raise LoadError(p, "it lists more image directories than the file can hold")
+            f.seek(offset)
+            raw = f.read(cnt[1])
+            if len(raw) < cnt[1]:
+                raise LoadError(p, f"an image directory at offset {offset} lies past the end")
+            n = struct.unpack(bo + cnt[0], raw)[0]
+            end = offset + cnt[1] + n * tag + off[1]
+            if end > size:
+                raise LoadError(
+                    p,
+                    f"the image directory at offset {offset} claims {n} tags, past the file's end",
+                )
+            f.seek(offset + cnt[1] + n * tag)
+            offset = struct.unpack(bo + off[0], f.read(off[1]))[0]
+
+
 @loader
 def load_tiff(path, **meta) -> Volume:
     """Reads a multi-page TIFF, or a folder of single-page TIFF slices in natural order."""
@@ -77,10 +120,20 @@ def load_tiff(path, **meta) -> Volume:
         )
         if not files:
             raise LoadError(p, "no .tif/.tiff files in the folder")
+    _check_ifds(files[0])
     try:
         with tifffile.TiffFile(str(files[0])) as tif:
-            series = tif.series[0]
+            # (the first page's claim checked before tifffile builds a series from it: a
+            # mutated 409-byte file claiming 1.9e9 rows kept it busy for minutes)
             page = tif.pages[0]
+            claim = check_allocation(files[0], page.shape, page.dtype)
+            if page.compression == 1 and claim > files[0].stat().st_size:
+                raise LoadError(
+                    files[0],
+                    f"the header claims {claim} bytes of uncompressed pixels, the file holds "
+                    f"{files[0].stat().st_size}",
+                )
+            series = tif.series[0]
             spacing, unit = _spacing(tif, page)
             ij = tif.imagej_metadata or {}
             if len(files) == 1:

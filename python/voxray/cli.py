@@ -154,13 +154,18 @@ def _color(text: str):
 
 
 # how each render setting's flag reads its text (the rest: numbers)
-_PARSE = {"size": None, "background": None, "iso": float, "iso_colors": None, "seed": int}
+_PARSE = {"size": _size, "background": _color, "iso_colors": _color, "seed": int}
+
+
+def _flags(name, meta) -> tuple[str, ...]:
+    """A render setting's command-line spellings: its field's `flag`, else ``--name``."""
+    flags = meta["flag"] or "--" + name.replace("_", "-")
+    return (flags,) if isinstance(flags, str) else tuple(flags)
 
 
 def _add_render_args(p):
     """The render flags, one per field of :class:`voxray.RenderSettings` that has a text form,
     with its help, choices and default taken from there, grouped by purpose."""
-    parse = dict(_PARSE, size=_size, background=_color, iso_colors=_color)
     groups = {}
     cam = p.add_argument_group("camera")
     for name, default, meta in RenderSettings.options():
@@ -169,8 +174,6 @@ def _add_render_args(p):
         g = groups.get(meta["group"]) or groups.setdefault(
             meta["group"], p.add_argument_group(meta["group"])
         )
-        flags = meta["flag"] or "--" + name.replace("_", "-")
-        flags = (flags,) if isinstance(flags, str) else tuple(flags)
         shown = "x".join(map(str, default)) if name == "size" else default
         kw = dict(dest=name, default=argparse.SUPPRESS, help=meta["help"])
         if default is not None and name != "background":
@@ -182,12 +185,12 @@ def _add_render_args(p):
             if name == "mode":
                 kw["help"] += "; mesh and points draw marching or dividing cubes of --iso"
         else:
-            kw["type"] = parse.get(name, float) or float
+            kw["type"] = _PARSE.get(name, float)
             if name in ("iso", "iso_colors"):
                 kw["action"] = "append"
             if meta["metavar"]:
                 kw["metavar"] = meta["metavar"]
-        g.add_argument(*flags, **kw)
+        g.add_argument(*_flags(name, meta), **kw)
     tf = groups["appearance"].add_mutually_exclusive_group()
     tf.add_argument("--preset", help="a transfer function preset (see `voxray presets`)")
     tf.add_argument(
@@ -240,29 +243,17 @@ def _render_settings(args, vol) -> RenderSettings:
     if mesh:
         given.pop("mode")
     s = base.replace(**given)
-    flags = {a.dest: a.option_strings[0] for a in _render_actions()}
+    meta = {name: m for name, _, m in RenderSettings.options()}
     for name, modes in [] if mesh else s.unused(given):
         raise VoxrayError(
-            f"{flags.get(name, name)} does nothing with --mode {s.mode}; it applies to {', '.join(modes)}"
+            f"{_flags(name, meta[name])[0]} does nothing with --mode {s.mode}; it applies to {', '.join(modes)}"
         )
     return s
 
 
-def _render_actions():
-    p = argparse.ArgumentParser(add_help=False)
-    _add_render_args(p)
-    return p._actions
-
-
 def _output(args, path):
-    """`path` checked by the one rule, in the CLI's spelling (--force, --parents)."""
-    return output_path(
-        path,
-        overwrite=args.force,
-        parents=args.parents,
-        overwrite_hint="--force",
-        parents_hint="--parents",
-    )
+    """`path` checked by the one rule (its hints reach the user in flag spelling: see `main`)."""
+    return output_path(path, overwrite=args.force, parents=args.parents)
 
 
 def _add_output_args(p, what="-o/--out"):
@@ -410,12 +401,14 @@ def _demo(args) -> int:
     hints = {
         k: getattr(args, k) for k in ("dims", "dtype", "endian", "offset", "spacing", "series")
     }
-    out = Path(args.out)
-    if out.is_dir() and (out / "index.html").exists() and not args.force:
-        raise VoxrayError(f"{out}: already holds a demo; pass --force to replace it")
-    if not out.parent.exists() and not args.parents:
-        _output(args, out)  # (says which folder is missing, and the flag)
-    run_demo(out, data=args.data, size=args.size, overwrite=True, parents=args.parents, hints=hints)
+    run_demo(
+        args.out,
+        data=args.data,
+        size=args.size,
+        overwrite=args.force,
+        parents=args.parents,
+        hints=hints,
+    )
     return 0
 
 

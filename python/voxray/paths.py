@@ -5,25 +5,18 @@ from __future__ import annotations
 from pathlib import Path
 
 
-def output_path(
-    path,
-    *,
-    overwrite: bool = False,
-    parents: bool = False,
-    overwrite_hint: str = "overwrite=True",
-    parents_hint: str = "parents=True",
-) -> Path:
+def output_path(path, *, overwrite: bool = False, parents: bool = False) -> Path:
     """`path`, checked before anything is written to it: an existing file is refused unless
-    `overwrite`, and a missing folder unless `parents` (then it is made). The hints name the
-    keyword or flag that allows it, in the spelling of the interface in use."""
+    `overwrite`, and a missing folder unless `parents` (then it is made). The messages name the
+    keywords; the command line gives them as its flags (`--force`, `--parents`)."""
     p = Path(path)
     if p.exists() and not overwrite:
-        raise FileExistsError(f"{p}: already exists; pass {overwrite_hint} to replace it")
+        raise FileExistsError(f"{p}: already exists; pass overwrite=True to replace it")
     folder = p.parent
     if not folder.exists():
         if not parents:
             raise FileNotFoundError(
-                f"{p}: the folder {folder} does not exist; pass {parents_hint} to create it"
+                f"{p}: the folder {folder} does not exist; pass parents=True to create it"
             )
         folder.mkdir(parents=True, exist_ok=True)
     return p

@@ -109,6 +109,14 @@ def render(
         volume = Volume(volume)
     if mode is not None:
         options["mode"] = mode
+    if volume.dtype == np.float64:
+        lo, hi = volume.range
+        big = float(np.finfo(np.float32).max)
+        if max(abs(lo), abs(hi)) > big:
+            raise ValueError(
+                f"the volume's values ({lo:g} … {hi:g}) exceed float32's range (±{big:.3g}), "
+                "in which the renderer samples; rescale them first"
+            )
     s = _settings(settings, options)
     # (an option given here that this mode ignores is most likely a mistake: said, not
     # refused, since scripts pass one set of options to every mode; a settings object may
@@ -124,14 +132,6 @@ def render(
     else:
         tfs, tf2d = [], None
     engine = s.engine(volume, count_samples=return_stats)
-    if volume.dtype == np.float64:
-        lo, hi = volume.range
-        big = float(np.finfo(np.float32).max)
-        if max(abs(lo), abs(hi)) > big:
-            raise ValueError(
-                f"the volume's values ({lo:g} … {hi:g}) exceed float32's range (±{big:.3g}), "
-                "in which the renderer samples; rescale them first"
-            )
     if volume.dtype.kind == "f" and volume.nan_count:
         warnings.warn(
             f"the volume has {volume.nan_count} NaN voxels; they are treated as empty space",

@@ -415,7 +415,7 @@ class RenderSettings:
         for f in dataclasses.fields(self):
             modes = f.metadata["modes"]
             if f.name in names and modes and self.mode not in modes:
-                if getattr(self, f.name) != getattr(RenderSettings, f.name, f.default):
+                if getattr(self, f.name) != f.default:
                     out.append((f.name, modes))
         return out
 
@@ -426,14 +426,7 @@ class RenderSettings:
     @classmethod
     def options(cls):
         """``(name, default, metadata)`` of every option, in order: what the CLI is made from."""
-        return [
-            (
-                f.name,
-                f.default if f.default is not dataclasses.MISSING else f.default_factory(),
-                f.metadata,
-            )
-            for f in dataclasses.fields(cls)
-        ]
+        return [(f.name, f.default, f.metadata) for f in dataclasses.fields(cls)]
 
     def to_dict(self) -> dict:
         """A JSON-ready mapping of every option (transfer functions and camera included)."""

@@ -379,8 +379,6 @@ _AUTO_SAMPLE = 2_000_000
 def _otsu(values: np.ndarray, lo: float, hi: float, bins: int = 256) -> float:
     """Otsu's threshold: the value that splits the histogram into two classes of the most
     between-class variance (Otsu 1979)."""
-    if not np.isfinite(hi - lo):  # (a range wider than float64 holds: halve everything)
-        return 2.0 * _otsu(np.asarray(values, np.float64) * 0.5, lo * 0.5, hi * 0.5, bins)
     h, edges = np.histogram(values, bins=bins, range=(lo, hi))
     p = h / max(h.sum(), 1)
     c = 0.5 * (edges[:-1] + edges[1:])
@@ -420,8 +418,7 @@ def auto(volume) -> TransferFunction:
     scale = 1.0 if math.isfinite(hi - lo) else 0.5
     lo, hi = lo * scale, hi * scale
     if scale != 1.0:
-        a = a.astype(np.float64) * scale
-        v = np.asarray(v, dtype=np.float64) * scale
+        a = a.astype(np.float64) * scale  # (the subsample only: never a copy of the volume)
     if not (math.isfinite(lo) and math.isfinite(hi)) or hi <= lo or a.size == 0:
         tf = presets["grey-ramp"].for_volume(volume)
         scale = 1.0
@@ -433,6 +430,7 @@ def auto(volume) -> TransferFunction:
             [f.ravel() for f in (v[0], v[-1], v[:, 0], v[:, -1], v[..., 0], v[..., -1])]
         )
         faces = faces[np.isfinite(faces)] if faces.dtype.kind == "f" else faces
+        faces = faces * scale if scale != 1.0 else faces
         dark_object = faces.size > 0 and float(np.mean(faces > th)) > 0.75
         side = a[a < th] if dark_object else a[a > th]
         top = (

@@ -52,12 +52,13 @@ impl Progress {
 
 /// The engine's settings from a mapping of its keys (`RenderSettings::KEYS`), over the defaults.
 pub fn settings_of(d: &Bound<'_, PyDict>) -> PyResult<RenderSettings> {
-    let mut st = RenderSettings::default();
+    let mut pairs = Vec::with_capacity(d.len());
     for (k, v) in d.iter() {
         let k: String = k.extract()?;
-        st.set(&k, &to_value(&v, &k)?).map_err(to_py)?;
+        let v = to_value(&v, &k)?;
+        pairs.push((k, v));
     }
-    Ok(st)
+    RenderSettings::from_values(pairs.iter().map(|(k, v)| (k.as_str(), v))).map_err(to_py)
 }
 
 fn tf_of((color, opacity): TfArgs<'_>) -> PyResult<TransferFunction> {

@@ -5,7 +5,6 @@ from __future__ import annotations
 import functools
 import os
 import re
-import struct
 import zlib
 from pathlib import Path
 
@@ -232,25 +231,6 @@ def header_int(p: Path, fields: dict, key: str, default: str, lo: int = 0, hi: i
     return v
 
 
-# what a parser may raise on a malformed file, besides voxray's own LoadError
-_PARSE_ERRORS = (
-    ValueError,
-    TypeError,
-    IndexError,
-    KeyError,
-    AttributeError,
-    OverflowError,
-    ArithmeticError,
-    EOFError,
-    UnicodeError,
-    OSError,
-    zlib.error,
-    struct.error,
-    RecursionError,
-    MemoryError,
-)
-
-
 def loader(fn):
     """Makes every failure of a loader a LoadError naming the file: its own checks say what is
     wrong field by field; this catches what a parser underneath raises on input nobody
@@ -264,9 +244,10 @@ def loader(fn):
             raise
         except MemoryError:
             raise LoadError(_name(path), "not enough memory to read it") from None
-        except (*_PARSE_ERRORS, Exception) as e:
-            # (the parsers' own exception classes too: pydicom raises NotImplementedError
-            # for an unknown VR and BytesLengthException for a short value)
+        except Exception as e:
+            # (whatever class a parser uses: ValueError and TypeError mostly, but pydicom
+            # raises NotImplementedError for an unknown VR and BytesLengthException for a
+            # short value)
             msg = str(e).strip() or "(no message)"
             raise LoadError(
                 _name(path), f"cannot read it ({type(e).__name__}: {msg[:300]})"

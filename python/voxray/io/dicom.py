@@ -275,7 +275,8 @@ def _output(stored: np.ndarray, slopes, intercepts):
 
 
 def _spacing_from_positions(positions, normal, source):
-    d = np.diff(np.asarray(positions) @ normal)
+    p = np.asarray(positions) @ normal
+    d = np.diff(p)
     if np.any(np.abs(d) < 1e-6):
         raise LoadError(
             source,
@@ -284,7 +285,6 @@ def _spacing_from_positions(positions, normal, source):
         )
     # the regular grid nearest the positions: p_k ≈ p_0 + k·step by least squares (a median of
     # the steps would put the last slice off by every step's rounding added up)
-    p = np.asarray(positions) @ normal
     k = np.arange(len(p), dtype=np.float64)
     step, p0 = np.polyfit(k, p, 1) if len(p) > 1 else (1.0, p[0])
     step = float(step)

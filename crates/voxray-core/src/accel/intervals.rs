@@ -21,20 +21,7 @@ pub enum RayIntervals<'a> {
     Visible { grid: &'a MacroGrid, space: &'a EmptySpace, q0: [f32; 3], dq: [f32; 3], from: f32, to: f32 },
 }
 
-impl<'a> RayIntervals<'a> {
-    /// The runs of `grid`'s non-empty cells (per `space`) that the ray crosses within
-    /// `[from, to]`, or none where that is empty.
-    pub fn visible(
-        grid: &'a MacroGrid,
-        space: &'a EmptySpace,
-        q0: [f32; 3],
-        dq: [f32; 3],
-        from: f32,
-        to: f32,
-    ) -> Self {
-        RayIntervals::Visible { grid, space, q0, dq, from, to }
-    }
-
+impl RayIntervals<'_> {
     /// Calls `visit(t_enter, t_exit)` for each interval, front to back, until it returns
     /// false. (Internal iteration, so that the walk's state stays in registers.)
     #[inline(always)]

@@ -298,14 +298,14 @@ impl<'v, T: Voxel> Frame<'v, T> {
                 let empty = self.classified.as_ref().and_then(|c| c.empty.as_ref());
                 let intervals = match grid.zip(empty) {
                     // (plain comparisons: the times are never NaN)
-                    Some((g, e)) => RayIntervals::visible(
-                        g,
-                        e,
-                        ray.q0,
-                        ray.dq,
-                        if walk.0 > ray.t0 { walk.0 } else { ray.t0 },
-                        if walk.1 < ray.t1 { walk.1 } else { ray.t1 },
-                    ),
+                    Some((grid, space)) => RayIntervals::Visible {
+                        grid,
+                        space,
+                        q0: ray.q0,
+                        dq: ray.dq,
+                        from: if walk.0 > ray.t0 { walk.0 } else { ray.t0 },
+                        to: if walk.1 < ray.t1 { walk.1 } else { ray.t1 },
+                    },
                     None => RayIntervals::Whole { t0: ray.t0, t1: ray.t1 },
                 };
                 let (c, depth, n) = if st.count_samples {

@@ -6,6 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
+from . import _core
 from .paths import output_path
 
 
@@ -22,11 +23,12 @@ def to_srgb8(image: np.ndarray, alpha: bool = False) -> np.ndarray:
         a = np.repeat(a[..., None], 3, axis=2)
     if a.ndim != 3 or a.shape[2] not in (3, 4):
         raise ValueError(f"expected an (h, w), (h, w, 3) or (h, w, 4) image, got shape {a.shape}")
-    rgb = a[..., :3]
+    rgb = a if a.shape[2] == 3 or not alpha else a[..., :3]
     if alpha and a.shape[2] == 4:
         al = a[..., 3:4]
         rgb = np.where(al > 0, rgb / np.maximum(al, 1e-12), 0.0)  # PNG alpha is straight
-    out = np.rint(linear_to_srgb(np.nan_to_num(rgb)) * 255).astype(np.uint8)
+    # (the curve in f64, rounded half to even; NaN is 0; in the engine, by table)
+    out = _core.to_srgb8(np.ascontiguousarray(rgb, dtype=np.float32))
     if alpha and a.shape[2] == 4:
         out = np.concatenate(
             [out, np.rint(np.clip(a[..., 3:4], 0, 1) * 255).astype(np.uint8)], axis=2

@@ -50,6 +50,7 @@ pub mod sampler;
 pub mod settings;
 pub mod shade;
 pub mod slice;
+pub mod srgb;
 pub mod volume;
 
 pub use error::{Error, Result};

@@ -13,6 +13,7 @@ use pyo3::types::PyDict;
 mod bench;
 mod camera;
 mod errors;
+mod image;
 mod mesh;
 mod render;
 mod slice;
@@ -52,6 +53,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     render::register(m)?;
     slice::register(m)?;
     mesh::register(m)?;
+    image::register(m)?;
     #[cfg(feature = "bench")]
     bench::register(m)?;
     Ok(())

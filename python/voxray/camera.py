@@ -49,8 +49,13 @@ class Camera:
             dist = math.dist(self.position, self.focal_point)
             parallel_scale = dist * math.tan(math.radians(self.view_angle) / 2)
         self.parallel_scale = float(parallel_scale)
-        self.view_up = tuple(float(x) for x in view_up)
-        self.view_up = tuple(_core.check_camera(self.to_dict()))
+        given = tuple(float(x) for x in view_up)
+        self.view_up = given
+        up = tuple(_core.check_camera(self.to_dict()))  # (made orthonormal to the view)
+        # (an up already orthonormal is kept as given, so that a camera rebuilt from its own
+        # to_dict, as a saved view is, is the same camera to the last bit)
+        if max(abs(a - b) for a, b in zip(up, given, strict=True)) > 1e-12:
+            self.view_up = up
 
     @property
     def perspective(self) -> bool:

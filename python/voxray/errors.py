@@ -18,3 +18,7 @@ class LoadError(VoxrayError, ValueError):
 
 class FormatError(LoadError):
     """The format of a path could not be recognised."""
+
+
+class Cancelled(VoxrayError):
+    """A render was stopped through its :class:`voxray.CancelToken` (or by Ctrl-C)."""

@@ -11,6 +11,7 @@ import numpy as np
 
 from . import _core
 from .camera import Camera
+from .errors import Cancelled
 from .settings import GRADIENTS, RenderSettings
 from .transfer import resolve
 from .volume import Volume
@@ -55,7 +56,26 @@ def gradient(volume: Volume, scheme: str = "central") -> np.ndarray:
     return _core.gradient(volume, scheme)
 
 
-_CALL = ("progress", "geometry", "return_depth", "return_stats")
+_CALL = ("progress", "geometry", "return_depth", "return_stats", "cancel")
+
+
+class CancelToken:
+    """Stops a render from another thread: pass ``cancel=token`` to :func:`render` (or
+    :func:`render_progressive`) and call ``token.cancel()``; the render raises
+    :class:`voxray.Cancelled` within one tile's work. A token stays cancelled: use a new one
+    for the next render."""
+
+    def __init__(self):
+        self._handle = _core.Progress()
+        self._cancelled = False
+
+    def cancel(self) -> None:
+        self._cancelled = True
+        self._handle.cancel()
+
+    @property
+    def cancelled(self) -> bool:
+        return self._cancelled
 
 
 def _settings(settings, options) -> RenderSettings:
@@ -103,8 +123,11 @@ def render(
     geometry=None,
     return_depth: bool = False,
     return_stats: bool = False,
+    cancel: CancelToken | None = None,
     **options,
 ):
+    if cancel is not None and not isinstance(cancel, CancelToken):
+        raise TypeError(f"cancel must be a voxray.CancelToken, got {type(cancel).__name__}")
     if not isinstance(volume, Volume):
         volume = Volume(volume)
     if mode is not None:
@@ -154,7 +177,9 @@ def render(
             prepared=volume.prepared(),
         )
 
-    rgba, depth, samples, rays = run_with_progress(call, progress, label=f"render {s.mode} {w}×{h}")
+    rgba, depth, samples, rays = run_with_progress(
+        call, progress, label=f"render {s.mode} {w}×{h}", cancel=cancel
+    )
     if s.mode in ("dvr", "iso") and not rgba[..., 3].any():
         _say_why_empty(s, volume)
     out = (rgba, depth) if return_depth else (rgba,)
@@ -204,6 +229,8 @@ render.__doc__ = f"""Renders `volume`; returns float32 ``(h, w, 4)`` premultipli
       …}})``); rays stop at them and what lies in front is composited over them.
     * ``return_depth``: also return the per-pixel depth (world mm along the ray from the eye,
       or from the camera plane for orthographic views; ``inf`` where nothing was hit).
+    * ``cancel``: a :class:`voxray.CancelToken`; cancelling it from another thread stops the
+      render, which raises :class:`voxray.Cancelled` (a viewer drops a superseded frame so).
     * ``return_stats``: also return ``{{"samples", "rays"}}``: the samples reconstructed after
       skipping and early termination (DVR and projections; ``None`` for iso) and the rays cast.
 
@@ -215,12 +242,15 @@ render.__doc__ = f"""Renders `volume`; returns float32 ``(h, w, 4)`` premultipli
     """
 
 
-def run_with_progress(call, progress: bool | None, label: str, delay: float = 1.0):
+def run_with_progress(
+    call, progress: bool | None, label: str, delay: float = 1.0, cancel: CancelToken | None = None
+):
     """Runs ``call(progress_handle)`` in a worker thread (the engine releases the GIL) and
-    draws a progress bar on stderr once it has run `delay` seconds. Ctrl-C cancels it."""
+    draws a progress bar on stderr once it has run `delay` seconds. Ctrl-C, or `cancel`,
+    cancels it (raising :class:`voxray.Cancelled`)."""
     if progress is None:
         progress = sys.stderr.isatty()
-    handle = _core.Progress()
+    handle = cancel._handle if cancel is not None else _core.Progress()
     result: dict = {}
 
     def work():
@@ -248,7 +278,10 @@ def run_with_progress(call, progress: bool | None, label: str, delay: float = 1.
         _bar(label, 1, 1, time.monotonic() - t0)  # finished
         sys.stderr.write("\n")
     if "error" in result:
-        raise result["error"]
+        e = result["error"]
+        if cancel is not None and cancel.cancelled and isinstance(e, RuntimeError):
+            raise Cancelled("render cancelled") from None
+        raise e
     return result["value"]
 
 
@@ -257,6 +290,15 @@ def _bar(label, done, total, elapsed):
     n = int(frac * 30)
     sys.stderr.write(f"\r{label} [{'#' * n}{'.' * (30 - n)}] {100 * frac:5.1f}% {elapsed:5.1f}s")
     sys.stderr.flush()
+
+
+def coarse_settings(settings: RenderSettings, volume: Volume, level: int) -> RenderSettings:
+    """The settings of `render_progressive`'s level `level`: ``size / level`` pixels (rounded
+    up) and a `level`× longer step."""
+    w, h = settings.size
+    step = settings.step if settings.step is not None else 0.5 * min(volume.spacing)
+    size = (max(1, -(-w // level)), max(1, -(-h // level)))
+    return settings.replace(size=size, step=step * level)
 
 
 def render_progressive(volume: Volume, levels=(4, 2, 1), **kwargs):
@@ -278,13 +320,12 @@ def render_progressive(volume: Volume, levels=(4, 2, 1), **kwargs):
         kwargs.pop("mode")
     s = _settings(kwargs.pop("settings", None), kwargs)
     w, h = s.size
-    step = s.step if s.step is not None else 0.5 * min(volume.spacing)
     depth, stats = call.get("return_depth", False), call.get("return_stats", False)
     for level in levels:
         if level == 1:
             yield 1, render(volume, settings=s, **call)
             continue
-        coarse = s.replace(size=(max(1, -(-w // level)), max(1, -(-h // level))), step=step * level)
+        coarse = coarse_settings(s, volume, level)
         out = render(
             volume,
             settings=coarse,
@@ -292,6 +333,7 @@ def render_progressive(volume: Volume, levels=(4, 2, 1), **kwargs):
             geometry=call.get("geometry"),
             return_depth=True,
             return_stats=stats,
+            cancel=call.get("cancel"),
         )
 
         def up(a, level=level):  # (nearest: each coarse pixel covers level × level pixels)

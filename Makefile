@@ -8,7 +8,7 @@ export VIRTUAL_ENV := $(abspath $(VENV))
 export PYO3_PYTHON := $(abspath $(PY))
 export PATH := $(abspath $(VENV))/bin:$(PATH)
 
-.PHONY: demo test build lint rust-test py-test wheel wheel-test fuzz fuzz-smoke campaign bench bench-deps fmt clean
+.PHONY: demo test build browser lint rust-test py-test wheel wheel-test fuzz fuzz-smoke campaign bench bench-deps fmt clean
 
 $(STAMP): requirements/runtime.txt requirements/dev.txt
 	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -31,7 +31,12 @@ lint: $(STAMP)
 rust-test:
 	cargo test --workspace --quiet
 
-py-test: build
+# Debian's Chromium for the viewer's browser tests (Playwright drives it; no browser is downloaded)
+browser:
+	@test -x /usr/bin/chromium || { apt-get update -q && apt-get install -y -q chromium; } >/dev/null 2>&1 || \
+		echo "py-test: install Debian's chromium for the browser tests"
+
+py-test: build browser
 	$(PY) -m pytest -q
 
 # An abi3 wheel of the product (no benchmark probes, no voxray_bench), in target/wheels.

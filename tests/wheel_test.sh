@@ -22,6 +22,14 @@ from PIL import Image
 assert Image.open("out.png").size == (32, 24)
 img = voxray.render(voxray.datasets.phantom("ct", 24), size=(16, 16))
 assert img.shape == (16, 16, 4) and img[..., 3].max() > 0
+# the viewer serves its page and modules from the installed package
+import urllib.request
+v = voxray.view(voxray.datasets.phantom("ct", 16))
+page = urllib.request.urlopen(v.url).read()
+assert b"main.js" in page, page[:200]
+js = urllib.request.urlopen(v.url.replace("/?", "/main.js?")).read()
+assert b"import" in js
+v.close()
 try:
     import voxray_bench
 except ImportError:

@@ -10,7 +10,7 @@ from . import datasets, io
 from ._core import __version__ as _core_version
 from .camera import Camera
 from .colormaps import to_display8
-from .errors import FormatError, LoadError, VoxrayError
+from .errors import Cancelled, FormatError, LoadError, VoxrayError
 from .image import save_image, to_srgb8
 from .io import (
     detect_format,
@@ -27,7 +27,14 @@ from .io import (
     save,
 )
 from .mesh import Mesh, dividing_cubes, marching_cubes, render_mesh
-from .render import get_num_threads, gradient, render, render_progressive, set_num_threads
+from .render import (
+    CancelToken,
+    get_num_threads,
+    gradient,
+    render,
+    render_progressive,
+    set_num_threads,
+)
 from .settings import RenderSettings
 from .slicing import Plane, SlicePlane, orientation_letters, sample, slice
 from .transfer import (
@@ -39,11 +46,23 @@ from .transfer import (
 )
 from .volume import Volume
 
+
+def view(volume, settings=None, **options):
+    """Opens `volume` in the browser viewer (see :func:`voxray.viewer.view`): returns the
+    running viewer, with ``.url`` and ``.close()``."""
+    from .viewer import view as _view  # (the server's packages load only when used)
+
+    return _view(volume, settings, **options)
+
+
 __version__ = "0.1.0"
 assert _core_version == __version__, "the compiled extension is out of date: run `make build`"
 
 __all__ = [
     "render_progressive",
+    "view",
+    "CancelToken",
+    "Cancelled",
     "Camera",
     "RenderSettings",
     "FormatError",

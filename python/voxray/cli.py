@@ -226,7 +226,10 @@ def _render_settings(args, vol) -> RenderSettings:
         if hasattr(args, name) and name not in ("tf", "view")
     }
     named = args.view if args.view in VIEWS else None
-    base = RenderSettings.from_json(args.view) if args.view and not named else RenderSettings()
+    base, viewer = RenderSettings(), {}
+    if args.view and not named:
+        base, viewer = RenderSettings.read_view(args.view)
+    args.view_mode = viewer.get("view_mode")
     if named:
         given["view"] = named
     tf = args.tf_file or args.preset
@@ -277,24 +280,17 @@ def _render(args) -> int:
         set_num_threads(args.threads)
     vol, _ = _open(args)
     settings = _render_settings(args, vol)
-    mode = getattr(args, "mode", settings.mode)
+    # (a view saved in the viewer's mesh mode renders as the mesh, unless --mode says else)
+    mode = getattr(args, "mode", "mesh" if args.view_mode == "mesh" else settings.mode)
     size = settings.size
     if mode in ("mesh", "points"):
-        from .mesh import dividing_cubes, marching_cubes, render_mesh
+        from .mesh import dividing_cubes, iso_mesh_image, marching_cubes
 
         if not settings.iso:
             raise VoxrayError(f"--mode {mode} needs --iso V")
         iso = settings.iso if np.isscalar(settings.iso) else settings.iso[0]
         mesh = (marching_cubes if mode == "mesh" else dividing_cubes)(vol, iso)
-        col = settings.iso_colors[0] if settings.iso_colors else (0.93, 0.78, 0.68)
-        img = render_mesh(
-            mesh,
-            settings.camera,
-            size=size,
-            color=col,
-            shading=settings.shading or "lambert",
-            background=settings.background,
-        )
+        img = iso_mesh_image(mesh, settings.replace(mode="iso"))
         save_image(img, out, overwrite=True)
         print(f"wrote {out} ({size[0]}×{size[1]}, {mode}: {mesh})")
         return 0
@@ -385,6 +381,30 @@ def _mesh(args) -> int:
     return 0
 
 
+def _view(args) -> int:
+    from .viewer import Viewer
+
+    if args.threads is not None:
+        from .render import set_num_threads
+
+        set_num_threads(args.threads)
+    vol, _ = _open(args)
+    settings = None
+    if args.view:
+        settings = RenderSettings.from_json(args.view)
+    name = Path(args.input).name if not args.input.startswith("phantom:") else args.input
+    v = Viewer(vol, settings, host=args.host, port=args.port, name=name)
+    print(f"voxray view: {v.url}", flush=True)
+    if not args.no_browser and not v.open_browser():
+        print("voxray view: no browser here; open the URL above in one", file=sys.stderr)
+    try:
+        v.serve_forever()  # (until Ctrl-C: the server closes its connections, then this)
+    except KeyboardInterrupt:
+        pass
+    print("voxray view: stopped", file=sys.stderr)
+    return 0
+
+
 def _presets(args) -> int:
     from .transfer import TransferFunctionSet, presets
 
@@ -435,6 +455,7 @@ def _bench(args) -> int:
             cases=args.cases.split(","),
             against=against,
             mesh=args.mesh,
+            viewer=args.viewer,
             size=args.size,
             phantom_size=args.phantom_size,
             repeat=args.repeat,
@@ -553,10 +574,16 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--cases",
         default="dvr,dvr-shaded,mip,iso",
-        help="comma-separated, of dvr, dvr-shaded, mip, iso (default all four)",
+        help="comma-separated, of dvr, dvr-shaded, mip, iso (default all four; '' for none)",
     )
     p.add_argument("--against", metavar="vtk", help="also render each scene with VTK")
     p.add_argument("--mesh", action="store_true", help="also marching cubes vs scikit-image/VTK")
+    p.add_argument(
+        "--viewer",
+        action="store_true",
+        help="also the viewer's server over its WebSocket, beside voxray.render "
+        "(--cases '' for the viewer alone)",
+    )
     p.add_argument("--size", type=int, default=512, help="image side in pixels (default 512)")
     p.add_argument(
         "--phantom-size", type=int, default=256, help="the phantom's voxels per side (default 256)"
@@ -576,6 +603,21 @@ def build_parser() -> argparse.ArgumentParser:
     )
     _add_output_args(p, "--json and --images")
     p.set_defaults(func=_bench)
+    p = sub.add_parser("view", help="explore a volume in the browser (the engine renders it)")
+    _add_volume_args(p)
+    g = p.add_argument_group("server")
+    g.add_argument(
+        "--host",
+        default="127.0.0.1",
+        help="the address to listen on (default 127.0.0.1: this machine only)",
+    )
+    g.add_argument("--port", type=int, default=0, help="the port (default 0: any free one)")
+    g.add_argument("--no-browser", action="store_true", help="print the URL, open no browser")
+    p.add_argument(
+        "--view", metavar="FILE.json", help="start from a view saved by the viewer (Save view)"
+    )
+    p.add_argument("--threads", type=int, help="render threads (default: all cores)")
+    p.set_defaults(func=_view)
     p = sub.add_parser("presets", help="list the transfer function presets")
     p.set_defaults(func=_presets)
     p = sub.add_parser("demo", help="render the course exercise (built-in phantom by default)")

@@ -228,3 +228,20 @@ def render_mesh(
     rgba = rgba.copy()
     rgba[..., :3] += (1 - rgba[..., 3:4]) * bg
     return (rgba, depth) if return_depth else rgba
+
+
+def iso_mesh_image(mesh: Mesh, settings) -> np.ndarray:
+    """The iso-surface `mesh` drawn as `settings` (a :class:`voxray.RenderSettings` of mode
+    iso) would draw it: its camera, size, first iso colour, shading, light, material and
+    background. ``voxray render --mode mesh`` and the viewer's mesh mode both draw so."""
+    colour = settings.iso_colors[0] if settings.iso_colors else (0.93, 0.78, 0.68)
+    return render_mesh(
+        mesh,
+        settings.camera,
+        size=settings.size,
+        color=tuple(colour[:3]),
+        shading=settings.shading or "lambert",
+        light=settings.light,
+        material=settings.material,
+        background=settings.background,
+    )

@@ -14,7 +14,7 @@ from .slicing import slice as slice_volume
 PLANE_COLOURS = {"axial": (255, 80, 80), "coronal": (80, 220, 80), "sagittal": (90, 140, 255)}
 
 
-def _box_polygon(volume, plane):
+def box_polygon(volume, plane):
     """The polygon where the plane cuts the volume's box (world points, in order)."""
     n, c = plane.normal, plane.centre
     dims = np.asarray(volume.dims) - 1
@@ -94,7 +94,7 @@ def mpr_image(volume, index=None, window=None, level=None, size=256, render_kwar
     view = Image.fromarray(to_srgb8(rgba))
     d = ImageDraw.Draw(view)
     for axis, plane in planes.items():
-        poly = _box_polygon(volume, plane)
+        poly = box_polygon(volume, plane)
         if len(poly):
             px = project(cam, poly, (size, size))
             d.line([tuple(p) for p in px] + [tuple(px[0])], fill=PLANE_COLOURS[axis], width=2)

@@ -474,6 +474,13 @@ class RenderSettings:
 
     @classmethod
     def from_json(cls, text_or_path) -> RenderSettings:
+        return cls.read_view(text_or_path)[0]
+
+    @classmethod
+    def read_view(cls, text_or_path) -> tuple[RenderSettings, dict]:
+        """A view saved by ``voxray view`` (or :meth:`to_json`): the settings, and its
+        ``viewer`` entry (the viewer's mode, ``mesh`` among them, and its slices), ``{}`` if
+        none. :meth:`from_json` reads such a file too, without that entry."""
         s = str(text_or_path)
         source = "settings"
         if not s.lstrip().startswith("{"):
@@ -486,7 +493,10 @@ class RenderSettings:
             d = json.loads(s)
         except json.JSONDecodeError as e:
             raise ValueError(f"{source}: not valid JSON ({e.msg} at line {e.lineno})") from None
-        return cls.from_dict(d, source)
+        viewer = d.pop("viewer", None) if isinstance(d, dict) else None
+        if viewer is not None and not isinstance(viewer, dict):
+            raise ValueError(f"{source}: viewer must be a mapping, got {viewer!r}")
+        return cls.from_dict(d, source), viewer or {}
 
     # ---- what the engine receives ----------------------------------------------------
 

@@ -30,7 +30,7 @@ AXES = {
     "sagittal": ((-1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, -1.0)),
 }
 # the world axis whose coordinate `position` gives, per view
-_POSITION_AXIS = {"axial": 2, "coronal": 1, "sagittal": 0}
+POSITION_AXIS = {"axial": 2, "coronal": 1, "sagittal": 0}
 _LETTERS = {(0, 1): "L", (0, -1): "R", (1, 1): "P", (1, -1): "A", (2, 1): "S", (2, -1): "I"}
 
 
@@ -137,7 +137,7 @@ def make_plane(
         if axis not in AXES:
             raise ValueError(f"unknown axis {axis!r}; choose one of axial, coronal, sagittal")
         n, u, v = (np.array(a) for a in AXES[axis])
-        k = _POSITION_AXIS[axis]
+        k = POSITION_AXIS[axis]
         if index is not None and position is not None:
             raise ValueError("give index or position, not both")
         if index is None and position is None:

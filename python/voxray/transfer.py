@@ -372,8 +372,25 @@ class _Presets(Mapping):
 presets = _Presets()
 
 
-# The most voxels `auto` reads to make its histogram (every k-th one beyond this).
-_AUTO_SAMPLE = 2_000_000
+# The most voxels a histogram of the volume reads (every k-th one beyond this).
+HISTOGRAM_SAMPLE = 2_000_000
+
+
+def sample_values(volume) -> tuple[np.ndarray, int]:
+    """Every k-th voxel's value (finite ones), at most about `HISTOGRAM_SAMPLE` of them, and
+    k: what `auto` and the viewer's histogram read instead of the whole volume (through
+    ``flat`` where the array is not contiguous, which ``ravel`` would copy whole)."""
+    v = np.asarray(volume.array)
+    k = max(1, v.size // HISTOGRAM_SAMPLE)
+    a = v.ravel()[::k] if v.flags.c_contiguous else v.flat[::k]
+    if a.dtype.kind == "f":
+        a = a[np.isfinite(a)]
+    return a, k
+
+
+def is_preset(name: str) -> bool:
+    """Whether `name` names a preset or ``auto`` (in any of the spellings presets accept)."""
+    return _normalise(name) == "auto" or _normalise(name) in _PRESETS
 
 
 def _otsu(values: np.ndarray, lo: float, hi: float, bins: int = 256) -> float:
@@ -408,12 +425,7 @@ def auto(volume) -> TransferFunction:
         return cached
     lo, hi = volume.range
     v = np.asarray(volume.array)
-    # (every k-th voxel; through `flat` where the array is not contiguous, which `ravel`
-    # would copy whole)
-    k = max(1, v.size // _AUTO_SAMPLE)
-    a = v.ravel()[::k] if v.flags.c_contiguous else v.flat[::k]
-    if a.dtype.kind == "f":
-        a = a[np.isfinite(a)]
+    a, _ = sample_values(volume)
     # (a range wider than float64 holds, ±1.7e308: work on halved values, points doubled back)
     scale = 1.0 if math.isfinite(hi - lo) else 0.5
     lo, hi = lo * scale, hi * scale

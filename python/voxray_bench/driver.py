@@ -133,6 +133,7 @@ def run(
     cases=("dvr", "dvr-shaded", "mip", "iso"),
     against=(),
     mesh: bool = False,
+    viewer: bool = False,
     size: int = 512,
     phantom_size: int = 256,
     repeat: int = 5,
@@ -141,7 +142,7 @@ def run(
 ) -> dict:
     """Times the standard scenes (see the module's docstring) and returns the results; `against`
     names the rivals (``"vtk"``), `images` a folder for side-by-side pictures."""
-    cases = list(cases)
+    cases = [c for c in cases if c]
     unknown = set(cases) - set(CASES)
     if unknown:
         raise ValueError(f"unknown bench cases {sorted(unknown)}; choose from {', '.join(CASES)}")
@@ -275,6 +276,10 @@ def run(
             f"transfer-function table {table / 1024:.0f} KiB (fixed); "
             "optional gradient cache 6 B/voxel (not built by these scenes)"
         )
+    if viewer:
+        from .against_viewer import run_viewer
+
+        results["viewer"] = run_viewer(which, data, size, repeat, phantom_size)
     if mesh:
         from .against_mesh import run_mesh
 

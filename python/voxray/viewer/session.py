@@ -1,0 +1,331 @@
+"""One client of the viewer: its own view (settings, crosshair), and the renders it asks for,
+the newest always winning.
+
+Frames: while the user drags (``interactive``), the coarsest level of ``render_progressive``
+only, as JPEG; when the user stops, that level and then the exact frame (PNG). A newer input
+cancels the render in flight (the engine's cancellation) and a frame already stale when ready is
+dropped, so a flood of camera messages gets frames for the latest one. Renders run in worker
+threads (the engine releases the GIL and shares one thread pool), so a client never waits for
+another's render or for another's slow socket.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import json
+
+import numpy as np
+from anyio import to_thread
+
+from ..colormaps import to_display8
+from ..errors import Cancelled, VoxrayError
+from ..image import to_srgb8
+from ..mesh import iso_mesh_image
+from ..mpr import box_polygon, project
+from ..render import CancelToken, coarse_settings, render
+from ..settings import INTERPOLATIONS, RenderSettings
+from ..shading import SHADINGS
+from ..slicing import POSITION_AXIS, make_plane
+from ..slicing import slice as slice_volume
+from ..transfer import resolve
+from . import protocol
+from .dataset import Dataset
+from .frames import encode, pack, screenshot_png
+
+# the coarse level while dragging: 1/16 of the pixels, a 4× step (the walk through the
+# macrocells does not shrink with them: about 1/10 of the exact frame's time)
+COARSE = 4
+MPR_AXES = ("axial", "coronal", "sagittal")
+
+
+class Session:
+    def __init__(self, dataset: Dataset, send_text, send_bytes, settings: RenderSettings):
+        self.data = dataset
+        self._send_text, self._send_bytes = send_text, send_bytes
+        vol = dataset.volume
+        if settings.camera is None:
+            settings = settings.replace(camera=dataset.home(settings.view))
+        if settings.iso is None:
+            settings = settings.replace(iso=dataset.default_iso)
+        self.settings = settings
+        self.view_mode = settings.mode
+        self.home = settings.camera
+        centre = vol.index_to_world((np.asarray(vol.dims) - 1) / 2.0)
+        self.point = tuple(float(x) for x in centre)
+        self.window, self.level = dataset.window, dataset.level
+        self.slice_interpolation = "trilinear"
+        self.exact = None  # (settings, view_mode, image) of the last exact frame
+        self.frames_sent = 0
+        self._generation = 0
+        self._interactive = False
+        self._previewed = None  # (the view whose coarse frame was sent last)
+        self._token: CancelToken | None = None
+        self._wake = asyncio.Event()
+        self._mpr_generation = 0
+        self._mpr_wake = asyncio.Event()
+
+    # ---- messages -------------------------------------------------------------------------
+
+    def hello(self) -> dict:
+        return {
+            "type": "info",
+            "volume": self.data.info(),
+            "histogram": self.data.histogram(),
+            "presets": self.data.presets(),
+            "state": self._state(),
+            "editor_tf": [t.to_dict() for t in resolve(self.settings.tf, self.data.volume)[0]],
+            "choices": {"shading": list(SHADINGS), "interpolation": list(INTERPOLATIONS)},
+            "home": self.home.to_dict(),
+            "mpr": self._mpr_state(),
+            "limits": {"max_size": protocol.MAX_SIZE, "max_message": protocol.MAX_MESSAGE},
+        }
+
+    async def handle(self, raw) -> None:
+        """Acts on one message; a bad one gets an ``error`` reply (the session lives on)."""
+        try:
+            msg = protocol.parse(raw)
+            await getattr(self, "_on_" + msg["type"])(msg)
+        except (protocol.ProtocolError, VoxrayError, ValueError, TypeError) as e:
+            await self._send_text(json.dumps({"type": "error", "message": str(e)}))
+
+    async def _on_camera(self, msg):
+        cam = protocol.camera(msg.get("camera"))
+        self.settings = self.settings.replace(camera=cam)
+        self._request(msg.get("interactive", False))
+
+    async def _on_settings(self, msg):
+        self.settings, mode = protocol.settings(self.settings, msg.get("settings"))
+        if mode is not None:
+            self.view_mode = mode
+        elif self.view_mode != "mesh" or self.settings.mode != "iso":
+            self.view_mode = self.settings.mode
+        self._request(msg.get("interactive", False))
+
+    async def _on_load(self, msg):
+        state = msg.get("state")
+        if not isinstance(state, dict):
+            raise protocol.ProtocolError("load needs a state: a saved view's mapping")
+        state = dict(state)
+        viewer = state.pop("viewer", None) or {}
+        if not isinstance(viewer, dict):
+            raise protocol.ProtocolError("a saved view's viewer entry is a mapping")
+        mode = viewer.get("view_mode")
+        try:
+            s = RenderSettings.from_dict(state, "state")
+        except (TypeError, ValueError) as e:
+            raise protocol.ProtocolError(str(e)) from None
+        s, _ = protocol.settings(s, {"view_mode": mode} if mode else {})
+        self.settings = s.replace(camera=s.camera or self.data.home(s.view))
+        self.view_mode = mode or s.mode
+        mpr = viewer.get("mpr")
+        if isinstance(mpr, dict):
+            await self._on_mpr({"type": "mpr", **mpr})
+        await self._send_text(self._state_message())
+        self._request(False)
+
+    async def _on_state(self, msg):
+        await self._send_text(self._state_message())
+
+    async def _on_screenshot(self, msg):
+        """The exact frame of the current view, encoded as `voxray render --view` writes it."""
+        s, mode = self.settings, self.view_mode
+        if self.exact is not None and self.exact[0] == s and self.exact[1] == mode:
+            image = self.exact[2]
+        else:
+            image = await to_thread.run_sync(self._render, s, mode, 1, None)
+        png = await to_thread.run_sync(screenshot_png, image)
+        header = {"kind": "screenshot", "width": s.size[0], "height": s.size[1]}
+        header["state"] = self._state_of(s, mode, self._mpr_state())
+        await self._send_bytes(pack(header, png))
+
+    async def _on_mpr(self, msg):
+        if "point" in msg:
+            self.point = protocol.point(msg["point"])
+        for name in ("window", "level"):
+            if name in msg:
+                setattr(self, name, protocol.window(name, msg[name]))
+        if "interpolation" in msg:
+            if msg["interpolation"] not in ("nearest", "trilinear"):
+                raise protocol.ProtocolError("the slices' interpolation is nearest or trilinear")
+            self.slice_interpolation = msg["interpolation"]
+        self._mpr_generation += 1
+        self._mpr_wake.set()
+        self._request(self._interactive)  # (the 3D view's plane outlines follow)
+
+    def _state(self) -> dict:
+        """The saved view: the render settings, and under ``viewer`` what only the viewer
+        reads (its mode, the crosshair and the slices' window)."""
+        return self._state_of(self.settings, self.view_mode, self._mpr_state())
+
+    @staticmethod
+    def _state_of(s: RenderSettings, view_mode: str, mpr: dict | None = None) -> dict:
+        d = s.to_dict()
+        d["viewer"] = {"view_mode": view_mode, **({"mpr": mpr} if mpr else {})}
+        return d
+
+    def _state_message(self) -> str:
+        tfs, _ = resolve(self.settings.tf, self.data.volume)
+        return json.dumps(
+            {
+                "type": "state",
+                "state": self._state(),
+                "editor_tf": [t.to_dict() for t in tfs],
+            }
+        )
+
+    def _mpr_state(self) -> dict:
+        return {
+            "point": list(self.point),
+            "window": self.window,
+            "level": self.level,
+            "interpolation": self.slice_interpolation,
+        }
+
+    # ---- the 3D view ------------------------------------------------------------------------
+
+    def _request(self, interactive: bool) -> None:
+        self._generation += 1
+        self._interactive = interactive
+        if self._token is not None:
+            self._token.cancel()
+        self._wake.set()
+
+    async def render_loop(self) -> None:
+        while True:
+            await self._wake.wait()
+            self._wake.clear()
+            try:
+                await self._frames()
+            except Exception as e:  # (reported, and the next input is served: never a dead view)
+                await self._send_text(json.dumps({"type": "error", "message": f"render: {e}"}))
+
+    async def _frames(self) -> None:
+        """The frames of the latest input: a coarse level, then (when still) the exact one."""
+        gen, s, mode = self._generation, self.settings, self.view_mode
+        key = (mode, json.dumps(s.to_dict(), sort_keys=True))
+        # (a jump to a new still view gets a coarser placeholder: it is replaced at once)
+        levels = (COARSE,) if self._interactive else (2 * COARSE, 1)
+        if max(s.size) <= 2 * COARSE * 16:  # (a small view: its exact frame is quick)
+            levels = levels[:1] if self._interactive else (1,)
+        elif not self._interactive and key == self._previewed:
+            levels = (1,)  # (the end of a drag: this view's coarse frame is on screen)
+        # (the plane outlines, and a coarse frame's encoding and sending, go on beside
+        # the next level's render, which has the cores: off the exact frame's path)
+        planes = asyncio.create_task(to_thread.run_sync(self._plane_outlines, s, self.point))
+        sending = None
+        for level in levels:
+            if gen != self._generation:
+                break
+            token = self._token = CancelToken()
+            try:
+                image = await to_thread.run_sync(self._render, s, mode, level, token)
+            except Cancelled:
+                break
+            except (VoxrayError, ValueError, TypeError, RuntimeError) as e:
+                await self._send_text(json.dumps({"type": "error", "message": str(e)}))
+                break
+            if gen != self._generation:
+                break  # (stale: a newer input came while it rendered)
+            if level == 1:
+                self.exact = (s, mode, image)
+                if sending is not None:
+                    await sending  # (the coarse frame goes first)
+                await self._send_frame(gen, s, mode, level, image, await planes)
+            else:
+                sending = asyncio.create_task(
+                    self._send_frame(gen, s, mode, level, image, await planes)
+                )
+                self._previewed = key
+        if sending is not None:
+            await sending
+
+    async def _send_frame(self, gen, s, mode, level, image, planes) -> None:
+        exact = level == 1
+        fmt = "png" if exact else "jpeg"
+        payload = await to_thread.run_sync(lambda: encode(to_srgb8(image), fmt))
+        if gen != self._generation and not exact:
+            return  # (a coarse frame already stale)
+        header = {
+            "kind": "frame",
+            "seq": gen,
+            "level": level,
+            "exact": exact,
+            "mode": mode,
+            "format": fmt,
+            "width": s.size[0],
+            "height": s.size[1],
+            "camera": s.camera.to_dict(),
+            "planes": planes,
+            "empty": bool(exact and not image[..., 3].any()),
+        }
+        await self._send_bytes(pack(header, payload))
+        self.frames_sent += 1
+
+    def _render(self, s: RenderSettings, mode: str, level: int, token) -> np.ndarray:
+        vol = self.data.volume
+        coarse = s if level == 1 else coarse_settings(s, vol, level)
+        if mode == "mesh":
+            iso = s.iso if np.isscalar(s.iso) else s.iso[0]
+            return iso_mesh_image(self.data.mesh(iso), coarse)
+        return render(vol, settings=coarse, progress=False, cancel=token)
+
+    def _plane_outlines(self, s: RenderSettings, point) -> dict:
+        """Where the three slice planes through `point` cut the volume's box, in the frame's
+        pixels / size."""
+        w, h = s.size
+        out = {}
+        for axis in MPR_AXES:
+            plane = make_plane(self.data.volume, axis, position=point[POSITION_AXIS[axis]])
+            poly = box_polygon(self.data.volume, plane)
+            if len(poly):
+                px = project(s.camera, poly, (w, h))
+                if np.isfinite(px).all():
+                    out[axis] = [[float(x) / w, float(y) / h] for x, y in px]
+        return out
+
+    # ---- the slices ----------------------------------------------------------------------
+
+    async def mpr_loop(self) -> None:
+        self._mpr_wake.set()  # (the first slices without asking)
+        while True:
+            await self._mpr_wake.wait()
+            self._mpr_wake.clear()
+            gen = self._mpr_generation
+            for axis in MPR_AXES:
+                if gen != self._mpr_generation:
+                    break
+                try:
+                    header, png = await to_thread.run_sync(self._slice, axis)
+                except (VoxrayError, ValueError) as e:
+                    await self._send_text(json.dumps({"type": "error", "message": str(e)}))
+                    break
+                await self._send_bytes(pack(header, png))
+
+    def _slice(self, axis: str):
+        vol = self.data.volume
+        k = POSITION_AXIS[axis]
+        pos = self.point[k]
+        plane = make_plane(vol, axis, position=pos)
+        vals = slice_volume(
+            vol,
+            axis,
+            position=pos,
+            interpolation=self.slice_interpolation,
+            window=self.window,
+            level=self.level,
+        )
+        grey = to_display8(vals)
+        header = {
+            "kind": "slice",
+            "axis": axis,
+            "point": list(self.point),
+            "centre": plane.centre.tolist(),
+            "u": plane.u.tolist(),
+            "v": plane.v.tolist(),
+            "pixel": list(plane.pixel),
+            "width": plane.size[0],
+            "height": plane.size[1],
+            "letters": plane.letters(),
+            "window_level": [self.window, self.level],
+        }
+        return header, encode(grey, "png")

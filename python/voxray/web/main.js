@@ -1,0 +1,323 @@
+// voxray view: the page. The server renders; this draws its frames, and turns gestures and the
+// panel's controls into messages (see python/voxray/viewer/protocol.py). `window.voxray` holds
+// the page's state, for scripts and tests.
+
+import { connect, decode, download } from "./socket.js";
+import { attach } from "./camera.js";
+import { TFEditor, WindowLevel } from "./tf-editor.js";
+import { COLOURS, MPR } from "./mpr.js";
+
+const $ = (id) => document.getElementById(id);
+const MODES = { dvr: "DVR", mip: "MIP", minip: "MinIP", average: "Average", iso: "Iso", mesh: "Mesh" };
+const KEYS = { d: "dvr", m: "mip", n: "minip", a: "average", i: "iso", s: "mesh" };
+
+const app = (window.voxray = {
+  info: null, state: null, camera: null, frames: 0, exactFrames: 0, lastFrame: null,
+  slices: {}, errors: [], screenshots: 0, sent: () => sock.sent, ready: false,
+});
+let sock, tfEditor, wl, mpr, tfs = [], component = 0, shown = -1, requested = 0;
+
+// ---- sending --------------------------------------------------------------------------
+
+let cameraTimer = null;
+function sendCamera(cam, interactive) {
+  app.camera = cam;
+  requested = performance.now();
+  // (while dragging, one message an animation frame; the last one at once)
+  if (interactive) {
+    if (cameraTimer) return;
+    cameraTimer = requestAnimationFrame(() => {
+      cameraTimer = null;
+      sock.send({ type: "camera", camera: app.camera, interactive: true });
+    });
+    return;
+  }
+  if (cameraTimer) cancelAnimationFrame(cameraTimer);
+  cameraTimer = null;
+  sock.send({ type: "camera", camera: cam, interactive: false });
+}
+
+function sendSettings(changes, interactive = false) {
+  Object.assign(app.state, changes);
+  requested = performance.now();
+  sock.send({ type: "settings", settings: changes, interactive });
+}
+
+function status(text, error = false) {
+  const el = $("status");
+  el.textContent = text;
+  el.classList.toggle("error", error);
+}
+
+// ---- receiving ------------------------------------------------------------------------
+
+function onText(msg) {
+  if (msg.type === "info") {
+    app.info = msg;
+    start(msg);
+  } else if (msg.type === "state") {
+    applyState(msg.state, msg.editor_tf);
+    if (app.wantSave) {
+      app.wantSave = false;
+      download(JSON.stringify(msg.state, null, 2), "voxray-view.json", "application/json");
+    }
+  } else if (msg.type === "error") {
+    app.errors.push(msg.message);
+    status(msg.message, true);
+  }
+}
+
+async function onBinary(h, bytes) {
+  if (h.kind === "frame") {
+    if (h.seq < shown) return; // (an older view's frame)
+    const bitmap = await decode(bytes, h.format);
+    if (h.seq < shown) return;
+    shown = h.seq;
+    const c = $("frame");
+    if (c.width !== h.width || c.height !== h.height) { c.width = h.width; c.height = h.height; }
+    const g = c.getContext("2d");
+    g.imageSmoothingEnabled = !h.exact;
+    g.drawImage(bitmap, 0, 0, h.width, h.height);
+    app.frames += 1;
+    if (h.exact) app.exactFrames += 1;
+    app.lastFrame = h;
+    drawPlanes(h);
+    const ms = requested ? ` in ${Math.round(performance.now() - requested)} ms` : "";
+    status(h.exact ? `${h.width}×${h.height}${ms}${h.empty ? " — the image is empty" : ""}` : `preview 1/${h.level}`);
+  } else if (h.kind === "slice") {
+    app.slices[h.axis] = h;
+    await mpr.show(h, bytes);
+  } else if (h.kind === "screenshot") {
+    app.screenshots += 1;
+    download(bytes, "voxray.png", "image/png");
+  }
+}
+
+function drawPlanes(h) {
+  const o = $("overlay"), v = $("view3d");
+  o.width = v.clientWidth; o.height = v.clientHeight;
+  const g = o.getContext("2d");
+  g.clearRect(0, 0, o.width, o.height);
+  if (!$("show-planes").checked || !h) return;
+  for (const [axis, pts] of Object.entries(h.planes)) {
+    g.strokeStyle = COLOURS[axis];
+    g.lineWidth = 1.5;
+    g.beginPath();
+    pts.forEach(([x, y], i) => (i ? g.lineTo : g.moveTo).call(g, x * o.width, y * o.height));
+    g.closePath();
+    g.stroke();
+  }
+}
+
+// ---- the page -------------------------------------------------------------------------
+
+function start(info) {
+  const vol = info.volume;
+  $("dataset").textContent = `${vol.name} · ${vol.dims.join("×")} ${vol.dtype} · ${vol.range.map((x) => +x.toPrecision(5)).join(" … ")} ${vol.unit}`;
+  for (const [mode, label] of Object.entries(MODES)) {
+    const b = document.createElement("button");
+    b.textContent = label;
+    b.dataset.mode = mode;
+    b.onclick = () => setMode(mode);
+    $("modes").appendChild(b);
+  }
+  const preset = $("preset");
+  for (const name of Object.keys(info.presets)) preset.add(new Option(name, name));
+  preset.add(new Option("(edited)", "", false, false));
+  preset.onchange = () => {
+    if (!preset.value) return;
+    setTFs(info.presets[preset.value]);
+    sendSettings({ tf: preset.value });
+  };
+  $("component").onchange = () => { component = +$("component").value; tfEditor.set(tfs[component]); };
+  tfEditor = new TFEditor($("tf"), (tf, interactive) => {
+    tfs[component] = tf;
+    preset.value = "";
+    sendSettings({ tf: tfs.length > 1 ? tfs : tfs[0] }, interactive);
+  });
+  tfEditor.setHistogram(info.histogram);
+  app.tfEditor = tfEditor;
+  wl = new WindowLevel($("wl"), (w, l, interactive) => {
+    $("window").value = +w.toPrecision(6);
+    $("level").value = +l.toPrecision(6);
+    sendSettings({ window: w, level: l }, interactive);
+  });
+  wl.hist = info.histogram;
+  for (const id of ["window", "level"]) {
+    $(id).onchange = () => {
+      const w = +$("window").value, l = +$("level").value;
+      wl.set(w, l);
+      sendSettings({ window: w, level: l });
+    };
+  }
+  const iso = $("iso");
+  iso.min = vol.range[0]; iso.max = vol.range[1]; iso.step = (vol.range[1] - vol.range[0]) / 1000 || 1;
+  iso.oninput = () => { $("iso-out").value = (+iso.value).toPrecision(5); sendSettings({ iso: +iso.value }, true); };
+  iso.onchange = () => sendSettings({ iso: +iso.value });
+  for (const [id, list] of [["shading", ["", ...info.choices.shading]], ["interpolation", info.choices.interpolation]]) {
+    for (const x of list) $(id).add(new Option(x || "(default)", x));
+    $(id).onchange = () => sendSettings({ [id]: $(id).value || null });
+  }
+  $("step").onchange = () => {
+    const v = parseFloat($("step").value);
+    sendSettings({ step: v > 0 ? v : null });
+  };
+  clipControls(vol);
+  cropControls(vol);
+  $("show-planes").onchange = () => drawPlanes(app.lastFrame);
+  $("reset").onclick = reset;
+  $("screenshot").onclick = () => sock.send({ type: "screenshot" });
+  $("save").onclick = () => { app.wantSave = true; sock.send({ type: "state" }); };
+  $("load").onchange = async () => {
+    const f = $("load").files[0];
+    if (!f) return;
+    try {
+      sock.send({ type: "load", state: JSON.parse(await f.text()) });
+    } catch (e) {
+      status(`${f.name}: not a saved view (${e.message})`, true);
+    }
+    $("load").value = "";
+  };
+  const view = $("view3d");
+  attach(view, { get: () => app.camera, set: sendCamera, reset });
+  // spacing along each world axis: that of the index axis closest to it
+  const spacing = [0, 1, 2].map((k) => {
+    const row = vol.direction[k].map(Math.abs);
+    return vol.spacing[row.indexOf(Math.max(...row))];
+  });
+  mpr = new MPR($("mpr"), {
+    spacing,
+    onPoint: (p) => sock.send({ type: "mpr", point: p }),
+    onWindow: (w, l, interactive) => {
+      if (!interactive) sock.send({ type: "mpr", window: w, level: l });
+      else throttle("mprwl", () => sock.send({ type: "mpr", window: w, level: l }));
+    },
+  });
+  mpr.window = info.mpr.window; mpr.level = info.mpr.level;
+  mpr.setPoint(info.mpr.point);
+  app.crosshair = () => mpr.point;
+  document.addEventListener("keydown", (e) => {
+    if (e.target.closest("input, select, textarea") || e.ctrlKey || e.metaKey || e.altKey) return;
+    if (KEYS[e.key]) setMode(KEYS[e.key]);
+    else if (e.key === "r") reset();
+    else if (e.key === "p") { $("show-planes").checked = !$("show-planes").checked; drawPlanes(app.lastFrame); }
+  });
+  applyState(info.state, info.editor_tf);
+  new ResizeObserver(() => throttle("size", sendSize, 150)).observe(view);
+  sendSize();
+  app.ready = true;
+}
+
+const timers = {};
+function throttle(name, fn, ms = 30) {
+  if (timers[name]) return;
+  timers[name] = setTimeout(() => { timers[name] = null; fn(); }, ms);
+}
+
+function sendSize() {
+  const v = $("view3d");
+  const max = app.info.limits.max_size;
+  const w = Math.max(16, Math.min(max, Math.round(v.clientWidth)));
+  const h = Math.max(16, Math.min(max, Math.round(v.clientHeight)));
+  if (app.state.size[0] !== w || app.state.size[1] !== h) sendSettings({ size: [w, h] });
+}
+
+function reset() { sendCamera(app.info.home, false); }
+
+function setMode(mode) {
+  sendSettings({ view_mode: mode });
+  app.state.viewer.view_mode = mode;
+  showMode(mode);
+}
+
+function showMode(mode) {
+  for (const b of $("modes").children) b.classList.toggle("active", b.dataset.mode === mode);
+  $("tf-section").hidden = mode !== "dvr";
+  $("wl-section").hidden = !["mip", "minip", "average"].includes(mode);
+  $("iso-section").hidden = !["iso", "mesh"].includes(mode);
+}
+
+function setTFs(list) {
+  tfs = list.map((t) => ({ color: t.color, opacity: t.opacity }));
+  component = 0;
+  const sel = $("component");
+  sel.innerHTML = "";
+  list.forEach((t, i) => sel.add(new Option(t.name || `part ${i + 1}`, i)));
+  $("component-label").hidden = list.length < 2;
+  tfEditor.set(tfs[0]);
+}
+
+// The controls show `state` (the server's settings and viewer entry).
+function applyState(state, editorTF) {
+  app.state = state;
+  app.camera = state.camera;
+  showMode(state.viewer.view_mode);
+  if (editorTF) setTFs(editorTF);
+  $("preset").value = typeof state.tf === "string" ? state.tf : state.tf === null ? app.info.volume.default_tf : "";
+  const [lo, hi] = app.info.volume.range;
+  const w = state.window ?? Math.max(hi - lo, 1e-12), l = state.level ?? (lo + hi) / 2;
+  $("window").value = +w.toPrecision(6); $("level").value = +l.toPrecision(6);
+  wl.set(w, l);
+  const iso = Array.isArray(state.iso) ? state.iso[0] : state.iso;
+  if (iso !== null && iso !== undefined) { $("iso").value = iso; $("iso-out").value = (+iso).toPrecision(5); }
+  $("shading").value = state.shading ?? "";
+  $("interpolation").value = state.interpolation;
+  $("step").value = state.step ?? "";
+  const m = state.viewer.mpr;
+  if (m && mpr) { mpr.window = m.window; mpr.level = m.level; mpr.setPoint(m.point); }
+}
+
+function clipControls(vol) {
+  const on = $("clip-on"), axis = $("clip-axis"), flip = $("clip-flip"), pos = $("clip-pos");
+  const centre = vol.bounds.map(([a, b]) => (a + b) / 2);
+  const range = () => {
+    const [a, b] = vol.bounds[+axis.value];
+    pos.min = a; pos.max = b; pos.step = (b - a) / 500 || 1;
+  };
+  const send = (interactive) => {
+    if (!on.checked) return sendSettings({ clip_planes: [] }, interactive);
+    const k = +axis.value, point = centre.slice(), normal = [0, 0, 0];
+    point[k] = +pos.value;
+    normal[k] = flip.checked ? -1 : 1;
+    sendSettings({ clip_planes: [[point, normal]] }, interactive);
+  };
+  range();
+  pos.value = centre[+axis.value];
+  axis.onchange = () => { range(); pos.value = centre[+axis.value]; send(false); };
+  on.onchange = flip.onchange = () => send(false);
+  pos.oninput = () => on.checked && send(true);
+  pos.onchange = () => on.checked && send(false);
+}
+
+function cropControls(vol) {
+  const root = $("crop"), inputs = [];
+  ["x", "y", "z"].forEach((name, k) => {
+    const [a, b] = vol.bounds[k];
+    for (const end of ["min", "max"]) {
+      const label = document.createElement("label");
+      const text = document.createElement("span");
+      text.textContent = `${name} ${end}`;
+      const r = document.createElement("input");
+      Object.assign(r, { type: "range", min: a, max: b, step: (b - a) / 500 || 1, value: end === "min" ? a : b });
+      label.append(text, r);
+      root.appendChild(label);
+      inputs.push(r);
+    }
+  });
+  const send = (interactive) => {
+    if (!$("crop-on").checked) return sendSettings({ crop: null }, interactive);
+    const v = inputs.map((r) => +r.value);
+    for (let k = 0; k < 3; k++) if (v[2 * k] > v[2 * k + 1]) [v[2 * k], v[2 * k + 1]] = [v[2 * k + 1], v[2 * k]];
+    sendSettings({ crop: v }, interactive);
+  };
+  $("crop-on").onchange = () => send(false);
+  for (const r of inputs) {
+    r.oninput = () => $("crop-on").checked && send(true);
+    r.onchange = () => $("crop-on").checked && send(false);
+  }
+}
+
+sock = connect(onText, onBinary, (ev) => {
+  status(ev.code === 1008 ? "refused: the URL's token is wrong" : "the server closed the connection", true);
+  app.closed = ev.code;
+});

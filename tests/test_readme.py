@@ -5,6 +5,10 @@ from __future__ import annotations
 
 import re
 import shlex
+import signal
+import subprocess
+import sys
+import urllib.request
 
 import pytest
 
@@ -47,7 +51,29 @@ def test_each_readme_command_runs(cmd, tmp_path, monkeypatch):
         shared(name)
     monkeypatch.chdir(REPO)
     args = shlex.split(_retarget(cmd, tmp_path))[1:]
+    if args[0] == "view":
+        _view_serves_its_page(args)
+        return
     assert main(args) == 0, cmd
+
+
+def _view_serves_its_page(args):
+    """`voxray view` prints its URL, serves the page there and stops on Ctrl-C."""
+    p = subprocess.Popen(
+        [sys.executable, "-m", "voxray", *args, "--no-browser"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        url = p.stdout.readline().strip().split(": ", 1)[-1]
+        assert url.startswith("http://127.0.0.1:"), url
+        assert b"main.js" in urllib.request.urlopen(url, timeout=60).read()
+        p.send_signal(signal.SIGINT)
+        _, err = p.communicate(timeout=60)
+    finally:
+        p.kill()
+    assert p.returncode == 0, err
 
 
 def test_the_readme_python_runs(tmp_path, monkeypatch):

@@ -104,16 +104,17 @@ def view(
     host: str = "127.0.0.1",
     port: int = 0,
     browser: bool = False,
+    name: str | None = None,
     **options,
 ) -> Viewer:
     """Opens `volume` in the browser viewer, served from a background thread: returns the
     running :class:`Viewer` (``.url``, ``.close()``). Every client starts from `settings` with
     `options` (fields of :class:`voxray.RenderSettings`) over them; ``browser=True`` opens the
-    URL in this machine's browser."""
+    URL in this machine's browser; `name` is what the page calls the data."""
     s = settings if settings is not None else RenderSettings()
     if options:
         s = s.replace(**options)
-    v = Viewer(volume, s, host=host, port=port).start()
+    v = Viewer(volume, s, host=host, port=port, name=name or "volume").start()
     if browser:
         v.open_browser()
     print(f"voxray view: {v.url}", file=sys.stderr)

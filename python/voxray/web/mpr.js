@@ -95,10 +95,10 @@ export class MPR {
     g.textAlign = "center"; g.textBaseline = "top"; g.fillText(let_.top, W / 2, 4);
     g.textBaseline = "bottom"; g.fillText(let_.bottom, W / 2, H - 4);
     g.fillStyle = COLOURS[pane.axis];
-    g.textAlign = "left"; g.textBaseline = "top";
+    g.textAlign = "left"; g.textBaseline = "bottom";
     g.font = "12px system-ui, sans-serif";
     const pos = this.point[AXIS_OF[pane.axis]];
-    g.fillText(`${pane.axis} ${pos.toFixed(1)} mm`, 6, 6);
+    g.fillText(`${pane.axis} ${pos.toFixed(1)} mm`, 6, H - 6);
     g.strokeStyle = COLOURS[pane.axis];
     g.strokeRect(0.5, 0.5, W - 1, H - 1);
   }

@@ -108,7 +108,7 @@ def test_the_token_is_128_random_bits(viewer):
         other.close()
 
 
-@pytest.mark.parametrize("path", ["/", "/main.js", "/style.css", "/ws"])
+@pytest.mark.parametrize("path", ["/", "/main.js", "/style.css", "/ws", "/volume"])
 def test_http_without_the_right_token_is_403(viewer, path):
     assert http_get(viewer, path, token=False)[0] == 403
     assert http_get(viewer, path, token="0" * 32)[0] == 403
@@ -320,7 +320,10 @@ def _view_and_screenshot(c, tmp_path):
         {"view_mode": "mesh", "iso": 300.0},
         {
             "view_mode": "dvr",
-            "tf": {"color": [[-1000, 0, 0, 0], [1500, 1, 0.9, 0.8]], "opacity": [[0, 0], [1500, 0.7]]},
+            "tf": {
+                "color": [[-1000, 0, 0, 0], [1500, 1, 0.9, 0.8]],
+                "opacity": [[0, 0], [1500, 0.7]],
+            },
             "clip_planes": [[[24.0, 24.0, 20.0], [0, 0, 1]]],
             "crop": [5, 40, 0, 47, 0, 47],
         },
@@ -453,3 +456,25 @@ def test_srgb8_is_the_curve_rounded_half_to_even():
     want = np.rint(curve * 255).astype(np.uint8)
     got = voxray.to_srgb8(np.repeat(x[None, :, None], 3, axis=2))[0, :, 0]
     assert np.array_equal(got, want)
+
+
+def test_the_volume_texture_is_served_whole_or_downsampled_to_fit(viewer):
+    vol = voxray.datasets.phantom("ct", 48)
+    status, _, body = http_get(viewer, "/volume")
+    assert status == 200
+    h, data = unpack(body)
+    assert h["format"] == "r16f" and h["dims"] == [48, 48, 48] and h["factor"] == 1
+    texels = np.frombuffer(data, np.float16).reshape(48, 48, 48)
+    assert np.array_equal(texels.astype(np.float64), vol.array)  # (int16 within ±2048: exact)
+    status, _, body = http_get(viewer, "/volume?max=20")
+    h, data = unpack(body)
+    assert h["factor"] == 3 and h["dims"] == [16, 16, 16] and len(data) == 16**3 * 2
+    means = vol.array[:3, :3, :3].mean()
+    assert np.frombuffer(data, np.float16)[0] == np.float16(means)
+    # a block's texel sits at its centre: one voxel on from the first, for blocks of three
+    assert h["origin"] == [float(o) + 1.0 for o in vol.origin]
+    _, _, body = http_get(viewer, f"/volume?budget={1 << 16}")
+    h, data = unpack(body)
+    assert len(data) <= 1 << 16 and h["factor"] == 2
+    for bad in ("max=zero", "max=1", "budget=-1"):
+        assert http_get(viewer, f"/volume?{bad}")[0] == 400

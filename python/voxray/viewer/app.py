@@ -19,13 +19,15 @@ from http.cookies import SimpleCookie
 from pathlib import Path
 from urllib.parse import parse_qs
 
+from anyio import to_thread
 from starlette.applications import Starlette
 from starlette.responses import FileResponse, PlainTextResponse, Response
 from starlette.routing import Route, WebSocketRoute
 from starlette.websockets import WebSocket, WebSocketDisconnect
 
 from ..settings import RenderSettings
-from .dataset import Dataset
+from .dataset import TEXTURE_BUDGET, Dataset
+from .frames import pack
 from .protocol import MAX_MESSAGE
 from .session import Session
 
@@ -118,6 +120,18 @@ def create_app(dataset: Dataset, token: str, settings: RenderSettings | None = N
             r.set_cookie(COOKIE, token, httponly=True, samesite="strict")
         return r
 
+    async def texture(request):
+        """The opened dataset as the page's 3D texture (see ``Dataset.texture``)."""
+        try:
+            max_size = int(request.query_params.get("max", 2048))
+            budget = int(request.query_params.get("budget", TEXTURE_BUDGET))
+        except ValueError:
+            return PlainTextResponse("400: max and budget are integers", 400)
+        if not (16 <= max_size <= 1 << 15 and 1 << 16 <= budget <= 4 << 30):
+            return PlainTextResponse("400: max in 16 … 32768, budget in 64 KiB … 4 GiB", 400)
+        header, data = await to_thread.run_sync(dataset.texture, max_size, budget)
+        return Response(pack(header, data), media_type="application/octet-stream")
+
     async def socket(ws: WebSocket):
         await ws.accept()
         lock = asyncio.Lock()  # (one message at a time on the wire)
@@ -154,7 +168,7 @@ def create_app(dataset: Dataset, token: str, settings: RenderSettings | None = N
             for t in tasks:
                 t.cancel()
 
-    routes = [WebSocketRoute("/ws", socket)]
+    routes = [WebSocketRoute("/ws", socket), Route("/volume", texture)]
     routes += [Route(p, static) for p in files]
     app = Starlette(routes=routes)
     app.add_exception_handler(404, lambda request, exc: Response("404: not found", 404))

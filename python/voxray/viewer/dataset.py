@@ -14,6 +14,8 @@ from ..volume import Volume
 from .protocol import VIEW_MODES
 
 HISTOGRAM_BINS = 256
+# the most bytes of the page's 3D texture (a copy downsampled to fit; its panel says so)
+TEXTURE_BUDGET = 256 << 20
 
 
 class Dataset:
@@ -26,6 +28,7 @@ class Dataset:
         self._meshes: dict[float, object] = {}
         self._mesh_lock = threading.Lock()
         self._presets = None
+        self._textures: dict = {}
         self.presets()
         lo, hi = volume.range
         self.default_iso = float(auto(volume).opacity[1][0]) if hi > lo else float(lo)
@@ -73,6 +76,61 @@ class Dataset:
                 self._meshes[iso] = m
             return m
 
+    def texture(self, max_size: int = 2048, budget: int = TEXTURE_BUDGET) -> tuple[dict, bytes]:
+        """The volume as the page's 3D texture: R8 for 8-bit data, else R16F (half floats of
+        the values: integers exact to ±2048, 11 significant bits beyond), block-averaged by the
+        smallest integer factor that fits `max_size` texels a side and `budget` bytes. The
+        header says how texels map to the world (the voxel centres' box, as the engine's)."""
+        key = (int(max_size), int(budget))
+        cached = self._textures.get(key)
+        if cached is not None:
+            return cached
+        vol = self.volume
+        a = np.asarray(vol.array)
+        r8 = a.dtype in (np.uint8, np.int8)
+        size = 1 if r8 else 2
+        f = max(1, -(-max(vol.dims) // max(1, int(max_size))))
+        while np.prod([-(-n // f) for n in vol.dims]) * size > budget:
+            f += 1
+        if f > 1:
+            a = _block_mean(a, f)
+        if r8:
+            # (uint8 as it is; int8 with its sign bit flipped, v + 128: the offset undoes it)
+            shift = 128 if vol.dtype == np.int8 else 0
+            if f > 1:
+                data = np.rint(a + shift).astype(np.uint8)
+            elif shift:
+                data = a.view(np.uint8) ^ np.uint8(0x80)
+            else:
+                data = a
+            data, scale, offset = np.ascontiguousarray(data), 255.0, float(-shift)
+        else:
+            # (NaN, empty space to the renderer, as the lowest value: a texture has no NaN)
+            data = np.ascontiguousarray(np.nan_to_num(a, nan=vol.range[0]).astype(np.float16))
+            scale, offset = 1.0, 0.0
+        nz, ny, nx = data.shape
+        header = {
+            "kind": "texture",
+            "format": "r8" if r8 else "r16f",
+            "dims": [nx, ny, nz],
+            "factor": f,
+            # value = texel · scale + offset (texel normalised to [0, 1] for R8)
+            "scale": scale,
+            "offset": float(offset),
+            "spacing": [s * f for s in vol.spacing],
+            # (a texel's centre is its block's: half a block past the first voxel's)
+            "origin": (
+                np.asarray(vol.origin)
+                + np.asarray(vol.direction) @ ((f - 1) / 2 * np.asarray(vol.spacing))
+            ).tolist(),
+            "direction": np.asarray(vol.direction).tolist(),
+            "bytes": int(data.nbytes),
+            "budget": int(budget),
+        }
+        out = (header, data.tobytes())
+        self._textures = {key: out}  # (one kept: a viewer's clients share their GPU's size)
+        return out
+
     def info(self) -> dict:
         vol = self.volume
         return {
@@ -100,3 +158,16 @@ def _bounds(vol) -> list[list[float]]:
     corners = np.array([[x, y, z] for x in (0, 1) for y in (0, 1) for z in (0, 1)], float)
     w = vol.index_to_world(corners * (np.asarray(vol.dims) - 1))
     return [[float(w[:, k].min()), float(w[:, k].max())] for k in range(3)]
+
+
+def _block_mean(a: np.ndarray, f: int) -> np.ndarray:
+    """The mean of each f × f × f block (the last voxel of an axis repeated to fill a partial
+    block), one slab of f slices at a time: never a float copy of the whole volume."""
+    nz, ny, nx = a.shape
+    out = np.empty((-(-nz // f), -(-ny // f), -(-nx // f)), np.float32)
+    for k in range(out.shape[0]):
+        slab = a[k * f : (k + 1) * f].astype(np.float32).mean(axis=0)
+        h, w = -(-ny // f) * f, -(-nx // f) * f
+        padded = np.pad(slab, ((0, h - ny), (0, w - nx)), mode="edge")
+        out[k] = padded.reshape(h // f, f, w // f, f).mean(axis=(1, 3))
+    return out

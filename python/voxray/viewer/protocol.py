@@ -8,7 +8,11 @@ Client → server: JSON text, at most ``MAX_MESSAGE`` bytes, ``{"type": ..., ...
   :class:`voxray.RenderSettings` (their own checks apply) and the viewer's ``view_mode``;
 * ``mpr``: ``{"point": [x, y, z]}`` (the crosshair, world mm) and/or ``"window"``,
   ``"level"``, ``"interpolation"`` of the slices;
-* ``screenshot``, ``state``: the exact PNG and the saved view; ``load``: ``{"state": {...}}``.
+* ``screenshot``, ``state``: the exact PNG and the saved view; ``load``: ``{"state": {...}}``;
+* ``engine``: ``{"on": bool}``: whether the server renders frames (off while the page draws
+  everything itself, on its GPU).
+
+HTTP ``GET /volume?max=N&budget=BYTES``: the volume as the page's 3D texture (``Dataset.texture``).
 
 Server → client: JSON text (``info``, ``state``, ``error``) and binary images: a little-endian
 uint32 header length, the header as JSON, the encoded image (see ``frames.pack``).
@@ -27,7 +31,7 @@ MAX_MESSAGE = 1 << 20
 # the largest 3D view the viewer renders (a DoS guard; the engine's own limit is 2**28 pixels)
 MAX_SIZE = 4096
 VIEW_MODES = ("dvr", "mip", "minip", "average", "iso", "mesh")
-TYPES = ("camera", "settings", "mpr", "screenshot", "state", "load")
+TYPES = ("camera", "settings", "mpr", "screenshot", "state", "load", "engine")
 _CAMERA_KEYS = {"position", "focal_point", "view_up", "projection", "view_angle", "parallel_scale"}
 
 

@@ -36,6 +36,7 @@ from .frames import encode, pack, screenshot_png
 # macrocells does not shrink with them: about 1/10 of the exact frame's time)
 COARSE = 4
 MPR_AXES = ("axial", "coronal", "sagittal")
+PROJECTIONS = ("mip", "minip", "average")
 
 
 class Session:
@@ -55,6 +56,8 @@ class Session:
         self.window, self.level = dataset.window, dataset.level
         self.slice_interpolation = "trilinear"
         self.exact = None  # (settings, view_mode, image) of the last exact frame
+        self.engine_on = True  # (off: the page draws every frame on its GPU)
+        self._dvr_tf = None  # (the DVR's transfer function, kept while a projection shows)
         self.frames_sent = 0
         self._generation = 0
         self._interactive = False
@@ -94,12 +97,30 @@ class Session:
         self._request(msg.get("interactive", False))
 
     async def _on_settings(self, msg):
-        self.settings, mode = protocol.settings(self.settings, msg.get("settings"))
+        changes = msg.get("settings")
+        self.settings, mode = protocol.settings(self.settings, changes)
         if mode is not None:
             self.view_mode = mode
         elif self.view_mode != "mesh" or self.settings.mode != "iso":
             self.view_mode = self.settings.mode
+        # (a projection with a transfer function is coloured by it, and its window does
+        # nothing: the viewer's projections are grey, the DVR's function kept for its return)
+        if self.settings.mode in PROJECTIONS and self.settings.tf is not None:
+            self._dvr_tf = self.settings.tf
+            self.settings = self.settings.replace(tf=None)
+        elif self.settings.mode == "dvr" and self._dvr_tf is not None:
+            if "tf" not in (changes or {}):
+                self.settings = self.settings.replace(tf=self._dvr_tf)
+            self._dvr_tf = None
         self._request(msg.get("interactive", False))
+
+    async def _on_engine(self, msg):
+        on = msg.get("on")
+        if not isinstance(on, bool):
+            raise protocol.ProtocolError(f"engine needs on: true or false, got {on!r}")
+        self.engine_on = on
+        if on:
+            self._request(False)
 
     async def _on_load(self, msg):
         state = msg.get("state")
@@ -188,7 +209,8 @@ class Session:
         self._interactive = interactive
         if self._token is not None:
             self._token.cancel()
-        self._wake.set()
+        if self.engine_on:
+            self._wake.set()
 
     async def render_loop(self) -> None:
         while True:

@@ -6,6 +6,7 @@ import { connect, decode, download } from "./socket.js";
 import { attach } from "./camera.js";
 import { TFEditor, WindowLevel } from "./tf-editor.js";
 import { COLOURS, MPR } from "./mpr.js";
+import { GPUView } from "./gpu.js";
 
 const $ = (id) => document.getElementById(id);
 const MODES = { dvr: "DVR", mip: "MIP", minip: "MinIP", average: "Average", iso: "Iso", mesh: "Mesh" };
@@ -14,7 +15,10 @@ const KEYS = { d: "dvr", m: "mip", n: "minip", a: "average", i: "iso", s: "mesh"
 const app = (window.voxray = {
   info: null, state: null, camera: null, frames: 0, exactFrames: 0, lastFrame: null,
   slices: {}, errors: [], screenshots: 0, sent: () => sock.sent, ready: false,
+  gpu: null, gpuReady: false, gpuFrames: 0, dragging: false,
 });
+const GPU_MODES = ["dvr", "mip", "minip"];
+const SLOW_GPU_MS = 60; // (a GPU frame slower than this: the engine previews the drags)
 let sock, tfEditor, wl, mpr, tfs = [], component = 0, shown = -1, requested = 0;
 
 // ---- sending --------------------------------------------------------------------------
@@ -22,7 +26,15 @@ let sock, tfEditor, wl, mpr, tfs = [], component = 0, shown = -1, requested = 0;
 let cameraTimer = null;
 function sendCamera(cam, interactive) {
   app.camera = cam;
+  app.dragging = interactive;
   requested = performance.now();
+  if (gpuDraws()) {
+    // (the browser draws the drag itself: no message until the user stops)
+    drawGPU();
+    if (interactive) return;
+  } else if (!$("gpu").hidden) {
+    drawGPU(true); // (the preview shows the still view until the engine's frame of it comes)
+  }
   // (while dragging, one message an animation frame; the last one at once)
   if (interactive) {
     if (cameraTimer) return;
@@ -39,8 +51,115 @@ function sendCamera(cam, interactive) {
 
 function sendSettings(changes, interactive = false) {
   Object.assign(app.state, changes);
+  app.dragging = interactive;
   requested = performance.now();
+  if (gpuDraws()) {
+    drawGPU();
+    if (interactive) return;
+  } else if (!$("gpu").hidden) {
+    drawGPU(true);
+  }
   sock.send({ type: "settings", settings: changes, interactive });
+}
+
+// ---- the GPU preview ------------------------------------------------------------------
+
+function renderMode() { return $("render-mode").value; }
+
+// whether the browser draws the view now: a mode it can draw, and a drag (or GPU only)
+function gpuDraws() {
+  const mode = app.state && app.state.viewer.view_mode;
+  return app.gpuReady && GPU_MODES.includes(mode) && renderMode() !== "engine" && (app.dragging || renderMode() === "gpu");
+}
+
+function gpuView(cam) {
+  const s = app.state, vol = app.info.volume, [lo, hi] = vol.range;
+  const ds = Math.min(...vol.spacing), mode = s.viewer.view_mode;
+  return {
+    camera: cam, width: s.size[0], height: s.size[1], method: $("gpu-method").value, mode,
+    step: s.step ?? 0.5 * ds, slices: +$("gpu-slices").value || 0,
+    shading: s.shading ?? "none", gradThreshold: s.gradient_threshold ?? (0.02 * (hi - lo)) / ds,
+    clip: s.clip_planes.length ? s.clip_planes[0] : null, crop: s.crop,
+    window: [s.window ?? Math.max(hi - lo, 1e-12), s.level ?? (lo + hi) / 2],
+    greyMap: mode !== "dvr", background: s.background,
+  };
+}
+
+let gpuTimer = null;
+function drawGPU(now = false) {
+  const go = () => {
+    if (gpuTimer) cancelAnimationFrame(gpuTimer);
+    gpuTimer = null;
+    app.gpu.render(gpuView(app.camera));
+    app.gpuFrames += 1;
+    $("gpu").hidden = false;
+    $("overlay").hidden = true;
+    status(`GPU preview (${$("gpu-method").value})`);
+  };
+  if (now) return go();
+  if (!gpuTimer) gpuTimer = requestAnimationFrame(go);
+}
+
+function updateGPUTF() {
+  if (!app.gpuReady) return;
+  const vol = app.info.volume, [lo, hi] = vol.range;
+  const unit = app.state.opacity_unit_distance ?? Math.min(...vol.spacing);
+  app.gpu.setTF(tfs.length ? tfs : [{ color: [[lo, 1, 1, 1]], opacity: [[lo, 0]] }], lo, hi > lo ? hi : lo + 1, unit);
+}
+
+async function initGPU() {
+  const st = $("gpu-status");
+  try {
+    app.gpu = new GPUView($("gpu"));
+  } catch (e) {
+    st.textContent = `No GPU preview (${e.message}): the engine's frames only.`;
+    $("render-mode").value = "engine";
+    $("render-mode").disabled = true;
+    return;
+  }
+  const budget = 256 * 2 ** 20, token = new URLSearchParams(location.search).get("token") || "";
+  const r = await fetch(`volume?token=${encodeURIComponent(token)}&max=${app.gpu.maxTexture}&budget=${budget}`);
+  if (!r.ok) { st.textContent = `No GPU preview: the server refused the texture (${r.status}).`; return; }
+  const buf = await r.arrayBuffer();
+  const n = new DataView(buf).getUint32(0, true);
+  const header = JSON.parse(new TextDecoder().decode(new Uint8Array(buf, 4, n)));
+  app.gpu.upload(header, new Uint8Array(buf.slice(4 + n))); // (a copy: aligned for half floats)
+  const mib = (b) => (b / 2 ** 20).toFixed(b < 2 ** 20 ? 2 : 0);
+  st.textContent = `GPU: WebGL2, a ${header.dims.join("×")} ${header.format.toUpperCase()} texture` +
+    `${header.factor > 1 ? `, downsampled ${header.factor}× to fit` : ""} (${mib(header.bytes)} of ${mib(budget)} MiB).`;
+  app.gpuReady = true;
+  app.texture = header;
+  updateGPUTF();
+  // (a preview slower than the engine's coarse frames is no preview: time one frame of this
+  // view, and where the GPU is slow — a software WebGL — start with the engine's frames)
+  const t0 = performance.now();
+  app.gpu.render(gpuView(app.camera));
+  app.gpu.gl.readPixels(0, 0, 1, 1, app.gpu.gl.RGBA, app.gpu.gl.UNSIGNED_BYTE, new Uint8Array(4));
+  app.gpuFrameMs = performance.now() - t0;
+  if (app.gpuFrameMs > SLOW_GPU_MS && renderMode() === "gpu-preview") {
+    $("render-mode").value = "engine";
+    st.textContent += ` It drew this view in ${Math.round(app.gpuFrameMs)} ms, slower than the engine's previews: the engine draws the drags (choose the GPU above to use it anyway).`;
+  }
+}
+
+// the texture's slice through `point` on a pane's plane (its last slice header)
+function gpuSlice(axis, filter = "linear") {
+  const h = app.slices[axis], k = { axial: 2, coronal: 1, sagittal: 0 }[axis];
+  const centre = h.centre.slice();
+  centre[k] = mpr.point[k];
+  const plane = { ...h, centre, point: mpr.point.slice() };
+  return { plane, pixels: app.gpu.slicePixels(plane, mpr.window, mpr.level, filter) };
+}
+app.gpuSlice = (axis, filter) => Array.from(gpuSlice(axis, filter).pixels.filter((_, i) => i % 4 === 0));
+app.drawGPU = () => drawGPU(true);
+
+async function previewSlices() {
+  if (!app.gpuReady || renderMode() === "engine") return;
+  for (const axis of Object.keys(app.slices)) {
+    const { plane, pixels } = gpuSlice(axis, $("interpolation").value === "nearest" ? "nearest" : "linear");
+    const bitmap = await createImageBitmap(new ImageData(pixels, plane.width, plane.height));
+    mpr.showBitmap(plane, bitmap);
+  }
 }
 
 function status(text, error = false) {
@@ -81,12 +200,13 @@ async function onBinary(h, bytes) {
     app.frames += 1;
     if (h.exact) app.exactFrames += 1;
     app.lastFrame = h;
+    if (h.exact && !app.dragging && renderMode() !== "gpu") { $("gpu").hidden = true; $("overlay").hidden = false; }
     drawPlanes(h);
     const ms = requested ? ` in ${Math.round(performance.now() - requested)} ms` : "";
     status(h.exact ? `${h.width}×${h.height}${ms}${h.empty ? " — the image is empty" : ""}` : `preview 1/${h.level}`);
   } else if (h.kind === "slice") {
     app.slices[h.axis] = h;
-    await mpr.show(h, bytes);
+    await mpr.show(h, bytes); // (the exact slice replaces the texture's)
   } else if (h.kind === "screenshot") {
     app.screenshots += 1;
     download(bytes, "voxray.png", "image/png");
@@ -132,6 +252,7 @@ function start(info) {
   $("component").onchange = () => { component = +$("component").value; tfEditor.set(tfs[component]); };
   tfEditor = new TFEditor($("tf"), (tf, interactive) => {
     tfs[component] = tf;
+    updateGPUTF();
     preset.value = "";
     sendSettings({ tf: tfs.length > 1 ? tfs : tfs[0] }, interactive);
   });
@@ -165,6 +286,13 @@ function start(info) {
   clipControls(vol);
   cropControls(vol);
   $("show-planes").onchange = () => drawPlanes(app.lastFrame);
+  $("render-mode").onchange = () => {
+    const gpuOnly = renderMode() === "gpu";
+    sock.send({ type: "engine", on: !gpuOnly });
+    if (gpuOnly && app.gpuReady) drawGPU(true);
+    else { $("gpu").hidden = true; $("overlay").hidden = false; sock.send({ type: "camera", camera: app.camera }); }
+  };
+  for (const id of ["gpu-method", "gpu-slices"]) $(id).onchange = () => { if (renderMode() === "gpu") drawGPU(true); };
   $("reset").onclick = reset;
   $("screenshot").onclick = () => sock.send({ type: "screenshot" });
   $("save").onclick = () => { app.wantSave = true; sock.send({ type: "state" }); };
@@ -187,7 +315,7 @@ function start(info) {
   });
   mpr = new MPR($("mpr"), {
     spacing,
-    onPoint: (p) => sock.send({ type: "mpr", point: p }),
+    onPoint: (p) => { previewSlices(); sock.send({ type: "mpr", point: p }); },
     onWindow: (w, l, interactive) => {
       if (!interactive) sock.send({ type: "mpr", window: w, level: l });
       else throttle("mprwl", () => sock.send({ type: "mpr", window: w, level: l }));
@@ -196,6 +324,7 @@ function start(info) {
   mpr.window = info.mpr.window; mpr.level = info.mpr.level;
   mpr.setPoint(info.mpr.point);
   app.crosshair = () => mpr.point;
+  app.mpr = mpr;
   document.addEventListener("keydown", (e) => {
     if (e.target.closest("input, select, textarea") || e.ctrlKey || e.metaKey || e.altKey) return;
     if (KEYS[e.key]) setMode(KEYS[e.key]);
@@ -206,6 +335,7 @@ function start(info) {
   new ResizeObserver(() => throttle("size", sendSize, 150)).observe(view);
   sendSize();
   app.ready = true;
+  initGPU();
 }
 
 const timers = {};
@@ -245,6 +375,7 @@ function setTFs(list) {
   list.forEach((t, i) => sel.add(new Option(t.name || `part ${i + 1}`, i)));
   $("component-label").hidden = list.length < 2;
   tfEditor.set(tfs[0]);
+  updateGPUTF();
 }
 
 // The controls show `state` (the server's settings and viewer entry).

@@ -35,6 +35,14 @@ export class MPR {
     this.draw(pane);
   }
 
+  // an image already decoded (the GPU's slice while scrolling), for the plane `header`
+  showBitmap(header, bitmap) {
+    const pane = this.panes[header.axis];
+    pane.header = header;
+    pane.bitmap = bitmap;
+    this.draw(pane);
+  }
+
   setPoint(p) {
     this.point = p.slice();
     this.drawAll();

@@ -113,6 +113,30 @@ def test_the_gpu_image_matches_the_engine_on_the_ankle(browser, method):
         v.close()
 
 
+@pytest.mark.parametrize("method", ["slicing", "raymarch"])
+def test_the_clip_plane_and_the_crop_box_apply(phantom_page, method):
+    vol, pg = phantom_page
+    pg.evaluate(
+        "voxray.state.shading = null;"
+        "voxray.state.clip_planes = [[[64, 64, 70], [0.3, 0, 1]]];"
+        "voxray.state.crop = [20, 100, 0, 127, 0, 127];"
+    )
+    try:
+        mine, engine = gpu_image(pg, method), engine_image(pg, vol)
+        whole = engine_image_without_cuts(pg, vol)
+        assert psnr(engine, whole) < 25  # (the cuts change the picture)
+        assert psnr(mine, engine) >= 30, (method, psnr(mine, engine))
+    finally:
+        pg.evaluate("voxray.state.clip_planes = []; voxray.state.crop = null")
+
+
+def engine_image_without_cuts(pg, volume):
+    d = json.loads(pg.evaluate("JSON.stringify(voxray.state)"))
+    d.pop("viewer")
+    d.update(clip_planes=[], crop=None)
+    return voxray.to_srgb8(voxray.render(volume, settings=voxray.RenderSettings.from_dict(d)))
+
+
 def test_the_opacity_correction_makes_the_slice_count_not_matter(phantom_page):
     _, pg = phantom_page
     pg.evaluate("voxray.state.shading = null")

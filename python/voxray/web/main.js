@@ -69,7 +69,8 @@ function renderMode() { return $("render-mode").value; }
 // whether the browser draws the view now: a mode it can draw, and a drag (or GPU only)
 function gpuDraws() {
   const mode = app.state && app.state.viewer.view_mode;
-  return app.gpuReady && GPU_MODES.includes(mode) && renderMode() !== "engine" && (app.dragging || renderMode() === "gpu");
+  const tf2d = app.state && app.state.tf && app.state.tf.table; // (a 2D function: the engine's)
+  return app.gpuReady && GPU_MODES.includes(mode) && !tf2d && renderMode() !== "engine" && (app.dragging || renderMode() === "gpu");
 }
 
 function gpuView(cam) {

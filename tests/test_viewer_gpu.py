@@ -190,11 +190,12 @@ def test_a_drag_is_drawn_on_the_gpu_without_a_message_per_frame(phantom_page):
     assert pg.evaluate("voxray.sent()") == sent  # (no message while dragging)
     assert not pg.locator("#gpu").is_hidden()
     pg.mouse.up()
-    pg.wait_for_function(f"voxray.exactFrames > {exact} && voxray.lastFrame.exact")
-    assert pg.evaluate("voxray.sent()") == sent + 1  # (the still camera)
-    assert pg.evaluate(
+    # (the engine's exact frame of the dragged-to view; an earlier view's may come first)
+    pg.wait_for_function(
+        f"voxray.exactFrames > {exact} && voxray.lastFrame.exact && "
         "JSON.stringify(voxray.lastFrame.camera.position) === JSON.stringify(voxray.camera.position)"
     )
+    assert pg.evaluate("voxray.sent()") == sent + 1  # (the still camera)
     assert pg.locator("#gpu").is_hidden()  # (the engine's exact frame replaced the preview)
 
 

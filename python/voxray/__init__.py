@@ -26,6 +26,7 @@ from .io import (
     load_tiff,
     save,
 )
+from .lights import DirectionalLight, EnvironmentLight, PointLight
 from .mesh import Mesh, dividing_cubes, marching_cubes, render_mesh
 from .render import (
     CancelToken,
@@ -62,6 +63,9 @@ __all__ = [
     "render_progressive",
     "view",
     "CancelToken",
+    "DirectionalLight",
+    "EnvironmentLight",
+    "PointLight",
     "Cancelled",
     "Camera",
     "RenderSettings",

@@ -19,6 +19,7 @@ import numpy as np
 
 from . import _core
 from .camera import VIEWS, Camera
+from .lights import LIGHTS, light_from_dict
 from .paths import write_json
 from .shading import SHADINGS, engine_shading, material, parse_light
 from .transfer import TransferFunction, TransferFunction2D, TransferFunctionSet
@@ -30,6 +31,10 @@ CLASSIFICATIONS = tuple(_core.CHOICES["classification"])
 OPTICAL_MODELS = tuple(_core.CHOICES["optical_model"])
 COMPOSITINGS = tuple(_core.CHOICES["compositing"])
 GRADIENTS = tuple(_core.CHOICES["gradient"])
+SHADOWS = tuple(_core.CHOICES["shadows"])
+SCATTERING_MODELS = ("single-scattering",)
+# (the options only the scattering models read)
+_SCATTERING = ("lights", "phase", "shadows")
 # which modes use an option (see `option`'s `modes`)
 _DVR = ("dvr",)
 _PROJECTIONS = ("mip", "minip", "average")
@@ -260,6 +265,30 @@ class RenderSettings:
         choices=OPTICAL_MODELS,
         modes=_DVR,
     )
+    lights: object = option(
+        None,
+        "the scattering models' lights: voxray.DirectionalLight, PointLight and EnvironmentLight "
+        "(default one directional light from the upper left behind the viewer and a dim "
+        "environment)",
+        check=lambda name, x: _lights(x),
+        cli=False,
+        modes=_DVR,
+    )
+    phase: float = option(
+        0.0,
+        "the scattering models' Henyey–Greenstein anisotropy g in (−1, 1): 0 scatters evenly, "
+        "> 0 forward",
+        check=lambda name, x: _phase(name, x),
+        metavar="G",
+        modes=_DVR,
+    )
+    shadows: str = option(
+        "exact",
+        "how single scattering finds the light reaching a sample: marched exactly, or read from "
+        "a light volume built once per frame",
+        choices=SHADOWS,
+        modes=_DVR,
+    )
     opacity_unit_distance: float | None = option(
         None,
         "the length in mm a TF opacity refers to (default the smallest spacing)",
@@ -414,7 +443,11 @@ class RenderSettings:
         out = []
         for f in dataclasses.fields(self):
             modes = f.metadata["modes"]
-            if f.name in names and modes and self.mode not in modes:
+            if f.name in _SCATTERING and self.optical_model not in SCATTERING_MODELS:
+                modes = tuple(f"optical_model {m}" for m in SCATTERING_MODELS)
+                if f.name in names and getattr(self, f.name) != f.default:
+                    out.append((f.name, modes))
+            elif f.name in names and modes and self.mode not in modes:
                 if getattr(self, f.name) != f.default:
                     out.append((f.name, modes))
         return out
@@ -437,6 +470,8 @@ class RenderSettings:
                 v = _tf_to_json(v)
             elif name == "camera":
                 v = None if v is None else v.to_dict()
+            elif name == "lights":
+                v = None if v is None else [light.to_dict() for light in v]
             elif isinstance(v, tuple):
                 v = json.loads(json.dumps(v))  # (nested tuples → lists)
             d[name] = v
@@ -463,6 +498,10 @@ class RenderSettings:
                 kw["camera"] = Camera(**c)
             except TypeError as e:
                 raise ValueError(f"{source}: camera: {e}") from None
+        if kw.get("lights") is not None:
+            if not isinstance(kw["lights"], list):
+                raise ValueError(f"{source}: lights must be a list, got {kw['lights']!r}")
+            kw["lights"] = tuple(light_from_dict(d, source) for d in kw["lights"])
         if isinstance(kw.get("size"), list):
             kw["size"] = tuple(kw["size"])
         return cls(**kw)
@@ -513,6 +552,8 @@ class RenderSettings:
                 raise ValueError("mode='iso' needs iso=VALUE (or a list of values)")
             surfaces = _surfaces(self.iso, self.iso_colors)
         shared = {n: getattr(self, n) for n in self.names() if n in _ENGINE_KEYS}
+        if self.lights is not None:  # (None: the engine's default lights)
+            shared["lights"] = [light.engine() for light in self.lights]
         return {
             **shared,
             "width": w,
@@ -551,6 +592,32 @@ def _size(size):
     if w * h > 1 << 28:  # (the engine's limit, checked before any geometry layer is drawn)
         raise ValueError(f"image size {w}×{h} is too large (at most 2**28 pixels)")
     return w, h
+
+
+def _lights(x):
+    if x is None:
+        return None
+    items = [x] if isinstance(x, LIGHTS) else x
+    try:
+        items = tuple(items)
+    except TypeError:
+        items = (x,)
+    for light in items:
+        if not isinstance(light, LIGHTS):
+            raise ValueError(
+                "lights must be a list of voxray.DirectionalLight, PointLight or EnvironmentLight, "
+                f"got {type(light).__name__}"
+            )
+    if sum(1 for light in items if type(light).__name__ == "EnvironmentLight") > 1:
+        raise ValueError("lights may hold one EnvironmentLight")
+    return items
+
+
+def _phase(name, x):
+    v = _number(name, x)
+    if not -1 < v < 1:
+        raise ValueError(f"{name} (the anisotropy g) must lie in (−1, 1), got {x!r}")
+    return v
 
 
 def _iso_values(iso):

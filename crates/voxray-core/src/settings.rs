@@ -15,7 +15,9 @@ use crate::classify::Classifier;
 use crate::error::{invalid, Error, Result};
 use crate::gradient::GradientScheme;
 use crate::image::GeometryLayer;
-use crate::integrate::{Compositing, IsoSurface, OpticalModel, ProjectionKind};
+use crate::integrate::{
+    Compositing, IsoSurface, LightSpace, OpticalModel, ProjectionKind, SceneLight, Shadows,
+};
 use crate::math::{self, V3};
 use crate::sampler::Filter;
 use crate::shade::{Light, Shading, ShadingModel};
@@ -246,7 +248,10 @@ choices!(OpticalModel, "optical_model", [
     OpticalModel::EmissionAbsorption => "emission-absorption",
     OpticalModel::Absorption => "absorption",
     OpticalModel::Emission => "emission",
+    OpticalModel::SingleScattering => "single-scattering",
 ]);
+choices!(Shadows, "shadows", [Shadows::Exact => "exact", Shadows::LightVolume => "light-volume"]);
+choices!(LightSpace, "space", [LightSpace::World => "world", LightSpace::Camera => "camera"]);
 choices!(Compositing, "compositing", [
     Compositing::FrontToBack => "front-to-back",
     Compositing::BackToFront => "back-to-front",
@@ -290,6 +295,51 @@ impl FromValue for Light {
                 }
             }
             _ => wrong(key, what, v),
+        }
+    }
+}
+
+impl FromValue for SceneLight {
+    /// `{kind: "directional", direction, radiance, space}`, `{kind: "point", position,
+    /// radiance}` or `{kind: "environment", top, bottom}`; radiances are RGB ≥ 0.
+    fn from_value(key: &str, v: &Value) -> std::result::Result<Self, String> {
+        let kind: String = match v.get("kind") {
+            Some(Value::Str(k)) => k.clone(),
+            _ => return wrong(key, "a light: a mapping with kind directional, point or environment", v),
+        };
+        let rgb = |name: &str| -> std::result::Result<[f32; 3], String> {
+            let c: [f32; 3] = field(key, v, name, None)?;
+            if c.iter().any(|x| !x.is_finite() || *x < 0.0) {
+                return Err(format!("{key}.{name} must be three finite numbers ≥ 0, got {c:?}"));
+            }
+            Ok(c)
+        };
+        let point = |name: &str| -> std::result::Result<V3, String> {
+            let p: V3 = field(key, v, name, None)?;
+            if p.iter().any(|x| !x.is_finite()) {
+                return Err(format!("{key}.{name} must be three finite numbers, got {p:?}"));
+            }
+            Ok(p)
+        };
+        match kind.as_str() {
+            "directional" => {
+                check_keys(key, v, &["kind", "direction", "radiance", "space"])?;
+                let toward = point("direction")?;
+                if toward == [0.0; 3] {
+                    return Err(format!("{key}.direction must not be zero"));
+                }
+                let space = field(key, v, "space", Some(LightSpace::World))?;
+                Ok(SceneLight::Directional { toward, space, radiance: rgb("radiance")? })
+            }
+            "point" => {
+                check_keys(key, v, &["kind", "position", "radiance"])?;
+                Ok(SceneLight::Point { position: point("position")?, radiance: rgb("radiance")? })
+            }
+            "environment" => {
+                check_keys(key, v, &["kind", "top", "bottom"])?;
+                Ok(SceneLight::Environment { top: rgb("top")?, bottom: rgb("bottom")? })
+            }
+            _ => Err(format!("{key}.kind must be directional, point or environment, got {kind:?}")),
         }
     }
 }
@@ -508,10 +558,32 @@ settings! {
         /// Geometry already drawn for this camera (per pixel premultiplied RGBA and depth):
         /// rays stop at its depth and what lies in front is composited over it.
         geometry "geometry": Option<GeometryLayer> = None;
+        /// The scattering models' lights: one directional light from the upper left behind
+        /// the viewer, and a dim environment.
+        /// (`None`: those of [`default_lights`].)
+        lights "lights": Option<Vec<SceneLight>> = None, check |ls| {
+            let env = ls.iter().flatten().filter(|l| matches!(l, SceneLight::Environment { .. })).count();
+            if env > 1 { Err(format!("may hold one environment light, got {env}")) } else { Ok(()) }
+        };
+        /// The Henyey–Greenstein anisotropy g of the scattering models' phase function.
+        phase "phase": f32 = 0.0, check |g| {
+            if *g > -1.0 && *g < 1.0 { Ok(()) } else { Err(format!("must lie in (−1, 1), got {g}")) }
+        };
+        /// How single scattering finds the light's transmittance to a sample.
+        shadows "shadows": Shadows = Shadows::Exact;
         /// Count the samples reconstructed and the rays cast ([`Image::samples`](crate::image::Image)),
         /// from a separate instance of the integrators, so the uncounted one carries no counter.
         count_samples "count_samples": bool = false;
     }
+}
+
+/// The scattering models' lights when none are given.
+pub fn default_lights() -> Vec<SceneLight> {
+    vec![
+        // (irradiance 4π: an isotropic scatterer of albedo 1 facing it returns radiance ~1)
+        SceneLight::Directional { toward: [-0.5, 0.7, 0.5], space: LightSpace::Camera, radiance: [12.5; 3] },
+        SceneLight::Environment { top: [0.005; 3], bottom: [0.005; 3] },
+    ]
 }
 
 /// A ray's samples are capped so that a mistaken tiny step fails fast instead of running for hours.
@@ -576,6 +648,24 @@ impl RenderSettings {
                 None => return invalid("direct volume rendering needs a transfer function"),
                 Some(c) if c.needs_gradient() && st.classification == Classification::Pre => {
                     return invalid("pre-classification works with 1D transfer functions only");
+                }
+                Some(c) if st.optical == OpticalModel::SingleScattering => {
+                    // (the light shades it; each of these would be ignored)
+                    let m = "optical_model single-scattering";
+                    if c.needs_gradient() {
+                        return invalid(format!(
+                            "{m} takes 1D transfer functions (its albedo and extinction)"
+                        ));
+                    }
+                    if st.classification == Classification::Pre {
+                        return invalid(format!("{m} classifies each sample (classification post)"));
+                    }
+                    if st.compositing == Compositing::BackToFront {
+                        return invalid(format!("{m} integrates front to back"));
+                    }
+                    if st.shading.is_on() {
+                        return invalid(format!("{m} is lit by its lights: shading must be none"));
+                    }
                 }
                 _ => {}
             }
@@ -674,6 +764,16 @@ mod tests {
             ),
             ("crop", list(vec![f(-1.0), f(1.0), f(-2.0), f(2.0), f(-3.0), f(3.0)])),
             ("geometry", Value::None),
+            (
+                "lights",
+                list(vec![Value::Map(vec![
+                    ("kind".into(), s("point")),
+                    ("position".into(), list(vec![f(1.0), f(2.0), f(3.0)])),
+                    ("radiance".into(), list(vec![f(4.0); 3])),
+                ])]),
+            ),
+            ("phase", f(0.5)),
+            ("shadows", s("light-volume")),
             ("count_samples", Value::Bool(true)),
         ];
         let keys: Vec<&str> = pairs.iter().map(|(k, _)| *k).collect();
@@ -682,6 +782,11 @@ mod tests {
         assert_eq!((st.width, st.height, st.mode, st.filter), (40, 30, Mode::Iso, Filter::Trilinear));
         assert_eq!((st.step, st.jitter, st.seed), (Some(0.25), false, u64::MAX));
         assert_eq!(st.background, [0.1, 0.2, 0.0]);
+        assert_eq!(
+            st.lights,
+            Some(vec![SceneLight::Point { position: [1.0, 2.0, 3.0], radiance: [4.0; 3] }])
+        );
+        assert_eq!((st.phase, st.shadows), (0.5, Shadows::LightVolume));
         assert_eq!((st.optical, st.compositing), (OpticalModel::Absorption, Compositing::BackToFront));
         assert_eq!((st.early_termination, st.classification), (0.5, Classification::Pre));
         assert_eq!(st.density_scale, 2.5);

@@ -23,7 +23,7 @@ from ..image import to_srgb8
 from ..mesh import iso_mesh_image
 from ..mpr import box_polygon, project
 from ..render import CancelToken, coarse_settings, render
-from ..settings import INTERPOLATIONS, RenderSettings
+from ..settings import INTERPOLATIONS, OPTICAL_MODELS, RenderSettings
 from ..shading import SHADINGS
 from ..slicing import POSITION_AXIS, make_plane
 from ..slicing import slice as slice_volume
@@ -77,7 +77,11 @@ class Session:
             "presets": self.data.presets(),
             "state": self._state(),
             "editor_tf": [t.to_dict() for t in resolve(self.settings.tf, self.data.volume)[0]],
-            "choices": {"shading": list(SHADINGS), "interpolation": list(INTERPOLATIONS)},
+            "choices": {
+                "shading": list(SHADINGS),
+                "interpolation": list(INTERPOLATIONS),
+                "optical_model": list(OPTICAL_MODELS),
+            },
             "home": self.home.to_dict(),
             "mpr": self._mpr_state(),
             "limits": {"max_size": protocol.MAX_SIZE, "max_message": protocol.MAX_MESSAGE},

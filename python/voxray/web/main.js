@@ -70,6 +70,7 @@ function renderMode() { return $("render-mode").value; }
 function gpuDraws() {
   const mode = app.state && app.state.viewer.view_mode;
   const tf2d = app.state && app.state.tf && app.state.tf.table; // (a 2D function: the engine's)
+  if (app.state && app.state.optical_model !== "emission-absorption") return false; // (the engine's light)
   return app.gpuReady && GPU_MODES.includes(mode) && !tf2d && renderMode() !== "engine" && (app.dragging || renderMode() === "gpu");
 }
 
@@ -276,7 +277,8 @@ function start(info) {
   iso.min = vol.range[0]; iso.max = vol.range[1]; iso.step = (vol.range[1] - vol.range[0]) / 1000 || 1;
   iso.oninput = () => { $("iso-out").value = (+iso.value).toPrecision(5); sendSettings({ iso: +iso.value }, true); };
   iso.onchange = () => sendSettings({ iso: +iso.value });
-  for (const [id, list] of [["shading", ["", ...info.choices.shading]], ["interpolation", info.choices.interpolation]]) {
+  const lights = [["shading", ["", ...info.choices.shading]], ["interpolation", info.choices.interpolation], ["optical_model", info.choices.optical_model]];
+  for (const [id, list] of lights) {
     for (const x of list) $(id).add(new Option(x || "(default)", x));
     $(id).onchange = () => sendSettings({ [id]: $(id).value || null });
   }
@@ -394,6 +396,7 @@ function applyState(state, editorTF) {
   if (iso !== null && iso !== undefined) { $("iso").value = iso; $("iso-out").value = (+iso).toPrecision(5); }
   $("shading").value = state.shading ?? "";
   $("interpolation").value = state.interpolation;
+  $("optical_model").value = state.optical_model;
   $("step").value = state.step ?? "";
   const m = state.viewer.mpr;
   if (m && mpr) { mpr.window = m.window; mpr.level = m.level; mpr.setPoint(m.point); }

@@ -20,6 +20,9 @@ pub enum OpticalModel {
     Absorption,
     /// Glow without absorption: RGB = c·κ·L (not clamped), A = 0.
     Emission,
+    /// No emission: the lights' radiance scattered once toward the eye, attenuated on both
+    /// legs (see [`crate::integrate::Scatter`]); the colour is the albedo.
+    SingleScattering,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

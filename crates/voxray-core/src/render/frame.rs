@@ -13,12 +13,12 @@ use crate::gradient::{GradientCache, GradientFrame, GradientSource};
 use crate::image::TILE;
 use crate::integrate::{
     integrate_dvr, integrate_iso, integrate_projection, iso_span, misses_span, DvrParams, IndexRay,
-    IsoParams, ProjectionKind,
+    IsoParams, OpticalModel, ProjectionKind, Scatter,
 };
 use crate::math;
 use crate::rng::pixel_jitter;
 use crate::sampler::{Filter, Sampler};
-use crate::settings::{Mode, RenderSettings};
+use crate::settings::{default_lights, Mode, RenderSettings};
 use crate::volume::{Volume, Voxel};
 
 /// A pixel as the tracer leaves it: its colour and depth, with `count` the samples it
@@ -57,6 +57,8 @@ pub(super) struct Frame<'v, T: Voxel> {
     cache: Option<Arc<GradientCache>>,
     /// The pixels whose rays can meet a visible cell: the others see the background only.
     footprint: Option<Footprint>,
+    /// The scattering models' lights and light volumes.
+    scatter: Option<Scatter<'v>>,
 }
 
 /// Every value a sample of `filter` can take, without the skipping grid: the value range,
@@ -176,8 +178,33 @@ impl<'v, T: Voxel> Frame<'v, T> {
             }
             _ => 0.0,
         };
-        let needs_world_ray =
-            !st.clip_planes.is_empty() || st.crop.is_some() || st.shading.is_on() || st.mode == Mode::Iso;
+        let scatter = match (classifier, st.mode, st.optical) {
+            (Some(c), Mode::Dvr, OpticalModel::SingleScattering) => {
+                let fwd = world.forward();
+                let right = math::normalize(math::cross(fwd, camera.view_up));
+                let up = math::cross(right, fwd);
+                Some(Scatter::new(
+                    &sampler,
+                    geom,
+                    c,
+                    classified.clone(),
+                    &st.lights.clone().unwrap_or_else(default_lights),
+                    (right, up, fwd),
+                    st.phase,
+                    step,
+                    st.early_termination,
+                    st.shadows,
+                    &st.clip_planes,
+                    st.crop,
+                ))
+            }
+            _ => None,
+        };
+        let needs_world_ray = !st.clip_planes.is_empty()
+            || st.crop.is_some()
+            || st.shading.is_on()
+            || st.mode == Mode::Iso
+            || scatter.is_some();
         Ok(Frame {
             st,
             classifier,
@@ -198,6 +225,7 @@ impl<'v, T: Voxel> Frame<'v, T> {
             classified,
             cache,
             footprint,
+            scatter,
         })
     }
 
@@ -255,6 +283,14 @@ impl<'v, T: Voxel> Frame<'v, T> {
             }
             None => ([bg[0], bg[1], bg[2], 0.0], f32::INFINITY),
         };
+        // (the scattering models' rays that leave the volume see the environment, if any)
+        let behind = match (&self.scatter, &st.geometry) {
+            (Some(sc), None) => match sc.environment(self.world.ray(wx, wy).dir) {
+                Some([r, g, b]) => [r, g, b, 0.0],
+                None => behind,
+            },
+            _ => behind,
+        };
         let missed = Traced { pixel: (behind, geo_depth), value: None, samples: 0, cast: false };
         // the depths within which this pixel's ray may meet a visible cell
         let depths = match &self.footprint {
@@ -308,6 +344,11 @@ impl<'v, T: Voxel> Frame<'v, T> {
                     },
                     None => RayIntervals::Whole { t0: ray.t0, t1: ray.t1 },
                 };
+                if let (Some(sc), Some(w)) = (&self.scatter, &world_ray) {
+                    let (c, n) = sc.integrate(s, &ray, (w.origin, w.dir), j, intervals);
+                    let n = if st.count_samples { n } else { 0 };
+                    return Traced { pixel: (over(c), geo_depth), value: None, samples: n, cast: true };
+                }
                 let (c, depth, n) = if st.count_samples {
                     integrate_dvr::<T, true>(s, cls, &ray, j, dvr, intervals, view)
                 } else {

@@ -923,3 +923,85 @@ fn renders_in_parallel_share_one_prepared_volume() {
         assert_eq!(*img, render(&v, &cam, Some(&cls[i % 12]), &st, None).unwrap().rgba, "render {i}");
     }
 }
+
+/// Single scattering in a homogeneous slab lit by a directional light from above, seen by an
+/// orthographic camera looking down: L = c·E·p(θ)·(1 − e^(−κL(1 + 1/μ)))/(1 + 1/μ), μ the cosine
+/// of the light's angle to the slab's normal (the shadow ray leaves through the top).
+fn slab_single_scattering(
+    g: f32,
+    albedo: [f32; 3],
+    shadows: crate::integrate::Shadows,
+) -> ([f32; 4], [f32; 4]) {
+    use crate::integrate::{henyey_greenstein, LightSpace, SceneLight};
+    let alpha = 0.3f32;
+    let v = constant([65, 65, 9], [1.0; 3], 1.0);
+    let cls = Classifier::new(vec![flat_tf(albedo, alpha)], 1.0).unwrap();
+    let cam = axis_camera(v.geometry(), 2);
+    let th = 40f64.to_radians();
+    let (e, mu) = (2.0f32, th.cos() as f32);
+    let st = RenderSettings {
+        optical: OpticalModel::SingleScattering,
+        lights: Some(vec![SceneLight::Directional {
+            toward: [th.sin(), 0.0, th.cos()],
+            space: LightSpace::World,
+            radiance: [e; 3],
+        }]),
+        phase: g,
+        shadows,
+        early_termination: 1.0,
+        ..settings(0.05)
+    };
+    let got = render(&v, &cam, Some(&cls), &st, None).unwrap().pixel(2, 2);
+    let (kappa, l) = (-(1.0 - alpha).ln(), 8.0f32);
+    let k = 1.0 + 1.0 / mu;
+    let p = henyey_greenstein(g, -mu); // (cos θ between the light's travel and the view's)
+    let f = e * p * (1.0 - (-kappa * l * k).exp()) / k;
+    let want = [albedo[0] * f, albedo[1] * f, albedo[2] * f, 1.0 - (-kappa * l).exp()];
+    (got, want)
+}
+
+#[test]
+fn single_scattering_in_a_slab_is_its_closed_form() {
+    for g in [-0.5, 0.0, 0.7] {
+        let (got, want) = slab_single_scattering(g, [0.9, 0.6, 0.3], crate::integrate::Shadows::Exact);
+        for k in 0..4 {
+            assert!((got[k] - want[k]).abs() < 1e-3, "g {g}: {got:?} vs {want:?}");
+        }
+    }
+}
+
+#[test]
+fn single_scattering_with_albedo_zero_is_the_absorption_image() {
+    let (got, want) = slab_single_scattering(0.0, [0.0; 3], crate::integrate::Shadows::Exact);
+    assert_eq!(&got[..3], &[0.0; 3]);
+    assert!((got[3] - want[3]).abs() < 1e-5);
+}
+
+#[test]
+fn the_light_volume_agrees_with_exact_shadows() {
+    use crate::integrate::Shadows;
+    for g in [0.0, 0.7] {
+        let (exact, _) = slab_single_scattering(g, [0.9, 0.6, 0.3], Shadows::Exact);
+        let (fast, want) = slab_single_scattering(g, [0.9, 0.6, 0.3], Shadows::LightVolume);
+        for k in 0..4 {
+            assert!((fast[k] - exact[k]).abs() < 0.01 * want[k].max(0.05), "{fast:?} vs {exact:?}");
+        }
+    }
+}
+
+#[test]
+fn henyey_greenstein_integrates_to_one() {
+    use crate::integrate::henyey_greenstein;
+    for g in [-0.9f32, -0.5, 0.0, 0.3, 0.7, 0.95] {
+        // ∫ p dω = 2π ∫ p(cos) dcos, by the midpoint rule on a fine grid
+        let n = 200_000;
+        let s: f64 = (0..n)
+            .map(|i| henyey_greenstein(g, -1.0 + 2.0 * (i as f32 + 0.5) / n as f32) as f64)
+            .sum::<f64>()
+            * 2.0
+            / n as f64
+            * 2.0
+            * std::f64::consts::PI;
+        assert!((s - 1.0).abs() < 2e-3, "g {g}: {s}");
+    }
+}

@@ -1,0 +1,440 @@
+//! Single scattering with shadows: at each sample along the camera ray, the light of each
+//! source that reaches it through the volume, times the Henyey–Greenstein phase function and
+//! the single-scattering albedo (the transfer function's colour). The medium has no emission;
+//! its extinction is the DVR's κ = −ln(1 − α)/Δs₀, so a transfer function means the same
+//! density in every optical model.
+//!
+//! The light's transmittance to a sample is marched exactly (`Shadows::Exact`: the midpoint
+//! rule along the shadow ray, the camera ray's step), or read from a light volume
+//! (`Shadows::LightVolume`: transmittance toward each directional light at every cell of a
+//! coarser grid, built by one sweep through the classified volume, looked up trilinearly).
+//! Rays that leave the volume see the environment where there is one.
+
+use std::sync::Arc;
+
+use rayon::prelude::*;
+
+use crate::accel::{Classified, RayIntervals};
+use crate::classify::Classifier;
+use crate::math::{self, V3};
+use crate::sampler::Sampler;
+use crate::volume::{Geometry, Voxel};
+
+use super::{IndexRay, Segments};
+
+/// Where a directional light's direction is given: the world, or the camera's frame
+/// (x right, y up, z toward the viewer).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum LightSpace {
+    World,
+    Camera,
+}
+
+/// A light of the scattering models. Radiometric units: a directional light's `radiance` is
+/// the irradiance it gives a surface facing it; a point light's, its radiant intensity.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum SceneLight {
+    /// `toward` points to the light.
+    Directional { toward: V3, space: LightSpace, radiance: [f32; 3] },
+    /// At `position`, world mm.
+    Point { position: V3, radiance: [f32; 3] },
+    /// Radiance from every direction, `bottom` (looking down world −z) to `top` (+z).
+    Environment { top: [f32; 3], bottom: [f32; 3] },
+}
+
+/// How the light's transmittance to a sample is found.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Shadows {
+    Exact,
+    LightVolume,
+}
+
+/// The Henyey–Greenstein phase function of the angle θ between the light's direction of travel
+/// and the scattered one (`cos` = cos θ); it integrates to 1 over the sphere.
+#[inline]
+pub fn henyey_greenstein(g: f32, cos: f32) -> f32 {
+    let d = 1.0 + g * g - 2.0 * g * cos;
+    (1.0 - g * g) / (4.0 * std::f32::consts::PI * d * d.sqrt())
+}
+
+struct Directional {
+    /// toward the light: world (unit) and index units per mm
+    world: [f32; 3],
+    index: [f32; 3],
+    radiance: [f32; 3],
+    grid: Option<LightVolume>,
+}
+
+struct Point {
+    world: V3,
+    radiance: [f32; 3],
+}
+
+/// One frame's lights in the volume's index frame, and what the integral needs besides.
+pub struct Scatter<'a> {
+    cls: &'a Classifier,
+    /// the frame's tabulated classification, where it has one (κ and colour by a look-up)
+    classified: Option<Arc<Classified>>,
+    geom: Geometry,
+    directional: Vec<Directional>,
+    points: Vec<Point>,
+    environment: Option<([f32; 3], [f32; 3])>,
+    g: f32,
+    step: f32,
+    stop: f32,
+    clip_planes: Vec<(V3, V3)>,
+    crop: Option<[f64; 6]>,
+}
+
+impl<'a> Scatter<'a> {
+    /// `camera` is `(right, up, forward)` (unit, world) for lights given in camera space.
+    #[allow(clippy::too_many_arguments)]
+    pub fn new<T: Voxel>(
+        s: &Sampler<'_, T>,
+        geom: &Geometry,
+        cls: &'a Classifier,
+        classified: Option<Arc<Classified>>,
+        lights: &[SceneLight],
+        camera: (V3, V3, V3),
+        g: f32,
+        step: f32,
+        early_termination: f32,
+        shadows: Shadows,
+        clip_planes: &[(V3, V3)],
+        crop: Option<[f64; 6]>,
+    ) -> Self {
+        let geom = geom.clone();
+        let mut sc = Scatter {
+            cls,
+            classified,
+            geom,
+            directional: Vec::new(),
+            points: Vec::new(),
+            environment: None,
+            g,
+            step,
+            stop: 1.0 - early_termination,
+            clip_planes: clip_planes.to_vec(),
+            crop,
+        };
+        for l in lights {
+            match *l {
+                SceneLight::Directional { toward, space, radiance } => {
+                    let (r, u, f) = camera;
+                    let w = match space {
+                        LightSpace::World => toward,
+                        LightSpace::Camera => math::add(
+                            math::add(math::scale(r, toward[0]), math::scale(u, toward[1])),
+                            math::scale(f, -toward[2]),
+                        ),
+                    };
+                    let w = math::normalize(w);
+                    let index = sc.index_dir(w);
+                    let mut d = Directional { world: f32x3(w), index, radiance, grid: None };
+                    if shadows == Shadows::LightVolume {
+                        d.grid = Some(LightVolume::build(s, &sc, index));
+                    }
+                    sc.directional.push(d);
+                }
+                SceneLight::Point { position, radiance } => {
+                    sc.points.push(Point { world: position, radiance });
+                }
+                SceneLight::Environment { top, bottom } => sc.environment = Some((top, bottom)),
+            }
+        }
+        sc
+    }
+
+    fn index_dir(&self, w: V3) -> [f32; 3] {
+        let l = self.geom.world_dir_to_local(w);
+        let sp = self.geom.spacing;
+        [(l[0] / sp[0]) as f32, (l[1] / sp[1]) as f32, (l[2] / sp[2]) as f32]
+    }
+
+    /// What a ray leaving the volume along `dir` (world) sees: the environment, if any.
+    pub fn environment(&self, dir: V3) -> Option<[f32; 3]> {
+        self.environment.map(|(top, bottom)| {
+            let t = (0.5 * (dir[2] + 1.0)) as f32;
+            [0, 1, 2].map(|i| bottom[i] + t * (top[i] - bottom[i]))
+        })
+    }
+
+    /// Extinction κ (per mm) and albedo at index point `q`; nothing where a cut removed it.
+    #[inline]
+    fn medium<T: Voxel>(&self, s: &Sampler<'_, T>, q: [f32; 3], check_cuts: bool) -> (f32, [f32; 3]) {
+        if check_cuts && self.cut_away(q) {
+            return (0.0, [0.0; 3]);
+        }
+        let v = s.sample(q);
+        if v.is_nan() {
+            return (0.0, [0.0; 3]); // (NaN voxels are empty space)
+        }
+        let o = match self.classified.as_ref().and_then(|c| c.table.as_ref()) {
+            Some(t) => t.optical(v),
+            None => self.cls.optical(v, 0.0),
+        };
+        (o.kappa, o.color)
+    }
+
+    fn cut_away(&self, q: [f32; 3]) -> bool {
+        let w = self.geom.index_to_world([q[0] as f64, q[1] as f64, q[2] as f64]);
+        if self.clip_planes.iter().any(|(p, n)| math::dot(math::sub(w, *p), *n) < 0.0) {
+            return true;
+        }
+        self.crop.is_some_and(|b| (0..3).any(|k| w[k] < b[2 * k] || w[k] > b[2 * k + 1]))
+    }
+
+    fn has_cuts(&self) -> bool {
+        !self.clip_planes.is_empty() || self.crop.is_some()
+    }
+
+    /// Transmittance from index point `q` along `dq` (index units per mm) for `tmax` mm or to
+    /// the box's edge, by the midpoint rule at the camera ray's step.
+    fn transmittance<T: Voxel>(&self, s: &Sampler<'_, T>, q: [f32; 3], dq: [f32; 3], tmax: f32) -> f32 {
+        let end = box_exit(q, dq, self.geom.dims).min(tmax);
+        if !(end > 0.0) {
+            return 1.0;
+        }
+        let n = (end / self.step).ceil() as usize;
+        let cuts = self.has_cuts();
+        let mut tau = 0.0f32;
+        for k in 0..n {
+            let a = k as f32 * self.step;
+            let b = (a + self.step).min(end);
+            let m = 0.5 * (a + b);
+            let p = [q[0] + m * dq[0], q[1] + m * dq[1], q[2] + m * dq[2]];
+            tau += self.medium(s, p, cuts).0 * (b - a);
+            if tau > 30.0 {
+                return 0.0; // (e^−30: nothing arrives)
+            }
+        }
+        (-tau).exp()
+    }
+
+    /// The light arriving at `q` (index) scattered toward the eye (the camera ray's direction
+    /// `dir`, world), per unit albedo: Σ radiance · transmittance · phase.
+    fn inscatter<T: Voxel>(&self, s: &Sampler<'_, T>, q: [f32; 3], w: V3, dir: [f32; 3]) -> [f32; 3] {
+        let mut out = [0.0f32; 3];
+        for l in &self.directional {
+            let t = match &l.grid {
+                // (read one slice toward the light, the first stretch marched: a coarse grid
+                // read at the sample itself would blur the sample's own surface into its shadow)
+                Some(g) => {
+                    let h = g.r / l.index.iter().fold(0.0f32, |m, x| m.max(x.abs()));
+                    let q2 = [q[0] + h * l.index[0], q[1] + h * l.index[1], q[2] + h * l.index[2]];
+                    let near = self.transmittance(s, q, l.index, h);
+                    if box_exit(q, l.index, self.geom.dims) <= h {
+                        near
+                    } else {
+                        near * g.lookup(q2)
+                    }
+                }
+                None => self.transmittance(s, q, l.index, f32::INFINITY),
+            };
+            // (θ between the light's travel, −toward, and the scattered light's, −dir)
+            let p = henyey_greenstein(self.g, dot3(l.world, dir));
+            for (o, r) in out.iter_mut().zip(l.radiance) {
+                *o += r * t * p;
+            }
+        }
+        for l in &self.points {
+            let to = math::sub(l.world, w);
+            let r2 = math::dot(to, to);
+            if !(r2 > 0.0) {
+                continue;
+            }
+            let r = r2.sqrt();
+            let wi = math::scale(to, 1.0 / r);
+            let dq = self.index_dir(wi);
+            let t = self.transmittance(s, q, dq, r as f32);
+            let p = henyey_greenstein(self.g, dot3(f32x3(wi), dir));
+            for (o, r) in out.iter_mut().zip(l.radiance) {
+                *o += r * t * p / r2 as f32;
+            }
+        }
+        out
+    }
+
+    /// Single scattering along `ray`: `[radiance · (1 − …), 1 − transmittance]`, premultiplied as
+    /// the DVR's (the caller composites what lies behind), and the number of samples.
+    pub fn integrate<T: Voxel>(
+        &self,
+        s: &Sampler<'_, T>,
+        ray: &IndexRay,
+        world: (V3, V3),
+        jitter: f32,
+        intervals: RayIntervals<'_>,
+    ) -> ([f32; 4], u64) {
+        let (o, d) = world;
+        let dir = f32x3(d);
+        let mut tr = 1.0f32;
+        let mut rad = [0.0f32; 3];
+        let mut n = 0u64;
+        intervals.each(|a, b| {
+            let segs = Segments::new(a, b, self.step, jitter);
+            for k in 0..segs.count() {
+                let (tm, len) = segs.get(k);
+                if !(len > 0.0) {
+                    continue;
+                }
+                n += 1;
+                let q = ray.at(tm);
+                let (kappa, albedo) = self.medium(s, q, false);
+                if !(kappa > 0.0) {
+                    continue;
+                }
+                let seg = (-kappa * len).exp();
+                let w = math::add(o, math::scale(d, tm as f64));
+                let li = self.inscatter(s, q, w, dir);
+                let f = tr * (1.0 - seg);
+                for i in 0..3 {
+                    rad[i] += f * albedo[i] * li[i];
+                }
+                tr *= seg;
+                if tr <= self.stop {
+                    return false;
+                }
+            }
+            true
+        });
+        ([rad[0], rad[1], rad[2], 1.0 - tr], n)
+    }
+}
+
+/// The optical depth toward one directional light at the corners of a grid of cells `r` voxels
+/// apart (4 bytes a cell; at most about 2²³ cells whatever the volume). Built by one sweep from
+/// the slice nearest the light: each cell's depth is that of the point one slice toward the
+/// light (bilinear in the slice before) plus the extinction between them (trapezoid rule).
+/// Why depth and not transmittance: depth is linear through a homogeneous medium, so its
+/// interpolation is exact there, where interpolated transmittance overestimates by about
+/// (κh)²/12 (2 % in a slab of κ = 0.36 per mm).
+pub struct LightVolume {
+    dims: [usize; 3],
+    r: f32,
+    depth: Vec<f32>,
+}
+
+const LIGHT_VOLUME_CELLS: f64 = (1u64 << 23) as f64;
+
+impl LightVolume {
+    fn build<T: Voxel>(s: &Sampler<'_, T>, sc: &Scatter<'_>, dq: [f32; 3]) -> Self {
+        let vd = sc.geom.dims;
+        let voxels = (vd[0] * vd[1] * vd[2]) as f64;
+        let r = (voxels / LIGHT_VOLUME_CELLS).cbrt().ceil().max(1.0) as usize;
+        let dims = vd.map(|n| (n - 1) / r + 1 + usize::from((n - 1) % r != 0));
+        let rf = r as f32;
+        // the sweep's axis: the one the light's direction leans along most
+        let a = (0..3).max_by(|&i, &j| dq[i].abs().total_cmp(&dq[j].abs())).unwrap_or(2);
+        let (b, c) = ((a + 1) % 3, (a + 2) % 3);
+        let h = rf / dq[a].abs(); // mm between slices, along the light
+        let step = [dq[0] * h, dq[1] * h, dq[2] * h]; // index units, one slice toward the light
+        let hi = vd.map(|n| (n - 1) as f32);
+        let cuts = sc.has_cuts();
+        let kappa = |q: [f32; 3]| -> f32 {
+            if (0..3).any(|k| q[k] < 0.0 || q[k] > hi[k]) {
+                0.0
+            } else {
+                sc.medium(s, q, cuts).0
+            }
+        };
+        let plane = dims[b] * dims[c];
+        let mut t = vec![0.0f32; dims[0] * dims[1] * dims[2]];
+        let at = |i: [usize; 3]| i[0] + dims[0] * (i[1] + dims[1] * i[2]);
+        let order: Vec<usize> =
+            if dq[a] > 0.0 { (0..dims[a]).rev().collect() } else { (0..dims[a]).collect() };
+        let mut prev: Option<Vec<f32>> = None;
+        for &k in &order {
+            let cur: Vec<f32> = (0..plane)
+                .into_par_iter()
+                .map(|m| {
+                    let (ib, ic) = (m % dims[b], m / dims[b]);
+                    let mut g = [0usize; 3];
+                    g[a] = k;
+                    g[b] = ib;
+                    g[c] = ic;
+                    let q = g.map(|x| x as f32 * rf);
+                    let q = [q[0].min(hi[0]), q[1].min(hi[1]), q[2].min(hi[2])];
+                    let Some(prev) = &prev else { return 0.0 };
+                    let qn = [q[0] + step[0], q[1] + step[1], q[2] + step[2]];
+                    // the previous slice's depth at qn (bilinear; 0 beyond the box)
+                    let (u, v) = (qn[b] / rf, qn[c] / rf);
+                    let before = if u < 0.0 || v < 0.0 || u > (dims[b] - 1) as f32 || v > (dims[c] - 1) as f32
+                    {
+                        0.0
+                    } else {
+                        bilinear(prev, dims[b], dims[c], u, v)
+                    };
+                    before + 0.5 * (kappa(q) + kappa(qn)) * h
+                })
+                .collect();
+            for (m, &x) in cur.iter().enumerate() {
+                let mut g = [0usize; 3];
+                g[a] = k;
+                g[b] = m % dims[b];
+                g[c] = m / dims[b];
+                t[at(g)] = x;
+            }
+            prev = Some(cur);
+        }
+        LightVolume { dims, r: rf, depth: t }
+    }
+
+    /// Bytes the grid holds.
+    pub fn nbytes(&self) -> usize {
+        self.depth.len() * 4
+    }
+
+    fn lookup(&self, q: [f32; 3]) -> f32 {
+        let d = self.dims;
+        let mut i0 = [0usize; 3];
+        let mut f = [0f32; 3];
+        for k in 0..3 {
+            let x = (q[k] / self.r).clamp(0.0, (d[k] - 1) as f32);
+            let i = (x as usize).min(d[k].saturating_sub(2));
+            i0[k] = i;
+            f[k] = if d[k] > 1 { x - i as f32 } else { 0.0 };
+        }
+        let at = |x: usize, y: usize, z: usize| {
+            self.depth[x.min(d[0] - 1) + d[0] * (y.min(d[1] - 1) + d[1] * z.min(d[2] - 1))]
+        };
+        let mut out = 0.0;
+        for (dz, wz) in [(0, 1.0 - f[2]), (1, f[2])] {
+            for (dy, wy) in [(0, 1.0 - f[1]), (1, f[1])] {
+                for (dx, wx) in [(0, 1.0 - f[0]), (1, f[0])] {
+                    out += wx * wy * wz * at(i0[0] + dx, i0[1] + dy, i0[2] + dz);
+                }
+            }
+        }
+        (-out).exp()
+    }
+}
+
+fn bilinear(p: &[f32], nb: usize, nc: usize, u: f32, v: f32) -> f32 {
+    let (i, j) = ((u as usize).min(nb.saturating_sub(2)), (v as usize).min(nc.saturating_sub(2)));
+    let (fu, fv) = (if nb > 1 { u - i as f32 } else { 0.0 }, if nc > 1 { v - j as f32 } else { 0.0 });
+    let at = |x: usize, y: usize| p[x.min(nb - 1) + nb * y.min(nc - 1)];
+    (1.0 - fv) * ((1.0 - fu) * at(i, j) + fu * at(i + 1, j))
+        + fv * ((1.0 - fu) * at(i, j + 1) + fu * at(i + 1, j + 1))
+}
+
+/// The time (mm) at which `q + t·dq` leaves the voxel centres' box `[0, n − 1]`.
+fn box_exit(q: [f32; 3], dq: [f32; 3], dims: [usize; 3]) -> f32 {
+    let mut t = f32::INFINITY;
+    for k in 0..3 {
+        let hi = (dims[k] - 1) as f32;
+        if dq[k] > 0.0 {
+            t = t.min((hi - q[k]) / dq[k]);
+        } else if dq[k] < 0.0 {
+            t = t.min(-q[k] / dq[k]);
+        }
+    }
+    t.max(0.0)
+}
+
+fn f32x3(v: V3) -> [f32; 3] {
+    [v[0] as f32, v[1] as f32, v[2] as f32]
+}
+
+fn dot3(a: [f32; 3], b: [f32; 3]) -> f32 {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}

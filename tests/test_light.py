@@ -1,0 +1,144 @@
+"""Single scattering from Python and the command line: the lights, their checks, the light
+volume against exact shadows, a far point light against a directional one, the environment seen
+through, determinism across thread counts (the slab's closed form is a cargo test)."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+import voxray
+from voxray import cli
+
+SS = "single-scattering"
+
+
+def psnr(a, b):
+    d = np.mean((a.astype(float) - b.astype(float)) ** 2)
+    return float("inf") if d == 0 else 10 * np.log10(255.0**2 / d)
+
+
+@pytest.fixture(scope="module")
+def phantom():
+    return voxray.datasets.phantom("ct", 64)
+
+
+def test_lights_check_their_arguments():
+    with pytest.raises(ValueError, match="non-zero"):
+        voxray.DirectionalLight((0, 0, 0))
+    with pytest.raises(ValueError, match="intensity"):
+        voxray.DirectionalLight((0, 0, 1), intensity=-1)
+    with pytest.raises(ValueError, match="space"):
+        voxray.DirectionalLight((0, 0, 1), space="screen")
+    with pytest.raises(ValueError, match="≥ 0"):
+        voxray.PointLight((0, 0, 0), color=(1, -1, 0))
+    with pytest.raises(ValueError, match="top_rgb, bottom_rgb"):
+        voxray.EnvironmentLight("bright")
+    with pytest.raises(ValueError, match="one EnvironmentLight"):
+        voxray.RenderSettings(lights=[voxray.EnvironmentLight(), voxray.EnvironmentLight(0.5)])
+    with pytest.raises(ValueError, match="lights must be a list"):
+        voxray.RenderSettings(lights=["sun"])
+    with pytest.raises(ValueError, match="phase"):
+        voxray.RenderSettings(phase=1.0)
+
+
+def test_what_single_scattering_cannot_use_is_refused(phantom):
+    for kw, what in (
+        (dict(shading="phong"), "shading must be none"),
+        (dict(classification="pre"), "classification post"),
+        (dict(compositing="back-to-front"), "front to back"),
+    ):
+        with pytest.raises(ValueError, match=what):
+            voxray.render(phantom, optical_model=SS, size=(8, 8), **kw)
+
+
+def test_a_view_with_lights_round_trips_through_json(phantom, tmp_path):
+    lights = [
+        voxray.DirectionalLight((1, 0, 1), intensity=8, color=(1, 0.9, 0.8), space="camera"),
+        voxray.PointLight((32, 32, 200), intensity=5e4),
+        voxray.EnvironmentLight(((0.1, 0.1, 0.2), (0.02, 0.02, 0.02))),
+    ]
+    s = voxray.RenderSettings(
+        optical_model=SS, lights=lights, phase=0.4, shadows="light-volume", size=(48, 40)
+    )
+    back = voxray.RenderSettings.from_json(s.to_json())
+    assert back == s
+    path = tmp_path / "view.json"
+    s.to_json(path)
+    out = tmp_path / "out.png"
+    assert cli.main(["render", "phantom:ct:64", "--view", str(path), "-o", str(out)]) == 0
+    want = voxray.to_srgb8(voxray.render(phantom, settings=s))
+    from PIL import Image
+
+    assert np.array_equal(np.asarray(Image.open(out)), want)
+
+
+def test_the_command_line_takes_the_model_phase_and_shadows(tmp_path):
+    out = tmp_path / "ss.png"
+    args = ["render", "phantom:ct:48", "--size", "32x32", "-o", str(out)]
+    args += ["--optical-model", SS, "--phase", "0.6", "--shadows", "light-volume"]
+    assert cli.main(args) == 0 and out.exists()
+
+
+def test_the_light_volume_agrees_with_exact_shadows(phantom):
+    cam = voxray.Camera.orbit(phantom, azimuth=30, elevation=20)
+    kw = dict(optical_model=SS, tf="ct-bone", camera=cam, size=(96, 96))
+    exact = voxray.to_srgb8(voxray.render(phantom, **kw))
+    fast = voxray.to_srgb8(voxray.render(phantom, shadows="light-volume", **kw))
+    assert (exact > 20).mean() > 0.05  # (a lit picture, not a black one)
+    assert psnr(fast, exact) >= 30, psnr(fast, exact)
+
+
+def test_a_far_point_light_is_a_directional_light(phantom):
+    # (intensity I at distance r gives irradiance I / r² along its direction)
+    toward = np.array([0.3, -0.5, 0.8])
+    toward = toward / np.linalg.norm(toward)
+    centre = phantom.index_to_world((np.array(phantom.dims) - 1) / 2)
+    r = 1e5
+    kw = dict(optical_model=SS, tf="ct-bone", size=(48, 48), jitter=False)
+    sun = voxray.render(phantom, lights=[voxray.DirectionalLight(tuple(toward), 4.0)], **kw)
+    bulb = voxray.PointLight(tuple(centre + r * toward), intensity=4.0 * r * r)
+    lamp = voxray.render(phantom, lights=[bulb], **kw)
+    assert sun[..., :3].max() > 0.05
+    assert np.abs(sun - lamp).max() < 2e-3 * max(1.0, sun.max())
+
+
+def test_rays_that_leave_see_the_environment(phantom):
+    env = voxray.EnvironmentLight(((0.8, 0.6, 0.4), (0.0, 0.2, 0.4)))
+    clear = voxray.TransferFunction([(0, 1, 1, 1)], [(0, 0.0)])
+    cam = voxray.Camera.look_at((32, 32, 500), (32, 32, 0), up=(0, 1, 0))  # (looking down −z)
+    with pytest.warns(UserWarning, match="the image is empty"):  # (nothing scatters)
+        img = voxray.render(
+            phantom, optical_model=SS, tf=clear, lights=[env], camera=cam, size=(8, 8)
+        )
+    # looking straight down: the bottom's radiance, nearly
+    assert np.allclose(img[4, 4, :3], (0.0, 0.2, 0.4), atol=0.02)
+    assert img[..., 3].max() == 0
+
+
+def test_the_same_seed_gives_the_same_image_on_one_or_two_threads(phantom):
+    kw = dict(optical_model=SS, tf="ct-bone", size=(64, 64), seed=7, shadows="light-volume")
+    try:
+        voxray.set_num_threads(1)
+        one = voxray.render(phantom, **kw)
+        voxray.set_num_threads(2)
+        two = voxray.render(phantom, **kw)
+    finally:
+        voxray.set_num_threads(0)
+    assert np.array_equal(one, two)
+
+
+def test_the_default_picture_is_lit(phantom):
+    img = voxray.render(phantom, optical_model=SS, size=(64, 64))
+    assert voxray.to_srgb8(img).max() > 100
+    d = voxray.RenderSettings(optical_model=SS).to_dict()
+    assert d["lights"] is None and json.loads(json.dumps(d)) == d
+
+
+def test_a_scattering_option_without_the_scattering_model_is_said(phantom, tmp_path):
+    with pytest.warns(UserWarning, match="phase does nothing .* optical_model single-scattering"):
+        voxray.render(phantom, phase=0.5, size=(8, 8))
+    out = tmp_path / "x.png"
+    assert cli.main(["render", "phantom:ct:32", "--shadows", "light-volume", "-o", str(out)]) == 2

@@ -142,3 +142,44 @@ def test_a_scattering_option_without_the_scattering_model_is_said(phantom, tmp_p
         voxray.render(phantom, phase=0.5, size=(8, 8))
     out = tmp_path / "x.png"
     assert cli.main(["render", "phantom:ct:32", "--shadows", "light-volume", "-o", str(out)]) == 2
+
+
+MS = "multiple-scattering"
+
+
+def test_white_furnace_from_python(phantom):
+    # albedo 1 everywhere, a uniform environment of radiance 1: every pixel is 1
+    white = voxray.TransferFunction([(-1000, 1, 1, 1)], [(-1000, 0.0), (1500, 0.8)])
+    img = voxray.render(
+        phantom,
+        optical_model=MS,
+        tf=white,
+        lights=[voxray.EnvironmentLight(1.0)],
+        samples_per_pixel=8,
+        max_bounces=1 << 20,
+        size=(24, 24),
+    )
+    assert img[..., 3].max() > 0.5  # (the medium was met)
+    assert np.abs(img[..., :3] - 1.0).max() < 1e-4
+
+
+def test_multiple_scattering_from_the_command_line(tmp_path):
+    out = tmp_path / "ms.png"
+    args = ["render", "phantom:ct:32", "--size", "24x24", "-o", str(out), "--optical-model", MS]
+    args += ["--samples-per-pixel", "4", "--max-bounces", "8", "--majorants", "global"]
+    assert cli.main(args) == 0 and out.exists()
+    bad = ["render", "phantom:ct:32", "-o", str(tmp_path / "b.png"), "--optical-model", MS]
+    assert cli.main([*bad, "--shadows", "light-volume"]) == 2  # (single scattering's option)
+
+
+def test_path_tracing_is_deterministic_for_any_thread_count(phantom):
+    kw = dict(optical_model=MS, tf="ct-bone", size=(32, 32), seed=3, samples_per_pixel=4)
+    try:
+        voxray.set_num_threads(1)
+        one = voxray.render(phantom, **kw)
+        voxray.set_num_threads(2)
+        two = voxray.render(phantom, **kw)
+    finally:
+        voxray.set_num_threads(0)
+    assert np.array_equal(one, two)
+    assert not np.array_equal(one, voxray.render(phantom, **{**kw, "seed": 4}))

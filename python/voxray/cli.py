@@ -185,7 +185,7 @@ def _add_render_args(p):
             if name == "mode":
                 kw["help"] += "; mesh and points draw marching or dividing cubes of --iso"
         else:
-            kw["type"] = _PARSE.get(name, float)
+            kw["type"] = _PARSE.get(name, int if type(default) is int else float)
             if name in ("iso", "iso_colors"):
                 kw["action"] = "append"
             if meta["metavar"]:

@@ -32,9 +32,10 @@ OPTICAL_MODELS = tuple(_core.CHOICES["optical_model"])
 COMPOSITINGS = tuple(_core.CHOICES["compositing"])
 GRADIENTS = tuple(_core.CHOICES["gradient"])
 SHADOWS = tuple(_core.CHOICES["shadows"])
-SCATTERING_MODELS = ("single-scattering",)
+MAJORANTS = tuple(_core.CHOICES["majorants"])
+SCATTERING_MODELS = ("single-scattering", "multiple-scattering")
 # (the options only the scattering models read)
-_SCATTERING = ("lights", "phase", "shadows")
+_SCATTERING = ("lights", "phase", "shadows", "samples_per_pixel", "max_bounces", "majorants")
 # which modes use an option (see `option`'s `modes`)
 _DVR = ("dvr",)
 _PROJECTIONS = ("mip", "minip", "average")
@@ -287,6 +288,27 @@ class RenderSettings:
         "how single scattering finds the light reaching a sample: marched exactly, or read from "
         "a light volume built once per frame",
         choices=SHADOWS,
+        modes=_DVR,
+    )
+    samples_per_pixel: int = option(
+        16,
+        "multiple scattering: paths traced per pixel (the noise falls as 1/√n)",
+        check=lambda name, x: _count(name, x, 1, 1 << 20),
+        metavar="N",
+        modes=_DVR,
+    )
+    max_bounces: int = option(
+        256,
+        "multiple scattering: the most scattering events on one path",
+        check=lambda name, x: _count(name, x, 0, 1 << 20),
+        metavar="N",
+        modes=_DVR,
+    )
+    majorants: str = option(
+        "local",
+        "multiple scattering's delta tracking: a bound of the extinction per macrocell, or one "
+        "for the whole volume",
+        choices=MAJORANTS,
         modes=_DVR,
     )
     opacity_unit_distance: float | None = option(
@@ -611,6 +633,12 @@ def _lights(x):
     if sum(1 for light in items if type(light).__name__ == "EnvironmentLight") > 1:
         raise ValueError("lights may hold one EnvironmentLight")
     return items
+
+
+def _count(name, x, lo, hi):
+    if isinstance(x, (bool, np.bool_)) or not isinstance(x, (int, np.integer)) or not lo <= x <= hi:
+        raise ValueError(f"{name} must be an integer in [{lo}, {hi}], got {x!r}")
+    return int(x)
 
 
 def _phase(name, x):

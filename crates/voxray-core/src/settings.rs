@@ -16,7 +16,7 @@ use crate::error::{invalid, Error, Result};
 use crate::gradient::GradientScheme;
 use crate::image::GeometryLayer;
 use crate::integrate::{
-    Compositing, IsoSurface, LightSpace, OpticalModel, ProjectionKind, SceneLight, Shadows,
+    Compositing, IsoSurface, LightSpace, MajorantGrid, OpticalModel, ProjectionKind, SceneLight, Shadows,
 };
 use crate::math::{self, V3};
 use crate::sampler::Filter;
@@ -119,7 +119,7 @@ macro_rules! int_from_value {
         }
     )*};
 }
-int_from_value!(u64, usize);
+int_from_value!(u64, u32, usize);
 
 impl<T: FromValue> FromValue for Option<T> {
     fn from_value(key: &str, v: &Value) -> std::result::Result<Self, String> {
@@ -249,8 +249,10 @@ choices!(OpticalModel, "optical_model", [
     OpticalModel::Absorption => "absorption",
     OpticalModel::Emission => "emission",
     OpticalModel::SingleScattering => "single-scattering",
+    OpticalModel::MultipleScattering => "multiple-scattering",
 ]);
 choices!(Shadows, "shadows", [Shadows::Exact => "exact", Shadows::LightVolume => "light-volume"]);
+choices!(MajorantGrid, "majorants", [MajorantGrid::Local => "local", MajorantGrid::Global => "global"]);
 choices!(LightSpace, "space", [LightSpace::World => "world", LightSpace::Camera => "camera"]);
 choices!(Compositing, "compositing", [
     Compositing::FrontToBack => "front-to-back",
@@ -571,6 +573,15 @@ settings! {
         };
         /// How single scattering finds the light's transmittance to a sample.
         shadows "shadows": Shadows = Shadows::Exact;
+        /// Multiple scattering: paths per pixel, and the most scattering events on one.
+        samples_per_pixel "samples_per_pixel": u32 = 16, check |n| {
+            if *n >= 1 && *n <= 1 << 20 { Ok(()) } else { Err(format!("must lie in 1 … 2**20, got {n}")) }
+        };
+        max_bounces "max_bounces": u32 = 256, check |n| {
+            if *n <= 1 << 20 { Ok(()) } else { Err(format!("must be at most 2**20, got {n}")) }
+        };
+        /// Multiple scattering's delta tracking: per-macrocell majorants, or one global one.
+        majorants "majorants": MajorantGrid = MajorantGrid::Local;
         /// Count the samples reconstructed and the rays cast ([`Image::samples`](crate::image::Image)),
         /// from a separate instance of the integrators, so the uncounted one carries no counter.
         count_samples "count_samples": bool = false;
@@ -649,9 +660,19 @@ impl RenderSettings {
                 Some(c) if c.needs_gradient() && st.classification == Classification::Pre => {
                     return invalid("pre-classification works with 1D transfer functions only");
                 }
-                Some(c) if st.optical == OpticalModel::SingleScattering => {
+                Some(c)
+                    if matches!(
+                        st.optical,
+                        OpticalModel::SingleScattering | OpticalModel::MultipleScattering
+                    ) =>
+                {
                     // (the light shades it; each of these would be ignored)
-                    let m = "optical_model single-scattering";
+                    let m = format!("optical_model {}", st.optical);
+                    if st.optical == OpticalModel::MultipleScattering && st.shadows != Shadows::Exact {
+                        return invalid(format!(
+                            "{m} ratio-tracks its shadow rays: shadows is single scattering's"
+                        ));
+                    }
                     if c.needs_gradient() {
                         return invalid(format!(
                             "{m} takes 1D transfer functions (its albedo and extinction)"
@@ -774,6 +795,9 @@ mod tests {
             ),
             ("phase", f(0.5)),
             ("shadows", s("light-volume")),
+            ("samples_per_pixel", Value::Int(64)),
+            ("max_bounces", Value::Int(9)),
+            ("majorants", s("global")),
             ("count_samples", Value::Bool(true)),
         ];
         let keys: Vec<&str> = pairs.iter().map(|(k, _)| *k).collect();
@@ -787,6 +811,7 @@ mod tests {
             Some(vec![SceneLight::Point { position: [1.0, 2.0, 3.0], radiance: [4.0; 3] }])
         );
         assert_eq!((st.phase, st.shadows), (0.5, Shadows::LightVolume));
+        assert_eq!((st.samples_per_pixel, st.max_bounces, st.majorants), (64, 9, MajorantGrid::Global));
         assert_eq!((st.optical, st.compositing), (OpticalModel::Absorption, Compositing::BackToFront));
         assert_eq!((st.early_termination, st.classification), (0.5, Classification::Pre));
         assert_eq!(st.density_scale, 2.5);

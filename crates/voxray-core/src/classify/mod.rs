@@ -167,6 +167,12 @@ impl Classifier {
         }
     }
 
+    /// The greatest κ a value in `[lo, hi]` can have (1D transfer functions; their κ add):
+    /// a majorant for delta tracking.
+    pub fn max_kappa(&self, lo: f32, hi: f32) -> f32 {
+        self.tfs.iter().map(|t| self.kappa_of(t.max_opacity(lo, hi))).sum()
+    }
+
     /// Whether the combined transfer functions give zero opacity over all of `[lo, hi]`.
     /// Empty-space skipping asks this of each macrocell's value range.
     pub fn is_transparent(&self, lo: f32, hi: f32) -> bool {

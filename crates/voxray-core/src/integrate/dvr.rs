@@ -23,6 +23,9 @@ pub enum OpticalModel {
     /// No emission: the lights' radiance scattered once toward the eye, attenuated on both
     /// legs (see [`crate::integrate::Scatter`]); the colour is the albedo.
     SingleScattering,
+    /// No emission: the lights' and the environment's radiance scattered any number of times,
+    /// by path tracing ([`crate::integrate::Majorants`]); the colour is the albedo.
+    MultipleScattering,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

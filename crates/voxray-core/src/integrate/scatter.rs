@@ -57,29 +57,29 @@ pub fn henyey_greenstein(g: f32, cos: f32) -> f32 {
     (1.0 - g * g) / (4.0 * std::f32::consts::PI * d * d.sqrt())
 }
 
-struct Directional {
+pub(super) struct Directional {
     /// toward the light: world (unit) and index units per mm
-    world: [f32; 3],
-    index: [f32; 3],
-    radiance: [f32; 3],
+    pub(super) world: [f32; 3],
+    pub(super) index: [f32; 3],
+    pub(super) radiance: [f32; 3],
     grid: Option<LightVolume>,
 }
 
-struct Point {
-    world: V3,
-    radiance: [f32; 3],
+pub(super) struct Point {
+    pub(super) world: V3,
+    pub(super) radiance: [f32; 3],
 }
 
 /// One frame's lights in the volume's index frame, and what the integral needs besides.
 pub struct Scatter<'a> {
-    cls: &'a Classifier,
+    pub(super) cls: &'a Classifier,
     /// the frame's tabulated classification, where it has one (κ and colour by a look-up)
     classified: Option<Arc<Classified>>,
-    geom: Geometry,
-    directional: Vec<Directional>,
-    points: Vec<Point>,
+    pub(super) geom: Geometry,
+    pub(super) directional: Vec<Directional>,
+    pub(super) points: Vec<Point>,
     environment: Option<([f32; 3], [f32; 3])>,
-    g: f32,
+    pub(super) g: f32,
     step: f32,
     stop: f32,
     clip_planes: Vec<(V3, V3)>,
@@ -145,7 +145,7 @@ impl<'a> Scatter<'a> {
         sc
     }
 
-    fn index_dir(&self, w: V3) -> [f32; 3] {
+    pub(super) fn index_dir(&self, w: V3) -> [f32; 3] {
         let l = self.geom.world_dir_to_local(w);
         let sp = self.geom.spacing;
         [(l[0] / sp[0]) as f32, (l[1] / sp[1]) as f32, (l[2] / sp[2]) as f32]
@@ -176,7 +176,7 @@ impl<'a> Scatter<'a> {
         (o.kappa, o.color)
     }
 
-    fn cut_away(&self, q: [f32; 3]) -> bool {
+    pub(super) fn cut_away(&self, q: [f32; 3]) -> bool {
         let w = self.geom.index_to_world([q[0] as f64, q[1] as f64, q[2] as f64]);
         if self.clip_planes.iter().any(|(p, n)| math::dot(math::sub(w, *p), *n) < 0.0) {
             return true;
@@ -184,7 +184,7 @@ impl<'a> Scatter<'a> {
         self.crop.is_some_and(|b| (0..3).any(|k| w[k] < b[2 * k] || w[k] > b[2 * k + 1]))
     }
 
-    fn has_cuts(&self) -> bool {
+    pub(super) fn has_cuts(&self) -> bool {
         !self.clip_planes.is_empty() || self.crop.is_some()
     }
 
@@ -418,7 +418,7 @@ fn bilinear(p: &[f32], nb: usize, nc: usize, u: f32, v: f32) -> f32 {
 }
 
 /// The time (mm) at which `q + t·dq` leaves the voxel centres' box `[0, n − 1]`.
-fn box_exit(q: [f32; 3], dq: [f32; 3], dims: [usize; 3]) -> f32 {
+pub(super) fn box_exit(q: [f32; 3], dq: [f32; 3], dims: [usize; 3]) -> f32 {
     let mut t = f32::INFINITY;
     for k in 0..3 {
         let hi = (dims[k] - 1) as f32;
@@ -431,10 +431,10 @@ fn box_exit(q: [f32; 3], dq: [f32; 3], dims: [usize; 3]) -> f32 {
     t.max(0.0)
 }
 
-fn f32x3(v: V3) -> [f32; 3] {
+pub(super) fn f32x3(v: V3) -> [f32; 3] {
     [v[0] as f32, v[1] as f32, v[2] as f32]
 }
 
-fn dot3(a: [f32; 3], b: [f32; 3]) -> f32 {
+pub(super) fn dot3(a: [f32; 3], b: [f32; 3]) -> f32 {
     a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 }

@@ -13,10 +13,10 @@ use crate::gradient::{GradientCache, GradientFrame, GradientSource};
 use crate::image::TILE;
 use crate::integrate::{
     integrate_dvr, integrate_iso, integrate_projection, iso_span, misses_span, DvrParams, IndexRay,
-    IsoParams, OpticalModel, ProjectionKind, Scatter,
+    IsoParams, Majorants, OpticalModel, ProjectionKind, Scatter,
 };
 use crate::math;
-use crate::rng::pixel_jitter;
+use crate::rng::{mix64, pixel_jitter};
 use crate::sampler::{Filter, Sampler};
 use crate::settings::{default_lights, Mode, RenderSettings};
 use crate::volume::{Volume, Voxel};
@@ -59,6 +59,8 @@ pub(super) struct Frame<'v, T: Voxel> {
     footprint: Option<Footprint>,
     /// The scattering models' lights and light volumes.
     scatter: Option<Scatter<'v>>,
+    /// Multiple scattering's majorants of κ.
+    majorants: Option<Majorants>,
 }
 
 /// Every value a sample of `filter` can take, without the skipping grid: the value range,
@@ -179,7 +181,7 @@ impl<'v, T: Voxel> Frame<'v, T> {
             _ => 0.0,
         };
         let scatter = match (classifier, st.mode, st.optical) {
-            (Some(c), Mode::Dvr, OpticalModel::SingleScattering) => {
+            (Some(c), Mode::Dvr, OpticalModel::SingleScattering | OpticalModel::MultipleScattering) => {
                 let fwd = world.forward();
                 let right = math::normalize(math::cross(fwd, camera.view_up));
                 let up = math::cross(right, fwd);
@@ -197,6 +199,13 @@ impl<'v, T: Voxel> Frame<'v, T> {
                     &st.clip_planes,
                     st.crop,
                 ))
+            }
+            _ => None,
+        };
+        // (from the grid whether or not skipping is on: delta tracking needs bounds)
+        let majorants = match (&scatter, st.optical) {
+            (Some(sc), OpticalModel::MultipleScattering) => {
+                Some(Majorants::new(&prepared.grid(filter), sc, st.majorants))
             }
             _ => None,
         };
@@ -226,6 +235,7 @@ impl<'v, T: Voxel> Frame<'v, T> {
             cache,
             footprint,
             scatter,
+            majorants,
         })
     }
 
@@ -344,6 +354,13 @@ impl<'v, T: Voxel> Frame<'v, T> {
                     },
                     None => RayIntervals::Whole { t0: ray.t0, t1: ray.t1 },
                 };
+                if let (Some(sc), Some(maj), Some(w)) = (&self.scatter, &self.majorants, &world_ray) {
+                    let key = mix64(st.seed ^ mix64(((py as u64) << 32) | px as u64));
+                    let (spp, bounces) = (st.samples_per_pixel, st.max_bounces);
+                    let (c, n) = sc.path_trace(s, maj, &ray, (w.origin, w.dir), key, spp, bounces);
+                    let n = if st.count_samples { n } else { 0 };
+                    return Traced { pixel: (over(c), geo_depth), value: None, samples: n, cast: true };
+                }
                 if let (Some(sc), Some(w)) = (&self.scatter, &world_ray) {
                     let (c, n) = sc.integrate(s, &ray, (w.origin, w.dir), j, intervals);
                     let n = if st.count_samples { n } else { 0 };

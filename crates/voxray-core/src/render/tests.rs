@@ -1005,3 +1005,120 @@ fn henyey_greenstein_integrates_to_one() {
         assert!((s - 1.0).abs() < 2e-3, "g {g}: {s}");
     }
 }
+
+/// A volume whose values vary (a ramp along x plus a bump), for the path tracer's statistics.
+fn lumpy(dims: [usize; 3]) -> Volume<'static, f32> {
+    let g = Geometry::new(dims, [1.0; 3], [0.0; 3], math::IDENTITY).unwrap();
+    Volume::from_fn(g, |x, y, z| {
+        let (dx, dy, dz) = (x as f32 - 12.0, y as f32 - 10.0, z as f32 - 6.0);
+        0.2 + 0.05 * x as f32 + 2.0 * (-(dx * dx + dy * dy + dz * dz) / 20.0).exp()
+    })
+}
+
+fn furnace_settings(spp: u32) -> RenderSettings {
+    use crate::integrate::SceneLight;
+    RenderSettings {
+        optical: OpticalModel::MultipleScattering,
+        lights: Some(vec![SceneLight::Environment { top: [1.0; 3], bottom: [1.0; 3] }]),
+        samples_per_pixel: spp,
+        max_bounces: 1 << 20,
+        width: 6,
+        height: 6,
+        ..Default::default()
+    }
+}
+
+#[test]
+fn white_furnace_every_pixel_is_the_environment() {
+    // albedo 1, a uniform environment of radiance 1, no emission: all light leaves again
+    for alpha in [0.02f32, 0.3, 0.95] {
+        let v = lumpy([25, 21, 13]);
+        let tf = TransferFunction::new(vec![(0.0, [1.0; 3])], vec![(0.0, 0.0), (3.0, alpha)]).unwrap();
+        let cls = Classifier::new(vec![tf], 1.0).unwrap();
+        let cam = axis_camera(v.geometry(), 2);
+        let cam = Camera { projection: Projection::Orthographic { parallel_scale: 8.0 }, ..cam };
+        for majorants in [crate::integrate::MajorantGrid::Local, crate::integrate::MajorantGrid::Global] {
+            let st = RenderSettings { majorants, ..furnace_settings(32) };
+            let img = render(&v, &cam, Some(&cls), &st, None).unwrap();
+            for p in img.rgba.chunks(4) {
+                for k in 0..3 {
+                    assert!((p[k] - 1.0).abs() < 1e-4, "alpha {alpha}: {p:?}");
+                }
+            }
+            assert!(img.rgba.chunks(4).any(|p| p[3] > 0.0)); // (the medium was met)
+        }
+    }
+}
+
+/// Per-replicate means of an image region, `k` seeds apart.
+fn region_means(
+    v: &Volume<'_, f32>,
+    cam: &Camera,
+    cls: &Classifier,
+    st: &RenderSettings,
+    k: u64,
+) -> Vec<[f64; 4]> {
+    (0..k)
+        .map(|seed| {
+            let img = render(v, cam, Some(cls), &RenderSettings { seed, ..st.clone() }, None).unwrap();
+            // four quadrants' mean red
+            let (w, h) = (st.width, st.height);
+            let mut m = [0.0f64; 4];
+            for y in 0..h {
+                for x in 0..w {
+                    m[(y * 2 / h) * 2 + x * 2 / w] += img.pixel(x, y)[0] as f64;
+                }
+            }
+            m.map(|s| s / (w * h / 4) as f64)
+        })
+        .collect()
+}
+
+#[test]
+fn local_and_global_majorants_give_the_same_mean() {
+    use crate::integrate::{LightSpace, MajorantGrid, SceneLight};
+    let v = lumpy([25, 21, 13]);
+    let tf = TransferFunction::new(vec![(0.0, [0.8, 0.7, 0.6])], vec![(0.0, 0.0), (2.5, 0.6)]).unwrap();
+    let cls = Classifier::new(vec![tf], 1.0).unwrap();
+    let cam = axis_camera(v.geometry(), 2);
+    let cam = Camera { projection: Projection::Orthographic { parallel_scale: 8.0 }, ..cam };
+    let st = RenderSettings {
+        lights: Some(vec![
+            SceneLight::Directional { toward: [0.4, 0.3, 1.0], space: LightSpace::World, radiance: [6.0; 3] },
+            SceneLight::Environment { top: [0.3; 3], bottom: [0.1; 3] },
+        ]),
+        max_bounces: 64,
+        width: 8,
+        height: 8,
+        ..furnace_settings(16)
+    };
+    let k = 12;
+    let local =
+        region_means(&v, &cam, &cls, &RenderSettings { majorants: MajorantGrid::Local, ..st.clone() }, k);
+    let global = region_means(&v, &cam, &cls, &RenderSettings { majorants: MajorantGrid::Global, ..st }, k);
+    for q in 0..4 {
+        let stats = |r: &[[f64; 4]]| {
+            let m = r.iter().map(|x| x[q]).sum::<f64>() / k as f64;
+            let var = r.iter().map(|x| (x[q] - m).powi(2)).sum::<f64>() / (k - 1) as f64;
+            (m, var / k as f64)
+        };
+        let ((ml, vl), (mg, vg)) = (stats(&local), stats(&global));
+        let z = (ml - mg) / (vl + vg).sqrt().max(1e-12);
+        assert!(ml > 0.01, "region {q}: lit ({ml})");
+        assert!(z.abs() < 4.0, "region {q}: local {ml} vs global {mg}, z = {z}");
+    }
+}
+
+#[test]
+fn path_tracing_is_the_same_for_any_thread_count() {
+    let v = lumpy([25, 21, 13]);
+    let tf = TransferFunction::new(vec![(0.0, [0.8, 0.7, 0.6])], vec![(0.0, 0.0), (2.5, 0.6)]).unwrap();
+    let cls = Classifier::new(vec![tf], 1.0).unwrap();
+    let cam = axis_camera(v.geometry(), 2);
+    let st = RenderSettings { max_bounces: 16, width: 8, height: 8, ..furnace_settings(4) };
+    let one = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
+    let two = rayon::ThreadPoolBuilder::new().num_threads(2).build().unwrap();
+    let a = one.install(|| render(&v, &cam, Some(&cls), &st, None).unwrap());
+    let b = two.install(|| render(&v, &cam, Some(&cls), &st, None).unwrap());
+    assert_eq!(a.rgba, b.rgba);
+}

@@ -1,0 +1,289 @@
+//! Multiple scattering by volumetric path tracing: free flights by delta tracking against a
+//! majorant of the extinction (per macrocell, the largest κ its value range can take, or one
+//! for the whole volume), next-event estimation to the directional and point lights with
+//! ratio-tracked transmittance, the environment met by paths that leave, phase sampling of
+//! Henyey–Greenstein, Russian roulette on the throughput. Each sample's random numbers are a
+//! hash of (seed, pixel, sample, draw), never a shared generator, so the image is the same for
+//! any thread count. The medium is the transfer function's: κ and albedo, no emission.
+
+use crate::accel::{MacroGrid, MACROCELL};
+use crate::math::{self, V3};
+use crate::rng::mix64;
+use crate::sampler::Sampler;
+use crate::volume::Voxel;
+
+use super::scatter::{box_exit, dot3, f32x3, henyey_greenstein, Scatter};
+use super::IndexRay;
+
+/// What the free flights are sampled against.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum MajorantGrid {
+    /// Per macrocell: tight bounds, short flights through dense cells, long leaps through
+    /// clear ones.
+    Local,
+    /// One bound for the whole volume (the textbook's delta tracking).
+    Global,
+}
+
+/// Majorants of κ per macrocell (the grid's value range through the transfer functions), and
+/// their maximum.
+pub struct Majorants {
+    cells: [usize; 3],
+    kmax: Vec<f32>,
+    global: f32,
+    kind: MajorantGrid,
+}
+
+impl Majorants {
+    pub fn new(grid: &MacroGrid, s: &Scatter<'_>, kind: MajorantGrid) -> Self {
+        let kmax: Vec<f32> = (0..grid.cell_count())
+            .map(|i| {
+                let (lo, hi) = grid.range(i);
+                if lo <= hi {
+                    s.cls.max_kappa(lo, hi)
+                } else {
+                    0.0
+                }
+            })
+            .collect();
+        let global = kmax.iter().copied().fold(0.0, f32::max);
+        Majorants { cells: grid.cells(), kmax, global, kind }
+    }
+
+    /// The majorant at `q` and the time at which the ray leaves its cell (∞: the whole ray).
+    #[inline]
+    fn at(&self, q0: [f32; 3], dq: [f32; 3], t: f32) -> (f32, f32) {
+        if self.kind == MajorantGrid::Global {
+            return (self.global, f32::INFINITY);
+        }
+        let m = MACROCELL as f32;
+        let mut c = [0usize; 3];
+        let mut exit = f32::INFINITY;
+        for k in 0..3 {
+            let q = q0[k] + t * dq[k];
+            let ck = ((q.max(0.0) / m) as usize).min(self.cells[k] - 1);
+            c[k] = ck;
+            if dq[k] > 0.0 {
+                exit = exit.min(((ck + 1) as f32 * m - q0[k]) / dq[k]);
+            } else if dq[k] < 0.0 {
+                exit = exit.min((ck as f32 * m - q0[k]) / dq[k]);
+            }
+        }
+        let i = c[0] + self.cells[0] * (c[1] + self.cells[1] * c[2]);
+        // (a step past the boundary, so that the next lookup is in the next cell)
+        (self.kmax[i], exit.max(t) + 1e-4)
+    }
+}
+
+/// Uniform numbers in [0, 1) from a hash of a key and a counter.
+struct Rng {
+    key: u64,
+    n: u64,
+}
+
+impl Rng {
+    #[inline]
+    fn next(&mut self) -> f32 {
+        self.n += 1;
+        let h = mix64(self.key ^ mix64(self.n));
+        ((h >> 40) as f32) * (1.0 / 16_777_216.0)
+    }
+}
+
+impl Scatter<'_> {
+    /// κ and albedo at `q` by the transfer functions themselves (the majorants bound those).
+    #[inline]
+    fn exact_medium<T: Voxel>(&self, s: &Sampler<'_, T>, q: [f32; 3], cuts: bool) -> (f32, [f32; 3]) {
+        if cuts && self.cut_away(q) {
+            return (0.0, [0.0; 3]);
+        }
+        let v = s.sample(q);
+        if v.is_nan() {
+            return (0.0, [0.0; 3]);
+        }
+        let o = self.cls.optical(v, 0.0);
+        (o.kappa, o.color)
+    }
+
+    /// Delta tracking along `q0 + t·dq`, `t` in `[t0, t1]`: the time of the first real
+    /// collision, or None where the ray leaves.
+    fn free_flight<T: Voxel>(
+        &self,
+        s: &Sampler<'_, T>,
+        maj: &Majorants,
+        (q0, dq): ([f32; 3], [f32; 3]),
+        (t0, t1): (f32, f32),
+        rng: &mut Rng,
+    ) -> Option<(f32, [f32; 3])> {
+        let cuts = self.has_cuts();
+        let mut t = t0;
+        while t < t1 {
+            let (mu, exit) = maj.at(q0, dq, t);
+            let end = exit.min(t1);
+            if !(mu > 0.0) {
+                t = end;
+                continue;
+            }
+            let tn = t - (1.0 - rng.next()).ln() / mu;
+            if tn >= end {
+                t = end; // (memoryless: start afresh in the next cell)
+                continue;
+            }
+            t = tn;
+            let q = [q0[0] + t * dq[0], q0[1] + t * dq[1], q0[2] + t * dq[2]];
+            let (k, albedo) = self.exact_medium(s, q, cuts);
+            if rng.next() * mu < k {
+                return Some((t, albedo));
+            }
+        }
+        None
+    }
+
+    /// Ratio tracking: an unbiased estimate of the transmittance along `q0 + t·dq` for
+    /// `t` in `[0, tmax]` (the box's edge at most), with Russian roulette once it is small.
+    fn transmittance_estimate<T: Voxel>(
+        &self,
+        s: &Sampler<'_, T>,
+        maj: &Majorants,
+        q0: [f32; 3],
+        dq: [f32; 3],
+        tmax: f32,
+        rng: &mut Rng,
+    ) -> f32 {
+        let cuts = self.has_cuts();
+        let t1 = box_exit(q0, dq, self.geom.dims).min(tmax);
+        let (mut t, mut tr) = (0.0f32, 1.0f32);
+        while t < t1 {
+            let (mu, exit) = maj.at(q0, dq, t);
+            let end = exit.min(t1);
+            if !(mu > 0.0) {
+                t = end;
+                continue;
+            }
+            let tn = t - (1.0 - rng.next()).ln() / mu;
+            if tn >= end {
+                t = end;
+                continue;
+            }
+            t = tn;
+            let q = [q0[0] + t * dq[0], q0[1] + t * dq[1], q0[2] + t * dq[2]];
+            tr *= 1.0 - (self.exact_medium(s, q, cuts).0 / mu).min(1.0);
+            if tr < 0.1 {
+                if rng.next() > 0.5 {
+                    return 0.0;
+                }
+                tr *= 2.0;
+            }
+        }
+        tr
+    }
+
+    /// `spp` paths through the pixel of `ray`: `[radiance, the fraction whose first flight met
+    /// the medium]`, premultiplied as the DVR's (what lies behind is composited by the caller),
+    /// and the collisions counted.
+    #[allow(clippy::too_many_arguments)]
+    pub fn path_trace<T: Voxel>(
+        &self,
+        s: &Sampler<'_, T>,
+        maj: &Majorants,
+        ray: &IndexRay,
+        world: (V3, V3),
+        key: u64,
+        spp: u32,
+        max_bounces: u32,
+    ) -> ([f32; 4], u64) {
+        let mut sum = [0.0f64; 3];
+        let mut hits = 0u32;
+        let mut events = 0u64;
+        for i in 0..spp.max(1) {
+            let mut rng = Rng { key: mix64(key ^ mix64(0x5bd1_e995 ^ i as u64)), n: 0 };
+            let (mut q0, mut dq, mut t0, mut t1) = (ray.q0, ray.dq, ray.t0, ray.t1);
+            let (mut wo, mut wd) = world;
+            let mut beta = [1.0f32; 3];
+            for bounce in 0..=max_bounces {
+                let Some((t, albedo)) = self.free_flight(s, maj, (q0, dq), (t0, t1), &mut rng) else {
+                    if bounce > 0 {
+                        if let Some(env) = self.environment(wd) {
+                            for k in 0..3 {
+                                sum[k] += (beta[k] * env[k]) as f64;
+                            }
+                        }
+                    }
+                    break;
+                };
+                events += 1;
+                if bounce == 0 {
+                    hits += 1;
+                }
+                let q = [q0[0] + t * dq[0], q0[1] + t * dq[1], q0[2] + t * dq[2]];
+                let w = math::add(wo, math::scale(wd, t as f64));
+                beta = [beta[0] * albedo[0], beta[1] * albedo[1], beta[2] * albedo[2]];
+                let dir = f32x3(wd);
+                // next-event estimation to the lights that paths cannot hit
+                for l in &self.directional {
+                    let tr = self.transmittance_estimate(s, maj, q, l.index, f32::INFINITY, &mut rng);
+                    let p = henyey_greenstein(self.g, dot3(l.world, dir)) * tr;
+                    for k in 0..3 {
+                        sum[k] += (beta[k] * l.radiance[k] * p) as f64;
+                    }
+                }
+                for l in &self.points {
+                    let to = math::sub(l.world, w);
+                    let r2 = math::dot(to, to);
+                    if !(r2 > 0.0) {
+                        continue;
+                    }
+                    let r = r2.sqrt();
+                    let wi = math::scale(to, 1.0 / r);
+                    let tr = self.transmittance_estimate(s, maj, q, self.index_dir(wi), r as f32, &mut rng);
+                    let p = henyey_greenstein(self.g, dot3(f32x3(wi), dir)) * tr / r2 as f32;
+                    for k in 0..3 {
+                        sum[k] += (beta[k] * l.radiance[k] * p) as f64;
+                    }
+                }
+                if bounce == max_bounces {
+                    break;
+                }
+                // Russian roulette on the throughput (never on a path that keeps all of it)
+                let m = beta[0].max(beta[1]).max(beta[2]);
+                if m < 1.0 {
+                    if !(m > 0.0) || rng.next() >= m {
+                        break;
+                    }
+                    beta = beta.map(|b| b / m);
+                }
+                wd = sample_hg(self.g, wd, rng.next(), rng.next());
+                wo = w;
+                q0 = q;
+                dq = self.index_dir(wd);
+                t0 = 0.0;
+                t1 = box_exit(q, dq, self.geom.dims);
+            }
+        }
+        let n = spp.max(1) as f64;
+        let px = [(sum[0] / n) as f32, (sum[1] / n) as f32, (sum[2] / n) as f32, hits as f32 / n as f32];
+        (px, events)
+    }
+}
+
+/// A direction scattered from `d` (unit, world) with Henyey–Greenstein's distribution of the
+/// angle to it (pbrt's inversion).
+fn sample_hg(g: f32, d: V3, u1: f32, u2: f32) -> V3 {
+    let cos = if g.abs() < 1e-3 {
+        1.0 - 2.0 * u1
+    } else {
+        let s = (1.0 - g * g) / (1.0 - g + 2.0 * g * u1);
+        (1.0 + g * g - s * s) / (2.0 * g)
+    }
+    .clamp(-1.0, 1.0) as f64;
+    let sin = (1.0 - cos * cos).max(0.0).sqrt();
+    let phi = 2.0 * std::f64::consts::PI * u2 as f64;
+    // an orthonormal frame about d
+    let a = if d[0].abs() > 0.9 { [0.0, 1.0, 0.0] } else { [1.0, 0.0, 0.0] };
+    let u = math::normalize(math::cross(d, a));
+    let v = math::cross(d, u);
+    math::normalize(math::add(
+        math::add(math::scale(u, sin * phi.cos()), math::scale(v, sin * phi.sin())),
+        math::scale(d, cos),
+    ))
+}

@@ -118,8 +118,15 @@ def test_rays_that_leave_see_the_environment(phantom):
     assert img[..., 3].max() == 0
 
 
-def test_the_same_seed_gives_the_same_image_on_one_or_two_threads(phantom):
-    kw = dict(optical_model=SS, tf="ct-bone", size=(64, 64), seed=7, shadows="light-volume")
+@pytest.mark.parametrize(
+    "kw",
+    [
+        dict(optical_model="single-scattering", shadows="light-volume"),
+        dict(optical_model="multiple-scattering", samples_per_pixel=4),
+    ],
+)
+def test_the_same_seed_gives_the_same_image_on_one_or_two_threads(phantom, kw):
+    kw = dict(kw, tf="ct-bone", size=(48, 48), seed=7)
     try:
         voxray.set_num_threads(1)
         one = voxray.render(phantom, **kw)
@@ -128,6 +135,8 @@ def test_the_same_seed_gives_the_same_image_on_one_or_two_threads(phantom):
     finally:
         voxray.set_num_threads(0)
     assert np.array_equal(one, two)
+    if kw["optical_model"] == "multiple-scattering":  # (and another seed, other noise)
+        assert not np.array_equal(one, voxray.render(phantom, **{**kw, "seed": 8}))
 
 
 def test_the_default_picture_is_lit(phantom):
@@ -170,16 +179,3 @@ def test_multiple_scattering_from_the_command_line(tmp_path):
     assert cli.main(args) == 0 and out.exists()
     bad = ["render", "phantom:ct:32", "-o", str(tmp_path / "b.png"), "--optical-model", MS]
     assert cli.main([*bad, "--shadows", "light-volume"]) == 2  # (single scattering's option)
-
-
-def test_path_tracing_is_deterministic_for_any_thread_count(phantom):
-    kw = dict(optical_model=MS, tf="ct-bone", size=(32, 32), seed=3, samples_per_pixel=4)
-    try:
-        voxray.set_num_threads(1)
-        one = voxray.render(phantom, **kw)
-        voxray.set_num_threads(2)
-        two = voxray.render(phantom, **kw)
-    finally:
-        voxray.set_num_threads(0)
-    assert np.array_equal(one, two)
-    assert not np.array_equal(one, voxray.render(phantom, **{**kw, "seed": 4}))

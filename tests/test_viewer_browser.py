@@ -5,35 +5,13 @@ crosshair, and the screenshot against `voxray render --view` of the saved view."
 from __future__ import annotations
 
 import hashlib
-import os
-import shutil
 
 import pytest
 
 import voxray
 from voxray import cli
 
-CHROMIUM = "/usr/bin/chromium"
-if not shutil.which(CHROMIUM):
-    # (`make test` installs it; in CI its absence is a failure, not a skip)
-    if os.environ.get("CI"):
-        raise RuntimeError(f"{CHROMIUM} is missing: `make test` installs Debian's chromium")
-    pytest.skip(
-        f"{CHROMIUM} is missing (`apt-get install -y chromium`, as `make test` does)",
-        allow_module_level=True,
-    )
-sync_api = pytest.importorskip("playwright.sync_api")
-
 PHANTOM = "phantom:ct:64"
-ARGS = [
-    "--no-sandbox",
-    "--disable-gpu",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-    "--no-first-run",
-    "--disable-quic",
-]
 
 
 @pytest.fixture(scope="module")
@@ -41,14 +19,6 @@ def viewer():
     v = voxray.view(voxray.datasets.phantom("ct", 64))
     yield v
     v.close()
-
-
-@pytest.fixture(scope="module")
-def browser():
-    with sync_api.sync_playwright() as p:
-        b = p.chromium.launch(executable_path=CHROMIUM, args=ARGS)
-        yield b
-        b.close()
 
 
 @pytest.fixture()

@@ -16,7 +16,7 @@ from PIL import Image
 import voxray
 
 from .conftest import SHARED
-from .test_viewer_browser import ARGS, CHROMIUM, centre_of, sync_api
+from .test_viewer_browser import centre_of
 
 SIZE = (256, 256)
 
@@ -32,14 +32,6 @@ def ankle():
     if not path.exists():
         pytest.skip(f"{path} is absent (the shared data)")
     return voxray.load(path)
-
-
-@pytest.fixture(scope="module")
-def browser():
-    with sync_api.sync_playwright() as p:
-        b = p.chromium.launch(executable_path=CHROMIUM, args=ARGS)
-        yield b
-        b.close()
 
 
 def open_page(browser, volume, **settings):

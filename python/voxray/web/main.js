@@ -28,13 +28,7 @@ function sendCamera(cam, interactive) {
   app.camera = cam;
   app.dragging = interactive;
   requested = performance.now();
-  if (gpuDraws()) {
-    // (the browser draws the drag itself: no message until the user stops)
-    drawGPU();
-    if (interactive) return;
-  } else if (!$("gpu").hidden) {
-    drawGPU(true); // (the preview shows the still view until the engine's frame of it comes)
-  }
+  if (previewed(interactive)) return;
   // (while dragging, one message an animation frame; the last one at once)
   if (interactive) {
     if (cameraTimer) return;
@@ -53,13 +47,19 @@ function sendSettings(changes, interactive = false) {
   Object.assign(app.state, changes);
   app.dragging = interactive;
   requested = performance.now();
+  if (previewed(interactive)) return;
+  sock.send({ type: "settings", settings: changes, interactive });
+}
+
+// The GPU's part in an input: it draws a drag itself (true: no message until the user stops),
+// and keeps showing a still view until the engine's frame of it comes.
+function previewed(interactive) {
   if (gpuDraws()) {
     drawGPU();
-    if (interactive) return;
-  } else if (!$("gpu").hidden) {
-    drawGPU(true);
+    return interactive;
   }
-  sock.send({ type: "settings", settings: changes, interactive });
+  if (!$("gpu").hidden) drawGPU(true);
+  return false;
 }
 
 // ---- the GPU preview ------------------------------------------------------------------

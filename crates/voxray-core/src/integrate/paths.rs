@@ -111,26 +111,14 @@ impl Scatter<'_> {
         &self,
         s: &Sampler<'_, T>,
         maj: &Majorants,
-        (q0, dq): ([f32; 3], [f32; 3]),
+        ray: ([f32; 3], [f32; 3]),
         (t0, t1): (f32, f32),
         rng: &mut Rng,
     ) -> Option<(f32, [f32; 3])> {
         let cuts = self.has_cuts();
         let mut t = t0;
-        while t < t1 {
-            let (mu, exit) = maj.at(q0, dq, t);
-            let end = exit.min(t1);
-            if !(mu > 0.0) {
-                t = end;
-                continue;
-            }
-            let tn = t - (1.0 - rng.next()).ln() / mu;
-            if tn >= end {
-                t = end; // (memoryless: start afresh in the next cell)
-                continue;
-            }
+        while let Some((tn, q, mu)) = tentative(maj, ray, t, t1, rng) {
             t = tn;
-            let q = [q0[0] + t * dq[0], q0[1] + t * dq[1], q0[2] + t * dq[2]];
             let (k, albedo) = self.exact_medium(s, q, cuts);
             if rng.next() * mu < k {
                 return Some((t, albedo));
@@ -153,20 +141,8 @@ impl Scatter<'_> {
         let cuts = self.has_cuts();
         let t1 = box_exit(q0, dq, self.geom.dims).min(tmax);
         let (mut t, mut tr) = (0.0f32, 1.0f32);
-        while t < t1 {
-            let (mu, exit) = maj.at(q0, dq, t);
-            let end = exit.min(t1);
-            if !(mu > 0.0) {
-                t = end;
-                continue;
-            }
-            let tn = t - (1.0 - rng.next()).ln() / mu;
-            if tn >= end {
-                t = end;
-                continue;
-            }
+        while let Some((tn, q, mu)) = tentative(maj, (q0, dq), t, t1, rng) {
             t = tn;
-            let q = [q0[0] + t * dq[0], q0[1] + t * dq[1], q0[2] + t * dq[2]];
             tr *= 1.0 - (self.exact_medium(s, q, cuts).0 / mu).min(1.0);
             if tr < 0.1 {
                 if rng.next() > 0.5 {
@@ -228,14 +204,9 @@ impl Scatter<'_> {
                     }
                 }
                 for l in &self.points {
-                    let to = math::sub(l.world, w);
-                    let r2 = math::dot(to, to);
-                    if !(r2 > 0.0) {
-                        continue;
-                    }
-                    let r = r2.sqrt();
-                    let wi = math::scale(to, 1.0 / r);
-                    let tr = self.transmittance_estimate(s, maj, q, self.index_dir(wi), r as f32, &mut rng);
+                    let Some((wi, r2)) = l.toward(w) else { continue };
+                    let r = r2.sqrt() as f32;
+                    let tr = self.transmittance_estimate(s, maj, q, self.index_dir(wi), r, &mut rng);
                     let p = henyey_greenstein(self.g, dot3(f32x3(wi), dir)) * tr / r2 as f32;
                     for k in 0..3 {
                         sum[k] += (beta[k] * l.radiance[k] * p) as f64;
@@ -264,6 +235,30 @@ impl Scatter<'_> {
         let px = [(sum[0] / n) as f32, (sum[1] / n) as f32, (sum[2] / n) as f32, hits as f32 / n as f32];
         (px, events)
     }
+}
+
+/// The next tentative collision after `t` on `q0 + t·dq` before `t1`, sampled against the
+/// majorants cell by cell (memoryless: a flight that leaves a cell starts afresh in the next):
+/// its time, point and majorant.
+fn tentative(
+    maj: &Majorants,
+    (q0, dq): ([f32; 3], [f32; 3]),
+    mut t: f32,
+    t1: f32,
+    rng: &mut Rng,
+) -> Option<(f32, [f32; 3], f32)> {
+    while t < t1 {
+        let (mu, exit) = maj.at(q0, dq, t);
+        let end = exit.min(t1);
+        if mu > 0.0 {
+            let tn = t - (1.0 - rng.next()).ln() / mu;
+            if tn < end {
+                return Some((tn, [q0[0] + tn * dq[0], q0[1] + tn * dq[1], q0[2] + tn * dq[2]], mu));
+            }
+        }
+        t = end;
+    }
+    None
 }
 
 /// A direction scattered from `d` (unit, world) with Henyey–Greenstein's distribution of the

@@ -70,6 +70,16 @@ pub(super) struct Point {
     pub(super) radiance: [f32; 3],
 }
 
+impl Point {
+    /// The unit direction from world point `w` to the light and the squared distance (None
+    /// at the light itself).
+    pub(super) fn toward(&self, w: V3) -> Option<(V3, f64)> {
+        let to = math::sub(self.world, w);
+        let r2 = math::dot(to, to);
+        (r2 > 0.0).then(|| (math::scale(to, 1.0 / r2.sqrt()), r2))
+    }
+}
+
 /// One frame's lights in the volume's index frame, and what the integral needs besides.
 pub struct Scatter<'a> {
     pub(super) cls: &'a Classifier,
@@ -238,15 +248,8 @@ impl<'a> Scatter<'a> {
             }
         }
         for l in &self.points {
-            let to = math::sub(l.world, w);
-            let r2 = math::dot(to, to);
-            if !(r2 > 0.0) {
-                continue;
-            }
-            let r = r2.sqrt();
-            let wi = math::scale(to, 1.0 / r);
-            let dq = self.index_dir(wi);
-            let t = self.transmittance(s, q, dq, r as f32);
+            let Some((wi, r2)) = l.toward(w) else { continue };
+            let t = self.transmittance(s, q, self.index_dir(wi), r2.sqrt() as f32);
             let p = henyey_greenstein(self.g, dot3(f32x3(wi), dir));
             for (o, r) in out.iter_mut().zip(l.radiance) {
                 *o += r * t * p / r2 as f32;

@@ -122,6 +122,23 @@ def test_the_clip_plane_and_the_crop_box_apply(phantom_page, method):
         pg.evaluate("voxray.state.clip_planes = []; voxray.state.crop = null")
 
 
+@pytest.mark.parametrize("method", ["slicing", "raymarch"])
+def test_a_2d_transfer_function_matches_the_engine(browser, method):
+    vol = phantom_u8()
+    tf2 = voxray.TransferFunction2D.boundary(
+        160, 25, 2.0, 60.0, color=(1.0, 0.8, 0.6), opacity=0.7, value_range=(0, 255)
+    )
+    v, ctx, pg, errors = open_page(browser, vol, tf=tf2)
+    try:
+        mine, engine = gpu_image(pg, method), engine_image(pg, vol)
+        assert (engine > 10).mean() > 0.02
+        assert psnr(mine, engine) >= 30, (method, psnr(mine, engine))
+        assert not errors, errors
+    finally:
+        ctx.close()
+        v.close()
+
+
 def engine_image_without_cuts(pg, volume):
     d = json.loads(pg.evaluate("JSON.stringify(voxray.state)"))
     d.pop("viewer")

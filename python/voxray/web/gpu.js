@@ -32,6 +32,8 @@ uniform float u_gradThreshold; uniform mat3 u_gradToWorld;
 uniform vec3 u_eye; uniform vec3 u_fwd; uniform int u_persp;
 uniform vec2 u_window;                    // lo, width of the projections' grey map
 uniform int u_greyMap;
+uniform int u_tf2dOn; uniform sampler2D u_tf2; // value × gradient magnitude: RGB, opacity per unit
+uniform vec4 u_tf2Range; uniform vec2 u_tf2Size; uniform float u_unit;
 vec3 texOf(vec3 w) { return (u_worldToTex * vec4(w, 1.0)).xyz; }
 bool inside(vec3 w, vec3 t) {
   vec3 lo = 0.5 / u_dims, hi = 1.0 - lo;
@@ -45,13 +47,25 @@ vec4 optics(float v) { // rgb, κ per mm
   float u = clamp((v - u_tfRange.x) / (u_tfRange.y - u_tfRange.x), 0.0, 1.0);
   return texture(u_tf, vec2((u * float(${TF_SIZE - 1}) + 0.5) / float(${TF_SIZE}), 0.5));
 }
-vec3 shade(vec3 c, vec3 t, vec3 view) {
-  if (u_shade == 0) return c;
+vec3 gradientAt(vec3 t) { // (value per mm, world axes: central differences)
   vec3 d = 1.0 / u_dims;
   vec3 g = vec3(valueAt(t + vec3(d.x, 0, 0)) - valueAt(t - vec3(d.x, 0, 0)),
                 valueAt(t + vec3(0, d.y, 0)) - valueAt(t - vec3(0, d.y, 0)),
                 valueAt(t + vec3(0, 0, d.z)) - valueAt(t - vec3(0, 0, d.z)));
-  g = u_gradToWorld * g; // (value per mm, world axes)
+  return u_gradToWorld * g;
+}
+// the optics of a sample at texture point t: by value, or by value and gradient magnitude
+// (the 2D table's opacity interpolated, then made κ, as the engine does)
+vec4 opticsAt(float v, vec3 t) {
+  if (u_tf2dOn == 0) return optics(v);
+  float gm = length(gradientAt(t));
+  vec2 f = clamp(vec2((v - u_tf2Range.x) / (u_tf2Range.y - u_tf2Range.x), (gm - u_tf2Range.z) / (u_tf2Range.w - u_tf2Range.z)), 0.0, 1.0);
+  vec4 e = texture(u_tf2, (f * (u_tf2Size - 1.0) + 0.5) / u_tf2Size);
+  return vec4(e.rgb, e.a > 0.0 ? -log(1.0 - min(e.a, 1.0 - 1e-7)) / u_unit : 0.0);
+}
+vec3 shade(vec3 c, vec3 t, vec3 view) {
+  if (u_shade == 0) return c;
+  vec3 g = gradientAt(t);
   float m = length(g);
   if (!(m > 0.0)) return c;
   float w = min(m / u_gradThreshold, 1.0);
@@ -76,7 +90,7 @@ void main() {
   vec3 dir = u_persp == 1 ? normalize(v_world - u_eye) : u_fwd;
   // (MIP, MinIP: the value, by max/min blending; alpha ±1 marks a hit either way)
   if (u_mode != 0) { o = vec4(v, 0, 0, u_mode == 1 ? 1.0 : -1.0); return; }
-  vec4 k = optics(v);
+  vec4 k = opticsAt(v, t);
   float a = 1.0 - exp(-k.a * u_spacing / max(dot(dir, u_fwd), 1e-3));
   if (a <= 0.0) discard;
   o = vec4(shade(k.rgb, t, -dir) * a, a);
@@ -105,7 +119,7 @@ void main() {
     float v = valueAt(tc);
     if (u_mode == 1) { ext = max(ext, v); hit = true; continue; }
     if (u_mode == 2) { ext = min(ext, v); hit = true; continue; }
-    vec4 k = optics(v);
+    vec4 k = opticsAt(v, tc);
     float al = 1.0 - exp(-k.a * u_step);
     if (al <= 0.0) continue;
     acc.rgb += (1.0 - acc.a) * shade(k.rgb, tc, -dir) * al;
@@ -289,6 +303,23 @@ export class GPUView {
     gl.texParameteri(gl.TEXTURE_2D, gl.TEXTURE_WRAP_S, gl.CLAMP_TO_EDGE);
   }
 
+  // a 2D function (TransferFunction2D's JSON: table [gradient][value][rgba], value_range,
+  // gradient_range); null for the 1D table of setTF
+  setTF2D(tf, unit) {
+    const gl = this.gl;
+    if (!tf) { this.tf2 = null; return; }
+    const ng = tf.table.length, nv = tf.table[0].length;
+    const data = new Float32Array(tf.table.flat(2));
+    this.tf2Tex = this.tf2Tex || gl.createTexture();
+    gl.bindTexture(gl.TEXTURE_2D, this.tf2Tex);
+    gl.texImage2D(gl.TEXTURE_2D, 0, gl.RGBA32F, nv, ng, 0, gl.RGBA, gl.FLOAT, data);
+    const f = this.floatLinear ? gl.LINEAR : gl.NEAREST;
+    gl.texParameteri(gl.TEXTURE_2D, gl.TEXTURE_MIN_FILTER, f);
+    gl.texParameteri(gl.TEXTURE_2D, gl.TEXTURE_MAG_FILTER, f);
+    for (const p of [gl.TEXTURE_WRAP_S, gl.TEXTURE_WRAP_T]) gl.texParameteri(gl.TEXTURE_2D, p, gl.CLAMP_TO_EDGE);
+    this.tf2 = { range: [...tf.value_range, ...tf.gradient_range], size: [nv, ng], unit };
+  }
+
   target(w, h) {
     const gl = this.gl;
     if (this.fb && this.fbSize[0] === w && this.fbSize[1] === h) return;
@@ -326,6 +357,15 @@ export class GPUView {
     gl.uniform1i(u.u_persp, v.frame.persp ? 1 : 0);
     gl.uniform2f(u.u_window, v.window[1] - v.window[0] / 2, v.window[0]);
     gl.uniform1i(u.u_greyMap, v.greyMap ? 1 : 0);
+    gl.uniform1i(u.u_tf2dOn, this.tf2 ? 1 : 0);
+    gl.activeTexture(gl.TEXTURE2);
+    gl.bindTexture(gl.TEXTURE_2D, this.tf2 ? this.tf2Tex : this.tfTex);
+    gl.uniform1i(u.u_tf2, 2);
+    if (this.tf2) {
+      gl.uniform4fv(u.u_tf2Range, this.tf2.range);
+      gl.uniform2fv(u.u_tf2Size, this.tf2.size);
+      gl.uniform1f(u.u_unit, this.tf2.unit);
+    }
   }
 
   // `v`: {camera, width, height, method: "slicing" | "raymarch", mode: "dvr" | "mip" | "minip",

@@ -69,9 +69,8 @@ function renderMode() { return $("render-mode").value; }
 // whether the browser draws the view now: a mode it can draw, and a drag (or GPU only)
 function gpuDraws() {
   const mode = app.state && app.state.viewer.view_mode;
-  const tf2d = app.state && app.state.tf && app.state.tf.table; // (a 2D function: the engine's)
   if (app.state && app.state.optical_model !== "emission-absorption") return false; // (the engine's light)
-  return app.gpuReady && GPU_MODES.includes(mode) && !tf2d && renderMode() !== "engine" && (app.dragging || renderMode() === "gpu");
+  return app.gpuReady && GPU_MODES.includes(mode) && renderMode() !== "engine" && (app.dragging || renderMode() === "gpu");
 }
 
 function gpuView(cam) {
@@ -107,6 +106,8 @@ function updateGPUTF() {
   const vol = app.info.volume, [lo, hi] = vol.range;
   const unit = app.state.opacity_unit_distance ?? Math.min(...vol.spacing);
   app.gpu.setTF(tfs.length ? tfs : [{ color: [[lo, 1, 1, 1]], opacity: [[lo, 0]] }], lo, hi > lo ? hi : lo + 1, unit);
+  const tf = app.state.tf;
+  app.gpu.setTF2D(tf && tf.table ? tf : null, unit);
 }
 
 async function initGPU() {
@@ -371,6 +372,9 @@ function showMode(mode) {
 }
 
 function setTFs(list) {
+  // (a 2D function has no 1D points to edit: the editor shows the histogram only)
+  $("tf").title = list.length ? "" : "a 2D transfer function (value × gradient): set it from Python or a saved view";
+  if (!list.length) { tfs = []; updateGPUTF(); return; }
   tfs = list.map((t) => ({ color: t.color, opacity: t.opacity }));
   component = 0;
   const sel = $("component");

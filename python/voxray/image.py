@@ -45,8 +45,17 @@ def save_image(
     ``alpha=True`` it keeps the opacity as a straight alpha channel (render on a black
     background for that). An existing file is replaced only with ``overwrite=True``, and a
     missing folder made only with ``parents=True``."""
+    p = output_path(path, overwrite=overwrite, parents=parents)
+    p.write_bytes(png_bytes(array, alpha))
+    return p
+
+
+def png_bytes(array, alpha: bool = False) -> bytes:
+    """The PNG :func:`save_image` writes, as bytes (the viewer's screenshot is these)."""
+    import io
+
     from PIL import Image
 
-    p = output_path(path, overwrite=overwrite, parents=parents)
-    Image.fromarray(to_srgb8(array, alpha=alpha)).save(str(p), format="PNG")
-    return p
+    buf = io.BytesIO()
+    Image.fromarray(to_srgb8(array, alpha=alpha)).save(buf, format="PNG")
+    return buf.getvalue()

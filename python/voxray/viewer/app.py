@@ -28,7 +28,6 @@ from starlette.websockets import WebSocket, WebSocketDisconnect
 from ..settings import RenderSettings
 from .dataset import TEXTURE_BUDGET, Dataset
 from .frames import pack
-from .protocol import MAX_MESSAGE
 from .session import Session
 
 COOKIE = "voxray_token"
@@ -105,7 +104,6 @@ def create_app(dataset: Dataset, token: str, settings: RenderSettings | None = N
     """The ASGI app for `dataset`; each WebSocket client starts from `settings`."""
     files = _static_files(web_root())
     settings = settings or RenderSettings()
-    sessions: set[Session] = set()
 
     async def static(request):
         path = request.url.path
@@ -145,7 +143,6 @@ def create_app(dataset: Dataset, token: str, settings: RenderSettings | None = N
                 await ws.send_bytes(b)
 
         session = Session(dataset, send_text, send_bytes, settings)
-        sessions.add(session)
         await send_text(json.dumps(session.hello()))
         tasks = [
             asyncio.create_task(session.render_loop()),
@@ -162,7 +159,6 @@ def create_app(dataset: Dataset, token: str, settings: RenderSettings | None = N
         except WebSocketDisconnect:
             pass
         finally:
-            sessions.discard(session)
             if session._token is not None:
                 session._token.cancel()
             for t in tasks:
@@ -172,8 +168,6 @@ def create_app(dataset: Dataset, token: str, settings: RenderSettings | None = N
     routes += [Route(p, static) for p in files]
     app = Starlette(routes=routes)
     app.add_exception_handler(404, lambda request, exc: Response("404: not found", 404))
-    app.state.sessions = sessions
-    app.state.max_message = MAX_MESSAGE
     return TokenGuard(app, token)
 
 

@@ -11,8 +11,6 @@ from concurrent.futures import ThreadPoolExecutor
 import numpy as np
 from PIL import Image
 
-from ..image import to_srgb8
-
 
 def pack(header: dict, payload: bytes) -> bytes:
     """One binary WebSocket message: uint32 (little-endian) header length, header, payload."""
@@ -72,11 +70,3 @@ def _deflate(job) -> bytes:
 
 def _chunk(kind: bytes, data: bytes) -> bytes:
     return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data))
-
-
-def screenshot_png(image: np.ndarray) -> bytes:
-    """The exact frame as :func:`voxray.save_image` writes it (the same bytes as ``voxray render
-    --view`` of the saved view)."""
-    buf = io.BytesIO()
-    Image.fromarray(to_srgb8(image)).save(buf, format="PNG")
-    return buf.getvalue()

@@ -19,7 +19,7 @@ from anyio import to_thread
 
 from ..colormaps import to_display8
 from ..errors import Cancelled, VoxrayError
-from ..image import to_srgb8
+from ..image import png_bytes, to_srgb8
 from ..mesh import iso_mesh_image
 from ..mpr import box_polygon, project
 from ..render import CancelToken, coarse_settings, render
@@ -30,7 +30,7 @@ from ..slicing import slice as slice_volume
 from ..transfer import resolve
 from . import protocol
 from .dataset import Dataset
-from .frames import encode, pack, screenshot_png
+from .frames import encode, pack
 
 # the coarse level while dragging: 1/16 of the pixels, a 4× step (the walk through the
 # macrocells does not shrink with them: about 1/10 of the exact frame's time)
@@ -76,7 +76,7 @@ class Session:
             "histogram": self.data.histogram(),
             "presets": self.data.presets(),
             "state": self._state(),
-            "editor_tf": [t.to_dict() for t in resolve(self.settings.tf, self.data.volume)[0]],
+            "editor_tf": self._editor_tf(),
             "choices": {
                 "shading": list(SHADINGS),
                 "interpolation": list(INTERPOLATIONS),
@@ -158,7 +158,7 @@ class Session:
             image = self.exact[2]
         else:
             image = await to_thread.run_sync(self._render, s, mode, 1, None)
-        png = await to_thread.run_sync(screenshot_png, image)
+        png = await to_thread.run_sync(png_bytes, image)
         header = {"kind": "screenshot", "width": s.size[0], "height": s.size[1]}
         header["state"] = self._state_of(s, mode, self._mpr_state())
         await self._send_bytes(pack(header, png))
@@ -188,15 +188,12 @@ class Session:
         d["viewer"] = {"view_mode": view_mode, **({"mpr": mpr} if mpr else {})}
         return d
 
+    def _editor_tf(self) -> list:
+        """The 1D functions the editor shows, in the volume's values ([] for a 2D one)."""
+        return [t.to_dict() for t in resolve(self.settings.tf, self.data.volume)[0]]
+
     def _state_message(self) -> str:
-        tfs, _ = resolve(self.settings.tf, self.data.volume)
-        return json.dumps(
-            {
-                "type": "state",
-                "state": self._state(),
-                "editor_tf": [t.to_dict() for t in tfs],
-            }
-        )
+        return json.dumps({"type": "state", "state": self._state(), "editor_tf": self._editor_tf()})
 
     def _mpr_state(self) -> dict:
         return {

@@ -34,8 +34,6 @@ GRADIENTS = tuple(_core.CHOICES["gradient"])
 SHADOWS = tuple(_core.CHOICES["shadows"])
 MAJORANTS = tuple(_core.CHOICES["majorants"])
 SCATTERING_MODELS = ("single-scattering", "multiple-scattering")
-# (the options only the scattering models read)
-_SCATTERING = ("lights", "phase", "shadows", "samples_per_pixel", "max_bounces", "majorants")
 # which modes use an option (see `option`'s `modes`)
 _DVR = ("dvr",)
 _PROJECTIONS = ("mip", "minip", "average")
@@ -56,11 +54,13 @@ def option(
     metavar=None,
     group="appearance",
     modes=None,
+    models=None,
 ):
     """A settings field: `check(name, value)` returns the value normalised or raises naming it
     (`choices` alone checks membership); `flag` is its command-line spelling (default
     ``--name``); ``cli=False`` keeps it off the command line (it has its own flags there, or no
-    text form); `modes` are the modes that use it (None: every mode)."""
+    text form); `modes` are the modes that use it (None: every mode), `models` the optical
+    models (None: every one)."""
     if check is None and choices is not None:
         check = lambda name, x: _choice(name, x, choices)  # noqa: E731
     meta = dict(
@@ -72,6 +72,7 @@ def option(
         metavar=metavar,
         group=group,
         modes=modes,
+        models=models,
     )
     return field(default=default, metadata=meta)
 
@@ -274,6 +275,7 @@ class RenderSettings:
         check=lambda name, x: _lights(x),
         cli=False,
         modes=_DVR,
+        models=SCATTERING_MODELS,
     )
     phase: float = option(
         0.0,
@@ -282,6 +284,7 @@ class RenderSettings:
         check=lambda name, x: _phase(name, x),
         metavar="G",
         modes=_DVR,
+        models=SCATTERING_MODELS,
     )
     shadows: str = option(
         "exact",
@@ -289,6 +292,7 @@ class RenderSettings:
         "a light volume built once per frame",
         choices=SHADOWS,
         modes=_DVR,
+        models=SCATTERING_MODELS,
     )
     samples_per_pixel: int = option(
         16,
@@ -296,6 +300,7 @@ class RenderSettings:
         check=lambda name, x: _count(name, x, 1, 1 << 20),
         metavar="N",
         modes=_DVR,
+        models=SCATTERING_MODELS,
     )
     max_bounces: int = option(
         256,
@@ -303,6 +308,7 @@ class RenderSettings:
         check=lambda name, x: _count(name, x, 0, 1 << 20),
         metavar="N",
         modes=_DVR,
+        models=SCATTERING_MODELS,
     )
     majorants: str = option(
         "local",
@@ -310,6 +316,7 @@ class RenderSettings:
         "for the whole volume",
         choices=MAJORANTS,
         modes=_DVR,
+        models=SCATTERING_MODELS,
     )
     opacity_unit_distance: float | None = option(
         None,
@@ -460,18 +467,17 @@ class RenderSettings:
         return dataclasses.replace(self, **changes)
 
     def unused(self, names) -> list[tuple[str, tuple]]:
-        """Those of `names` (options given explicitly) that this mode does not use and that are
-        set away from their defaults, each with the modes that do use it."""
+        """Those of `names` (options given explicitly) that this mode or optical model does not
+        use and that are set away from their defaults, each with the modes (or models) that do."""
         out = []
         for f in dataclasses.fields(self):
-            modes = f.metadata["modes"]
-            if f.name in _SCATTERING and self.optical_model not in SCATTERING_MODELS:
-                modes = tuple(f"optical_model {m}" for m in SCATTERING_MODELS)
-                if f.name in names and getattr(self, f.name) != f.default:
-                    out.append((f.name, modes))
-            elif f.name in names and modes and self.mode not in modes:
-                if getattr(self, f.name) != f.default:
-                    out.append((f.name, modes))
+            if f.name not in names or getattr(self, f.name) == f.default:
+                continue
+            modes, models = f.metadata["modes"], f.metadata["models"]
+            if models and self.optical_model not in models:
+                out.append((f.name, tuple(f"optical_model {m}" for m in models)))
+            elif modes and self.mode not in modes:
+                out.append((f.name, modes))
         return out
 
     @classmethod
@@ -502,6 +508,15 @@ class RenderSettings:
     @classmethod
     def from_dict(cls, d, source: str = "settings") -> RenderSettings:
         """The settings a :meth:`to_dict` mapping describes; unknown keys are an error."""
+        return cls(**cls._fields_of(d, source))
+
+    def updated(self, d, source: str = "settings") -> RenderSettings:
+        """A copy with the entries of `d`, some of a :meth:`to_dict` mapping, replaced."""
+        return self.replace(**self._fields_of(d, source))
+
+    @classmethod
+    def _fields_of(cls, d, source) -> dict:
+        """Fields from JSON values: transfer functions, camera, lights and size made objects."""
         if not isinstance(d, dict):
             raise ValueError(f"{source}: render settings must be a mapping, got {type(d).__name__}")
         unknown = set(d) - set(cls.names())
@@ -526,7 +541,7 @@ class RenderSettings:
             kw["lights"] = tuple(light_from_dict(d, source) for d in kw["lights"])
         if isinstance(kw.get("size"), list):
             kw["size"] = tuple(kw["size"])
-        return cls(**kw)
+        return kw
 
     def to_json(self, path=None, indent: int = 2, *, overwrite=False, parents=False) -> str:
         """The settings as JSON; also written to `path` when given (an existing file only with

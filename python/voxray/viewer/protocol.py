@@ -116,16 +116,14 @@ def settings(current: RenderSettings, changes) -> tuple[RenderSettings, str | No
     if isinstance(tf, str) and not is_preset(tf):
         # (a string the renderer would read as a file path: the viewer serves no file)
         raise ProtocolError(f"unknown preset {tf!r}; choose one of auto, {', '.join(presets)}")
-    if "camera" in changes:
-        changes["camera"] = None if changes["camera"] is None else camera(changes["camera"])
-    d = current.to_dict()
-    d["camera"] = None
-    d.update({k: v for k, v in changes.items() if k != "camera"})
+    cam = current.camera
+    if "camera" in changes:  # (checked here: a viewer's camera is a full mapping)
+        c = changes.pop("camera")
+        cam = None if c is None else camera(c)
     try:
-        out = RenderSettings.from_dict(d, "settings")
+        out = current.updated(changes, "settings").replace(camera=cam)
     except (TypeError, ValueError) as e:
         raise ProtocolError(str(e)) from None
-    out = out.replace(camera=changes.get("camera", current.camera))
     w, h = out.size
     if w > MAX_SIZE or h > MAX_SIZE:
         raise ProtocolError(f"size {w}×{h} exceeds the viewer's {MAX_SIZE}×{MAX_SIZE}")

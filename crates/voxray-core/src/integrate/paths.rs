@@ -91,20 +91,6 @@ impl Rng {
 }
 
 impl Scatter<'_> {
-    /// κ and albedo at `q` by the transfer functions themselves (the majorants bound those).
-    #[inline]
-    fn exact_medium<T: Voxel>(&self, s: &Sampler<'_, T>, q: [f32; 3], cuts: bool) -> (f32, [f32; 3]) {
-        if cuts && self.cut_away(q) {
-            return (0.0, [0.0; 3]);
-        }
-        let v = s.sample(q);
-        if v.is_nan() {
-            return (0.0, [0.0; 3]);
-        }
-        let o = self.cls.optical(v, 0.0);
-        (o.kappa, o.color)
-    }
-
     /// Delta tracking along `q0 + t·dq`, `t` in `[t0, t1]`: the time of the first real
     /// collision, or None where the ray leaves.
     fn free_flight<T: Voxel>(
@@ -119,7 +105,7 @@ impl Scatter<'_> {
         let mut t = t0;
         while let Some((tn, q, mu)) = tentative(maj, ray, t, t1, rng) {
             t = tn;
-            let (k, albedo) = self.exact_medium(s, q, cuts);
+            let (k, albedo) = self.medium(s, q, cuts);
             if rng.next() * mu < k {
                 return Some((t, albedo));
             }
@@ -143,7 +129,7 @@ impl Scatter<'_> {
         let (mut t, mut tr) = (0.0f32, 1.0f32);
         while let Some((tn, q, mu)) = tentative(maj, (q0, dq), t, t1, rng) {
             t = tn;
-            tr *= 1.0 - (self.exact_medium(s, q, cuts).0 / mu).min(1.0);
+            tr *= 1.0 - (self.medium(s, q, cuts).0 / mu).min(1.0);
             if tr < 0.1 {
                 if rng.next() > 0.5 {
                     return 0.0;

@@ -83,7 +83,8 @@ impl Point {
 /// One frame's lights in the volume's index frame, and what the integral needs besides.
 pub struct Scatter<'a> {
     pub(super) cls: &'a Classifier,
-    /// the frame's tabulated classification, where it has one (κ and colour by a look-up)
+    /// the frame's tabulated classification, where given (κ and colour by a look-up); not for
+    /// multiple scattering, whose majorants bound the transfer functions themselves
     classified: Option<Arc<Classified>>,
     pub(super) geom: Geometry,
     pub(super) directional: Vec<Directional>,
@@ -171,7 +172,12 @@ impl<'a> Scatter<'a> {
 
     /// Extinction κ (per mm) and albedo at index point `q`; nothing where a cut removed it.
     #[inline]
-    fn medium<T: Voxel>(&self, s: &Sampler<'_, T>, q: [f32; 3], check_cuts: bool) -> (f32, [f32; 3]) {
+    pub(super) fn medium<T: Voxel>(
+        &self,
+        s: &Sampler<'_, T>,
+        q: [f32; 3],
+        check_cuts: bool,
+    ) -> (f32, [f32; 3]) {
         if check_cuts && self.cut_away(q) {
             return (0.0, [0.0; 3]);
         }

@@ -189,7 +189,7 @@ impl<'v, T: Voxel> Frame<'v, T> {
                     &sampler,
                     geom,
                     c,
-                    classified.clone(),
+                    classified.clone().filter(|_| st.optical == OpticalModel::SingleScattering),
                     &st.lights.clone().unwrap_or_else(default_lights),
                     (right, up, fwd),
                     st.phase,

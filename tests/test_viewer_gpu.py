@@ -8,6 +8,7 @@ from __future__ import annotations
 import base64
 import io
 import json
+from contextlib import contextmanager
 
 import numpy as np
 import pytest
@@ -34,7 +35,9 @@ def ankle():
     return voxray.load(path)
 
 
+@contextmanager
 def open_page(browser, volume, **settings):
+    """The page on a viewer of `volume`, its GPU preview chosen; no page error on leaving."""
     v = voxray.view(volume, size=SIZE, **settings)
     ctx = browser.new_context(viewport={"width": 1000, "height": 700}, accept_downloads=True)
     pg = ctx.new_page()
@@ -48,7 +51,12 @@ def open_page(browser, volume, **settings):
     pg.select_option("#render-mode", "gpu-preview")
     # (the view at a fixed size, whatever the page's layout)
     pg.evaluate(f"voxray.state.size = {list(SIZE)}")
-    return v, ctx, pg, errors
+    try:
+        yield pg
+        assert not errors, errors
+    finally:
+        ctx.close()
+        v.close()
 
 
 def gpu_image(pg, method, slices=0) -> np.ndarray:
@@ -59,9 +67,11 @@ def gpu_image(pg, method, slices=0) -> np.ndarray:
     return np.asarray(Image.open(io.BytesIO(base64.b64decode(url.split(",")[1]))).convert("RGB"))
 
 
-def engine_image(pg, volume) -> np.ndarray:
+def engine_image(pg, volume, **overrides) -> np.ndarray:
+    """The engine's frame of the page's view (with `overrides` of its settings)."""
     d = json.loads(pg.evaluate("JSON.stringify(voxray.state)"))
     d.pop("viewer")
+    d.update(overrides)
     return voxray.to_srgb8(voxray.render(volume, settings=voxray.RenderSettings.from_dict(d)))
 
 
@@ -73,11 +83,8 @@ def psnr(a, b) -> float:
 @pytest.fixture(scope="module")
 def phantom_page(browser):
     vol = phantom_u8()
-    v, ctx, pg, errors = open_page(browser, vol)
-    yield vol, pg
-    assert not errors, errors
-    ctx.close()
-    v.close()
+    with open_page(browser, vol) as pg:
+        yield vol, pg
 
 
 @pytest.mark.parametrize("method", ["slicing", "raymarch"])
@@ -93,16 +100,11 @@ def test_the_gpu_image_matches_the_engine_on_the_phantom(phantom_page, method, s
 @pytest.mark.parametrize("method", ["slicing", "raymarch"])
 def test_the_gpu_image_matches_the_engine_on_the_ankle(browser, method):
     vol = ankle()
-    v, ctx, pg, errors = open_page(browser, vol, tf="ct-bone")
-    try:
+    with open_page(browser, vol, tf="ct-bone") as pg:
         assert "512×512×150 R16F" in pg.text_content("#gpu-status")
         mine, engine = gpu_image(pg, method), engine_image(pg, vol)
         assert (engine > 10).mean() > 0.02
         assert psnr(mine, engine) >= 30, (method, psnr(mine, engine))
-        assert not errors, errors
-    finally:
-        ctx.close()
-        v.close()
 
 
 @pytest.mark.parametrize("method", ["slicing", "raymarch"])
@@ -115,7 +117,7 @@ def test_the_clip_plane_and_the_crop_box_apply(phantom_page, method):
     )
     try:
         mine, engine = gpu_image(pg, method), engine_image(pg, vol)
-        whole = engine_image_without_cuts(pg, vol)
+        whole = engine_image(pg, vol, clip_planes=[], crop=None)
         assert psnr(engine, whole) < 25  # (the cuts change the picture)
         assert psnr(mine, engine) >= 30, (method, psnr(mine, engine))
     finally:
@@ -128,22 +130,10 @@ def test_a_2d_transfer_function_matches_the_engine(browser, method):
     tf2 = voxray.TransferFunction2D.boundary(
         160, 25, 2.0, 60.0, color=(1.0, 0.8, 0.6), opacity=0.7, value_range=(0, 255)
     )
-    v, ctx, pg, errors = open_page(browser, vol, tf=tf2)
-    try:
+    with open_page(browser, vol, tf=tf2) as pg:
         mine, engine = gpu_image(pg, method), engine_image(pg, vol)
         assert (engine > 10).mean() > 0.02
         assert psnr(mine, engine) >= 30, (method, psnr(mine, engine))
-        assert not errors, errors
-    finally:
-        ctx.close()
-        v.close()
-
-
-def engine_image_without_cuts(pg, volume):
-    d = json.loads(pg.evaluate("JSON.stringify(voxray.state)"))
-    d.pop("viewer")
-    d.update(clip_planes=[], crop=None)
-    return voxray.to_srgb8(voxray.render(volume, settings=voxray.RenderSettings.from_dict(d)))
 
 
 def test_the_opacity_correction_makes_the_slice_count_not_matter(phantom_page):

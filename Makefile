@@ -8,7 +8,7 @@ export VIRTUAL_ENV := $(abspath $(VENV))
 export PYO3_PYTHON := $(abspath $(PY))
 export PATH := $(abspath $(VENV))/bin:$(PATH)
 
-.PHONY: demo test build browser lint rust-test py-test wheel wheel-test fuzz fuzz-smoke campaign bench bench-deps fmt clean
+.PHONY: demo test build browser llvm lint rust-test py-test wheel wheel-test fuzz fuzz-smoke campaign bench bench-deps fmt clean
 
 $(STAMP): requirements/runtime.txt requirements/dev.txt
 	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -36,7 +36,13 @@ browser:
 	@test -x /usr/bin/chromium || { apt-get update -q && apt-get install -y -q chromium; } >/dev/null 2>&1 || \
 		echo "py-test: install Debian's chromium for the browser tests"
 
-py-test: build browser
+# Debian's libLLVM for Mitsuba 3's LLVM variant (the multiple-scattering comparison; without it
+# Mitsuba runs its slower scalar variant)
+llvm:
+	@test -e /usr/lib/x86_64-linux-gnu/libLLVM-19.so || { apt-get update -q && apt-get install -y -q libllvm19; } \
+		>/dev/null 2>&1 || echo "py-test: install Debian's libllvm19 for Mitsuba's LLVM variant"
+
+py-test: build browser llvm
 	$(PY) -m pytest -q
 
 # An abi3 wheel of the product (no benchmark probes, no voxray_bench), in target/wheels.
@@ -72,7 +78,7 @@ test: lint rust-test wheel-test fuzz-smoke py-test
 
 # Benchmarks (not tests): VTK and scikit-image are benchmark-only dependencies; VTK renders
 # offscreen through Mesa's OSMesa (Debian's libosmesa6).
-bench-deps: $(STAMP)
+bench-deps: $(STAMP) llvm
 	$(PY) -m pip install --quiet --disable-pip-version-check -r requirements/bench.txt
 	@ldconfig -p | grep -q libOSMesa || (apt-get install -y -q libosmesa6 >/dev/null 2>&1 || \
 		echo "bench: install Debian's libosmesa6 for the VTK comparison")

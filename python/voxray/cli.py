@@ -446,8 +446,10 @@ def _bench(args) -> int:
     if args.images and Path(args.images).is_dir() and any(Path(args.images).iterdir()):
         if not args.force:
             raise VoxrayError(f"{args.images}: is not empty; pass --force to replace its figures")
-    if set(against) - {"vtk"}:
-        raise ValueError(f"--against takes 'vtk', got {args.against!r}")
+    if set(against) - {"vtk", "mitsuba"}:
+        raise ValueError(
+            f"--against takes 'vtk', 'mitsuba' or both (comma-separated), got {args.against!r}"
+        )
     try:
         run(
             scene=args.scene,
@@ -576,7 +578,11 @@ def build_parser() -> argparse.ArgumentParser:
         default="dvr,dvr-shaded,mip,iso",
         help="comma-separated, of dvr, dvr-shaded, mip, iso (default all four; '' for none)",
     )
-    p.add_argument("--against", metavar="vtk", help="also render each scene with VTK")
+    p.add_argument(
+        "--against",
+        metavar="vtk,mitsuba",
+        help="also render each scene with VTK; mitsuba: multiple scattering beside Mitsuba 3",
+    )
     p.add_argument("--mesh", action="store_true", help="also marching cubes vs scikit-image/VTK")
     p.add_argument(
         "--viewer",

@@ -302,6 +302,15 @@ class RenderSettings:
         modes=_DVR,
         models=SCATTERING_MODELS,
     )
+    sample_offset: int = option(
+        0,
+        "multiple scattering: the index of each pixel's first path (renders of consecutive "
+        "ranges, 0 … n − 1 then n … 2n − 1, average to the render of all their paths)",
+        check=lambda name, x: _count(name, x, 0, (1 << 32) - 1),
+        metavar="N",
+        modes=_DVR,
+        models=SCATTERING_MODELS,
+    )
     max_bounces: int = option(
         256,
         "multiple scattering: the most scattering events on one path",

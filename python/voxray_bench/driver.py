@@ -141,7 +141,7 @@ def run(
     images: str | None = None,
 ) -> dict:
     """Times the standard scenes (see the module's docstring) and returns the results; `against`
-    names the rivals (``"vtk"``), `images` a folder for side-by-side pictures."""
+    names the rivals (``"vtk"``, ``"mitsuba"``: multiple scattering beside Mitsuba 3), `images` a folder for side-by-side pictures."""
     cases = [c for c in cases if c]
     unknown = set(cases) - set(CASES)
     if unknown:
@@ -280,6 +280,10 @@ def run(
         from .against_viewer import run_viewer
 
         results["viewer"] = run_viewer(which, data, size, repeat, phantom_size)
+    if "mitsuba" in against:
+        from .against_mitsuba import run_mitsuba
+
+        results["mitsuba"] = run_mitsuba(min(size, 128), repeat)
     if mesh:
         from .against_mesh import run_mesh
 

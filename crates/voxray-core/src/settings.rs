@@ -577,6 +577,9 @@ settings! {
         samples_per_pixel "samples_per_pixel": u32 = 16, check |n| {
             if *n >= 1 && *n <= 1 << 20 { Ok(()) } else { Err(format!("must lie in 1 … 2**20, got {n}")) }
         };
+        /// The index of a pixel's first path: paths `o … o + n − 1` are traced, each from its
+        /// own random stream, so renders of consecutive ranges average to the render of all.
+        sample_offset "sample_offset": u32 = 0;
         max_bounces "max_bounces": u32 = 256, check |n| {
             if *n <= 1 << 20 { Ok(()) } else { Err(format!("must be at most 2**20, got {n}")) }
         };
@@ -796,6 +799,7 @@ mod tests {
             ("phase", f(0.5)),
             ("shadows", s("light-volume")),
             ("samples_per_pixel", Value::Int(64)),
+            ("sample_offset", Value::Int(32)),
             ("max_bounces", Value::Int(9)),
             ("majorants", s("global")),
             ("count_samples", Value::Bool(true)),
@@ -812,6 +816,7 @@ mod tests {
         );
         assert_eq!((st.phase, st.shadows), (0.5, Shadows::LightVolume));
         assert_eq!((st.samples_per_pixel, st.max_bounces, st.majorants), (64, 9, MajorantGrid::Global));
+        assert_eq!(st.sample_offset, 32);
         assert_eq!((st.optical, st.compositing), (OpticalModel::Absorption, Compositing::BackToFront));
         assert_eq!((st.early_termination, st.classification), (0.5, Classification::Pre));
         assert_eq!(st.density_scale, 2.5);

@@ -75,15 +75,22 @@ impl Majorants {
     }
 }
 
-/// Uniform numbers in [0, 1) from a hash of a key and a counter.
-struct Rng {
+/// Uniform numbers in [0, 1) from a hash of a key and a counter: path `i` of a pixel draws
+/// from its own stream, so a render of paths `a..b` and one of `b..c` average to the render
+/// of `a..c`.
+pub struct PathRng {
     key: u64,
     n: u64,
 }
 
-impl Rng {
+impl PathRng {
+    /// The stream of path `i` of the pixel whose key is `pixel`.
+    pub fn new(pixel: u64, i: u64) -> Self {
+        PathRng { key: mix64(pixel ^ mix64(0x5bd1_e995 ^ i)), n: 0 }
+    }
+
     #[inline]
-    fn next(&mut self) -> f32 {
+    pub fn uniform(&mut self) -> f32 {
         self.n += 1;
         let h = mix64(self.key ^ mix64(self.n));
         ((h >> 40) as f32) * (1.0 / 16_777_216.0)
@@ -99,14 +106,14 @@ impl Scatter<'_> {
         maj: &Majorants,
         ray: ([f32; 3], [f32; 3]),
         (t0, t1): (f32, f32),
-        rng: &mut Rng,
+        rng: &mut PathRng,
     ) -> Option<(f32, [f32; 3])> {
         let cuts = self.has_cuts();
         let mut t = t0;
         while let Some((tn, q, mu)) = tentative(maj, ray, t, t1, rng) {
             t = tn;
             let (k, albedo) = self.medium(s, q, cuts);
-            if rng.next() * mu < k {
+            if rng.uniform() * mu < k {
                 return Some((t, albedo));
             }
         }
@@ -122,7 +129,7 @@ impl Scatter<'_> {
         q0: [f32; 3],
         dq: [f32; 3],
         tmax: f32,
-        rng: &mut Rng,
+        rng: &mut PathRng,
     ) -> f32 {
         let cuts = self.has_cuts();
         let t1 = box_exit(q0, dq, self.geom.dims).min(tmax);
@@ -131,7 +138,7 @@ impl Scatter<'_> {
             t = tn;
             tr *= 1.0 - (self.medium(s, q, cuts).0 / mu).min(1.0);
             if tr < 0.1 {
-                if rng.next() > 0.5 {
+                if rng.uniform() > 0.5 {
                     return 0.0;
                 }
                 tr *= 2.0;
@@ -140,86 +147,77 @@ impl Scatter<'_> {
         tr
     }
 
-    /// `spp` paths through the pixel of `ray`: `[radiance, the fraction whose first flight met
-    /// the medium]`, premultiplied as the DVR's (what lies behind is composited by the caller),
-    /// and the collisions counted.
-    #[allow(clippy::too_many_arguments)]
-    pub fn path_trace<T: Voxel>(
+    /// One path from the camera along `ray` (`world`: its origin and unit direction): the
+    /// radiance it carries back (what lies behind the volume is the caller's), whether its
+    /// first flight met the medium, and the collisions it had.
+    pub fn trace_path<T: Voxel>(
         &self,
         s: &Sampler<'_, T>,
         maj: &Majorants,
         ray: &IndexRay,
         world: (V3, V3),
-        key: u64,
-        spp: u32,
+        rng: &mut PathRng,
         max_bounces: u32,
-    ) -> ([f32; 4], u64) {
-        let mut sum = [0.0f64; 3];
-        let mut hits = 0u32;
+    ) -> ([f32; 3], bool, u64) {
+        let mut sum = [0.0f32; 3];
+        let mut hit = false;
         let mut events = 0u64;
-        for i in 0..spp.max(1) {
-            let mut rng = Rng { key: mix64(key ^ mix64(0x5bd1_e995 ^ i as u64)), n: 0 };
-            let (mut q0, mut dq, mut t0, mut t1) = (ray.q0, ray.dq, ray.t0, ray.t1);
-            let (mut wo, mut wd) = world;
-            let mut beta = [1.0f32; 3];
-            for bounce in 0..=max_bounces {
-                let Some((t, albedo)) = self.free_flight(s, maj, (q0, dq), (t0, t1), &mut rng) else {
-                    if bounce > 0 {
-                        if let Some(env) = self.environment(wd) {
-                            for k in 0..3 {
-                                sum[k] += (beta[k] * env[k]) as f64;
-                            }
+        let (mut q0, mut dq, mut t0, mut t1) = (ray.q0, ray.dq, ray.t0, ray.t1);
+        let (mut wo, mut wd) = world;
+        let mut beta = [1.0f32; 3];
+        for bounce in 0..=max_bounces {
+            let Some((t, albedo)) = self.free_flight(s, maj, (q0, dq), (t0, t1), rng) else {
+                if bounce > 0 {
+                    if let Some(env) = self.environment(wd) {
+                        for k in 0..3 {
+                            sum[k] += beta[k] * env[k];
                         }
                     }
-                    break;
-                };
-                events += 1;
-                if bounce == 0 {
-                    hits += 1;
                 }
-                let q = [q0[0] + t * dq[0], q0[1] + t * dq[1], q0[2] + t * dq[2]];
-                let w = math::add(wo, math::scale(wd, t as f64));
-                beta = [beta[0] * albedo[0], beta[1] * albedo[1], beta[2] * albedo[2]];
-                let dir = f32x3(wd);
-                // next-event estimation to the lights that paths cannot hit
-                for l in &self.directional {
-                    let tr = self.transmittance_estimate(s, maj, q, l.index, f32::INFINITY, &mut rng);
-                    let p = henyey_greenstein(self.g, dot3(l.world, dir)) * tr;
-                    for k in 0..3 {
-                        sum[k] += (beta[k] * l.radiance[k] * p) as f64;
-                    }
+                break;
+            };
+            events += 1;
+            hit |= bounce == 0;
+            let q = [q0[0] + t * dq[0], q0[1] + t * dq[1], q0[2] + t * dq[2]];
+            let w = math::add(wo, math::scale(wd, t as f64));
+            beta = [beta[0] * albedo[0], beta[1] * albedo[1], beta[2] * albedo[2]];
+            let dir = f32x3(wd);
+            // next-event estimation to the lights that paths cannot hit
+            for l in &self.directional {
+                let tr = self.transmittance_estimate(s, maj, q, l.index, f32::INFINITY, rng);
+                let p = henyey_greenstein(self.g, dot3(l.world, dir)) * tr;
+                for k in 0..3 {
+                    sum[k] += beta[k] * l.radiance[k] * p;
                 }
-                for l in &self.points {
-                    let Some((wi, r2)) = l.toward(w) else { continue };
-                    let r = r2.sqrt() as f32;
-                    let tr = self.transmittance_estimate(s, maj, q, self.index_dir(wi), r, &mut rng);
-                    let p = henyey_greenstein(self.g, dot3(f32x3(wi), dir)) * tr / r2 as f32;
-                    for k in 0..3 {
-                        sum[k] += (beta[k] * l.radiance[k] * p) as f64;
-                    }
-                }
-                if bounce == max_bounces {
-                    break;
-                }
-                // Russian roulette on the throughput (never on a path that keeps all of it)
-                let m = beta[0].max(beta[1]).max(beta[2]);
-                if m < 1.0 {
-                    if !(m > 0.0) || rng.next() >= m {
-                        break;
-                    }
-                    beta = beta.map(|b| b / m);
-                }
-                wd = sample_hg(self.g, wd, rng.next(), rng.next());
-                wo = w;
-                q0 = q;
-                dq = self.index_dir(wd);
-                t0 = 0.0;
-                t1 = box_exit(q, dq, self.geom.dims);
             }
+            for l in &self.points {
+                let Some((wi, r2)) = l.toward(w) else { continue };
+                let r = r2.sqrt() as f32;
+                let tr = self.transmittance_estimate(s, maj, q, self.index_dir(wi), r, rng);
+                let p = henyey_greenstein(self.g, dot3(f32x3(wi), dir)) * tr / r2 as f32;
+                for k in 0..3 {
+                    sum[k] += beta[k] * l.radiance[k] * p;
+                }
+            }
+            if bounce == max_bounces {
+                break;
+            }
+            // Russian roulette on the throughput (never on a path that keeps all of it)
+            let m = beta[0].max(beta[1]).max(beta[2]);
+            if bounce >= 3 && m < 1.0 {
+                if !(m > 0.0) || rng.uniform() >= m {
+                    break;
+                }
+                beta = beta.map(|b| b / m);
+            }
+            wd = sample_hg(self.g, wd, rng.uniform(), rng.uniform());
+            wo = w;
+            q0 = q;
+            dq = self.index_dir(wd);
+            t0 = 0.0;
+            t1 = box_exit(q, dq, self.geom.dims);
         }
-        let n = spp.max(1) as f64;
-        let px = [(sum[0] / n) as f32, (sum[1] / n) as f32, (sum[2] / n) as f32, hits as f32 / n as f32];
-        (px, events)
+        (sum, hit, events)
     }
 }
 
@@ -231,13 +229,13 @@ fn tentative(
     (q0, dq): ([f32; 3], [f32; 3]),
     mut t: f32,
     t1: f32,
-    rng: &mut Rng,
+    rng: &mut PathRng,
 ) -> Option<(f32, [f32; 3], f32)> {
     while t < t1 {
         let (mu, exit) = maj.at(q0, dq, t);
         let end = exit.min(t1);
         if mu > 0.0 {
-            let tn = t - (1.0 - rng.next()).ln() / mu;
+            let tn = t - (1.0 - rng.uniform()).ln() / mu;
             if tn < end {
                 return Some((tn, [q0[0] + tn * dq[0], q0[1] + tn * dq[1], q0[2] + tn * dq[2]], mu));
             }

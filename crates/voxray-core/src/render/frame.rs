@@ -13,7 +13,7 @@ use crate::gradient::{GradientCache, GradientFrame, GradientSource};
 use crate::image::TILE;
 use crate::integrate::{
     integrate_dvr, integrate_iso, integrate_projection, iso_span, misses_span, DvrParams, IndexRay,
-    IsoParams, Majorants, OpticalModel, ProjectionKind, Scatter,
+    IsoParams, Majorants, OpticalModel, PathRng, ProjectionKind, Scatter,
 };
 use crate::math;
 use crate::rng::{mix64, pixel_jitter};
@@ -302,6 +302,9 @@ impl<'v, T: Voxel> Frame<'v, T> {
             _ => behind,
         };
         let missed = Traced { pixel: (behind, geo_depth), value: None, samples: 0, cast: false };
+        if let (Some(sc), Some(maj)) = (&self.scatter, &self.majorants) {
+            return self.trace_paths(sc, maj, px, py, behind, geo_depth);
+        }
         // the depths within which this pixel's ray may meet a visible cell
         let depths = match &self.footprint {
             Some(f) => match f.depths(px, py) {
@@ -354,13 +357,6 @@ impl<'v, T: Voxel> Frame<'v, T> {
                     },
                     None => RayIntervals::Whole { t0: ray.t0, t1: ray.t1 },
                 };
-                if let (Some(sc), Some(maj), Some(w)) = (&self.scatter, &self.majorants, &world_ray) {
-                    let key = mix64(st.seed ^ mix64(((py as u64) << 32) | px as u64));
-                    let (spp, bounces) = (st.samples_per_pixel, st.max_bounces);
-                    let (c, n) = sc.path_trace(s, maj, &ray, (w.origin, w.dir), key, spp, bounces);
-                    let n = if st.count_samples { n } else { 0 };
-                    return Traced { pixel: (over(c), geo_depth), value: None, samples: n, cast: true };
-                }
                 if let (Some(sc), Some(w)) = (&self.scatter, &world_ray) {
                     let (c, n) = sc.integrate(s, &ray, (w.origin, w.dir), j, intervals);
                     let n = if st.count_samples { n } else { 0 };
@@ -407,6 +403,51 @@ impl<'v, T: Voxel> Frame<'v, T> {
                 }
             }
         }
+    }
+
+    /// Multiple scattering's pixel: the mean of its paths, each through its own point of the
+    /// pixel (uniform over its square: the box filter), with what lies behind seen by those
+    /// whose first flight leaves. Not limited by the footprint, which holds for the pixel's
+    /// centre only.
+    fn trace_paths(
+        &self,
+        sc: &Scatter<'_>,
+        maj: &Majorants,
+        px: usize,
+        py: usize,
+        behind: [f32; 4],
+        geo_depth: f32,
+    ) -> Traced {
+        let st = self.st;
+        let key = mix64(st.seed ^ mix64(((py as u64) << 32) | px as u64));
+        let first = st.sample_offset as u64;
+        let n = st.samples_per_pixel.max(1) as u64;
+        let (mut sum, mut hits, mut events, mut cast) = ([0.0f64; 3], 0u64, 0u64, false);
+        for i in first..first + n {
+            let mut rng = PathRng::new(key, i);
+            let (wx, wy) = (px as f64 + rng.uniform() as f64, py as f64 + rng.uniform() as f64);
+            let w = self.world.ray(wx, wy);
+            let (c0, c1) = clip_interval(&w, &st.clip_planes, st.crop);
+            let local = self.local.ray(wx, wy);
+            let Some(ray) = clipped_local_ray(&self.box_frame, local, c0, c1.min(geo_depth as f64)) else {
+                continue;
+            };
+            cast = true;
+            let (c, hit, k) =
+                sc.trace_path(&self.sampler, maj, &ray, (w.origin, w.dir), &mut rng, st.max_bounces);
+            for (acc, x) in sum.iter_mut().zip(c) {
+                *acc += x as f64;
+            }
+            hits += u64::from(hit);
+            events += k;
+        }
+        let a = (hits as f64 / n as f64) as f32;
+        let t = 1.0 - a;
+        let rgb = sum.map(|x| (x / n as f64) as f32);
+        let pixel =
+            [rgb[0] + t * behind[0], rgb[1] + t * behind[1], rgb[2] + t * behind[2], a + t * behind[3]];
+        let samples = if st.count_samples { events } else { 0 };
+        Traced { pixel: (pixel, geo_depth), value: None, samples, cast }
     }
 
     /// Tile `ti` (row-major over the image's tiles): its pixels row by row, the samples it

@@ -1122,3 +1122,23 @@ fn path_tracing_is_the_same_for_any_thread_count() {
     let b = two.install(|| render(&v, &cam, Some(&cls), &st, None).unwrap());
     assert_eq!(a.rgba, b.rgba);
 }
+
+#[test]
+fn consecutive_path_ranges_average_to_the_whole() {
+    // paths 0..8 and 8..16 are the paths of a 16-path render: their mean is its image
+    let v = lumpy([25, 21, 13]);
+    let tf = TransferFunction::new(vec![(0.0, [0.8, 0.7, 0.6])], vec![(0.0, 0.0), (2.5, 0.6)]).unwrap();
+    let cls = Classifier::new(vec![tf], 1.0).unwrap();
+    let cam = axis_camera(v.geometry(), 2);
+    let st = RenderSettings { max_bounces: 16, width: 8, height: 8, ..furnace_settings(16) };
+    let whole = render(&v, &cam, Some(&cls), &st, None).unwrap();
+    let half = |o| {
+        let st = RenderSettings { samples_per_pixel: 8, sample_offset: o, ..st.clone() };
+        render(&v, &cam, Some(&cls), &st, None).unwrap()
+    };
+    let (a, b) = (half(0), half(8));
+    assert_ne!(a.rgba, b.rgba); // (different paths)
+    for ((w, x), y) in whole.rgba.iter().zip(&a.rgba).zip(&b.rgba) {
+        assert!((w - 0.5 * (x + y)).abs() < 1e-5, "{w} vs {x}, {y}");
+    }
+}

@@ -179,3 +179,27 @@ def test_multiple_scattering_from_the_command_line(tmp_path):
     assert cli.main(args) == 0 and out.exists()
     bad = ["render", "phantom:ct:32", "-o", str(tmp_path / "b.png"), "--optical-model", MS]
     assert cli.main([*bad, "--shadows", "light-volume"]) == 2  # (single scattering's option)
+
+
+def test_multiple_scattering_accumulates_in_render_progressive(phantom):
+    kw = dict(optical_model="multiple-scattering", size=(24, 20), samples_per_pixel=12)
+    out = list(voxray.render_progressive(phantom, return_stats=True, **kw))
+    assert [lvl for lvl, _ in out] == [4, 2, 1, 1, 1, 1, 1]  # (passes of 1, 1, 2, 4, 4 paths)
+    whole, stats = voxray.render(phantom, return_stats=True, **kw)
+    last, last_stats = out[-1][1]
+    assert np.abs(last - whole).max() < 1e-6
+    # (every pass's rays counted: a pixel is cast in a pass where one of its paths meets the box)
+    assert stats["rays"] < last_stats["rays"] <= 5 * stats["rays"]
+    # the error against the whole falls pass by pass (more paths shown each time)
+    errs = [np.abs(img[0] - whole).mean() for lvl, img in out[2:-1]]
+    assert errs == sorted(errs, reverse=True) and errs[0] > 0
+
+
+def test_renders_of_consecutive_path_ranges_average_to_the_whole(phantom):
+    kw = dict(optical_model="multiple-scattering", size=(16, 16))
+    a = voxray.render(phantom, samples_per_pixel=6, **kw)
+    b = voxray.render(phantom, samples_per_pixel=6, sample_offset=6, **kw)
+    whole = voxray.render(phantom, samples_per_pixel=12, **kw)
+    assert np.abs(whole - (a + b) / 2).max() < 1e-6 and not np.array_equal(a, b)
+    with pytest.raises(ValueError, match="sample_offset"):
+        voxray.render(phantom, sample_offset=-1, **kw)

@@ -4,6 +4,7 @@ itself: test_viewer_browser.py)."""
 from __future__ import annotations
 
 import http.client
+import io
 import json
 import os
 import signal
@@ -299,6 +300,34 @@ def test_each_client_has_its_own_settings(viewer):
     state = b.text("state")
     assert state["state"]["mode"] == "dvr" and state["state"]["viewer"]["view_mode"] == "dvr"
     a.close(), b.close()
+
+
+def test_multiple_scattering_refines_while_the_view_is_still(viewer):
+    c = Client(viewer)
+    c.exact()
+    c.send(
+        type="settings", settings={"optical_model": "multiple-scattering", "samples_per_pixel": 8}
+    )
+    frames = []
+    while not frames or not frames[-1][0]["exact"]:
+        h, png = c.binary("frame", lambda h: "paths" in h)
+        frames.append((h, png))
+    c.send(type="state")
+    state = c.text("state")["state"]
+    c.close()
+    # (passes of 1, 1, 2 and 4 paths: each frame shows all the paths so far, the last exact)
+    assert [h["paths"] for h, _ in frames] == [[1, 8], [2, 8], [4, 8], [8, 8]]
+    assert [h["exact"] for h, _ in frames] == [False, False, False, True]
+    from PIL import Image
+
+    s, _ = voxray.RenderSettings.read_view(json.dumps(state))
+    assert (s.optical_model, s.samples_per_pixel) == ("multiple-scattering", 8)
+    want = voxray.to_srgb8(voxray.render(voxray.datasets.phantom("ct", 48), settings=s))
+    got = np.asarray(Image.open(io.BytesIO(frames[-1][1])))
+    # (the passes' mean is render's image to float rounding: a level apart at most)
+    assert np.abs(got.astype(int) - want.astype(int)).max() <= 1
+    first = np.asarray(Image.open(io.BytesIO(frames[0][1])))
+    assert np.abs(first.astype(int) - want.astype(int)).mean() > 0.5  # (one path: noisier)
 
 
 def _view_and_screenshot(c, tmp_path):

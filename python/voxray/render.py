@@ -309,6 +309,11 @@ def render_progressive(volume: Volume, levels=(4, 2, 1), **kwargs):
     ``return_stats``, that level's own depth, upsampled, and its own stats). The last level
     (1) is exactly ``render(volume, **kwargs)``. A viewer shows each image as it comes and
     drops the rest when the user moves on.
+
+    Multiple scattering refines by accumulation: its coarse levels trace one path a pixel, and
+    level 1 comes several times, after 1, 2, 4, … of its ``samples_per_pixel`` paths, each the
+    mean of all the paths so far (the paths ``render`` traces, so the last is its image to
+    float rounding; its stats count every pass).
     """
     levels = [int(x) for x in levels]
     if not levels or levels[-1] != 1 or any(x < 1 for x in levels):
@@ -321,11 +326,17 @@ def render_progressive(volume: Volume, levels=(4, 2, 1), **kwargs):
     s = _settings(kwargs.pop("settings", None), kwargs)
     w, h = s.size
     depth, stats = call.get("return_depth", False), call.get("return_stats", False)
+    paths = s.mode == "dvr" and s.optical_model == "multiple-scattering"
     for level in levels:
         if level == 1:
-            yield 1, render(volume, settings=s, **call)
+            if paths:
+                yield from _accumulated(volume, s, call)
+            else:
+                yield 1, render(volume, settings=s, **call)
             continue
         coarse = coarse_settings(s, volume, level)
+        if paths:
+            coarse = coarse.replace(samples_per_pixel=1)
         out = render(
             volume,
             settings=coarse,
@@ -341,3 +352,33 @@ def render_progressive(volume: Volume, levels=(4, 2, 1), **kwargs):
 
         result = (up(out[0]),) + ((up(out[1]),) if depth else ()) + ((out[2],) if stats else ())
         yield level, result if len(result) > 1 else result[0]
+
+
+def path_passes(n: int) -> list[int]:
+    """The paths per pixel of each pass of an accumulating render of `n`: 1, 1, 2, 4, …, the
+    last cut to the total, so each pass doubles the paths shown."""
+    out, done = [], 0
+    while done < n:
+        k = min(max(done, 1), n - done)
+        out.append(k)
+        done += k
+    return out
+
+
+def _accumulated(volume, s: RenderSettings, call: dict):
+    """Level 1 of a multiple-scattering `render_progressive`: ``(1, result)`` after each pass."""
+    depth, stats = call.get("return_depth", False), call.get("return_stats", False)
+    acc, done, total = None, 0, {"samples": 0, "rays": 0}
+    for i, k in enumerate(path_passes(s.samples_per_pixel)):
+        p = s.replace(samples_per_pixel=k, sample_offset=s.sample_offset + done)
+        kw = dict(call, return_depth=True, return_stats=True)
+        if i:
+            kw["progress"] = False
+        rgba, z, st = render(volume, settings=p, **kw)
+        acc = rgba.astype(np.float64) * k if acc is None else acc + rgba * k
+        done += k
+        for key in total:
+            total[key] = (total[key] or 0) + (st[key] or 0)
+        result = ((acc / done).astype(np.float32),) + ((z,) if depth else ())
+        result += (dict(total),) if stats else ()
+        yield 1, result if len(result) > 1 else result[0]

@@ -22,7 +22,7 @@ from ..errors import Cancelled, VoxrayError
 from ..image import png_bytes, to_srgb8
 from ..mesh import iso_mesh_image
 from ..mpr import box_polygon, project
-from ..render import CancelToken, coarse_settings, render
+from ..render import CancelToken, coarse_settings, path_passes, render
 from ..settings import INTERPOLATIONS, OPTICAL_MODELS, RenderSettings
 from ..shading import SHADINGS
 from ..slicing import POSITION_AXIS, make_plane
@@ -241,7 +241,11 @@ class Session:
                 break
             token = self._token = CancelToken()
             try:
-                image = await to_thread.run_sync(self._render, s, mode, level, token)
+                if level == 1 and self._paths(s, mode):
+                    await self._accumulate(gen, s, mode, planes, sending)
+                    sending, image = None, None
+                else:
+                    image = await to_thread.run_sync(self._render, s, mode, level, token)
             except Cancelled:
                 break
             except (VoxrayError, ValueError, TypeError, RuntimeError) as e:
@@ -249,6 +253,8 @@ class Session:
                 break
             if gen != self._generation:
                 break  # (stale: a newer input came while it rendered)
+            if level == 1 and image is None:
+                break  # (accumulated: its frames are sent)
             if level == 1:
                 self.exact = (s, mode, image)
                 if sending is not None:
@@ -262,9 +268,37 @@ class Session:
         if sending is not None:
             await sending
 
-    async def _send_frame(self, gen, s, mode, level, image, planes) -> None:
-        exact = level == 1
-        fmt = "png" if exact else "jpeg"
+    @staticmethod
+    def _paths(s: RenderSettings, mode: str) -> bool:
+        return mode == "dvr" and s.optical_model == "multiple-scattering"
+
+    async def _accumulate(self, gen, s: RenderSettings, mode: str, planes, sending) -> None:
+        """Multiple scattering while the view is still: passes of 1, 1, 2, 4, … paths a pixel,
+        each frame the mean of all the paths so far, the last `render`'s image (to float
+        rounding; a screenshot renders it anew, exactly)."""
+        acc, done, passes = None, 0, path_passes(s.samples_per_pixel)
+        for i, k in enumerate(passes):
+            if gen != self._generation:
+                return
+            token = self._token = CancelToken()
+            p = s.replace(samples_per_pixel=k, sample_offset=s.sample_offset + done)
+            image = await to_thread.run_sync(self._render, p, mode, 1, token)
+            if gen != self._generation:
+                return
+            acc = image.astype(np.float64) * k if acc is None else acc + image * k
+            done += k
+            if sending is not None:
+                await sending  # (the coarse frame goes first)
+                sending = None
+            mean = (acc / done).astype(np.float32)
+            last = i == len(passes) - 1
+            await self._send_frame(
+                gen, s, mode, 1, mean, await planes, paths=(done, s.samples_per_pixel), exact=last
+            )
+
+    async def _send_frame(self, gen, s, mode, level, image, planes, paths=None, exact=None) -> None:
+        exact = level == 1 if exact is None else exact
+        fmt = "png" if level == 1 else "jpeg"
         payload = await to_thread.run_sync(lambda: encode(to_srgb8(image), fmt))
         if gen != self._generation and not exact:
             return  # (a coarse frame already stale)
@@ -281,12 +315,16 @@ class Session:
             "planes": planes,
             "empty": bool(exact and not image[..., 3].any()),
         }
+        if paths is not None:
+            header["paths"] = list(paths)  # (the paths a pixel so far, and in all)
         await self._send_bytes(pack(header, payload))
         self.frames_sent += 1
 
     def _render(self, s: RenderSettings, mode: str, level: int, token) -> np.ndarray:
         vol = self.data.volume
         coarse = s if level == 1 else coarse_settings(s, vol, level)
+        if level > 1 and self._paths(s, mode):
+            coarse = coarse.replace(samples_per_pixel=1)  # (a preview: one path a pixel)
         if mode == "mesh":
             iso = s.iso if np.isscalar(s.iso) else s.iso[0]
             return iso_mesh_image(self.data.mesh(iso), coarse)

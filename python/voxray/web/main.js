@@ -206,7 +206,9 @@ async function onBinary(h, bytes) {
     if (h.exact && !app.dragging && renderMode() !== "gpu") { $("gpu").hidden = true; $("overlay").hidden = false; }
     drawPlanes(h);
     const ms = requested ? ` in ${Math.round(performance.now() - requested)} ms` : "";
-    status(h.exact ? `${h.width}×${h.height}${ms}${h.empty ? " — the image is empty" : ""}` : `preview 1/${h.level}`);
+    const paths = h.paths ? ` — ${h.paths[0]} of ${h.paths[1]} paths a pixel` : "";
+    status(h.exact ? `${h.width}×${h.height}${ms}${paths}${h.empty ? " — the image is empty" : ""}`
+      : h.paths && h.level === 1 ? `refining${paths}` : `preview 1/${h.level}`);
   } else if (h.kind === "slice") {
     app.slices[h.axis] = h;
     await mpr.show(h, bytes); // (the exact slice replaces the texture's)

@@ -203,3 +203,27 @@ def test_renders_of_consecutive_path_ranges_average_to_the_whole(phantom):
     assert np.abs(whole - (a + b) / 2).max() < 1e-6 and not np.array_equal(a, b)
     with pytest.raises(ValueError, match="sample_offset"):
         voxray.render(phantom, sample_offset=-1, **kw)
+
+
+def test_a_kept_light_volume_is_the_one_its_light_and_cuts_would_build():
+    # (light volumes are kept with the classification, keyed by the light, filter and cuts: a
+    # view that returns to a light, a filter or a cut gets the image of a fresh build)
+    vol = voxray.datasets.phantom("ct", 40)  # (its own volume: nothing kept from other tests)
+    lights = [[voxray.DirectionalLight(d, intensity=8)] for d in ((1, 0, 1), (0, 1, 1))]
+    kw = dict(optical_model=SS, shadows="light-volume", tf="ct-bone", size=(32, 32))
+    clip = dict(clip_planes=[((20.0, 20.0, 20.0), (1.0, 0.0, 0.0))])
+    fresh = {}
+    for name, extra in (("a", dict(lights=lights[0])), ("b", dict(lights=lights[1]))):
+        fresh[name] = voxray.render(voxray.datasets.phantom("ct", 40), **kw, **extra)
+    fresh["clip"] = voxray.render(voxray.datasets.phantom("ct", 40), lights=lights[0], **clip, **kw)
+    fresh["nearest"] = voxray.render(
+        voxray.datasets.phantom("ct", 40), lights=lights[0], interpolation="nearest", **kw
+    )
+    order = ["a", "b", "a", "clip", "a", "nearest", "a", "b"]
+    for name in order:
+        extra = dict(lights=lights[name == "b"])
+        extra.update(clip if name == "clip" else {})
+        extra.update(dict(interpolation="nearest") if name == "nearest" else {})
+        assert np.array_equal(voxray.render(vol, **kw, **extra), fresh[name]), name
+    assert not np.array_equal(fresh["a"], fresh["clip"])
+    assert not np.array_equal(fresh["a"], fresh["nearest"])

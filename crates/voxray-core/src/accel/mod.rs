@@ -25,4 +25,4 @@ pub use footprint::{Footprint, BLOCK as FOOTPRINT_BLOCK};
 pub use intervals::RayIntervals;
 pub use leap::{EmptySpace, Ladder};
 pub use macrocell::{MacroGrid, Uniform, Visit, MACROCELL};
-pub use prepared::{Classified, ClassifiedKey, Prepared, PreparedVolume};
+pub use prepared::{Classified, ClassifiedKey, Derived, Prepared, PreparedVolume};

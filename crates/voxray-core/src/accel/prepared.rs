@@ -12,6 +12,7 @@
 //! for a changed shape and rarely survives an edit in place; callers that edit voxels in place
 //! should still call [`Prepared::clear`] (VTK's `Modified()`), since the hash is a sample.
 
+use std::any::Any;
 use std::sync::{Arc, Mutex, OnceLock};
 
 use super::{EmptySpace, MacroGrid};
@@ -91,6 +92,60 @@ pub struct Classified {
     pub pre_table: Option<PreTable>,
     pub flags: Option<Vec<bool>>,
     pub empty: Option<EmptySpace>,
+    /// What integrators derive from this classification and more, kept with it (single
+    /// scattering's light volumes, by the light's direction and the cuts).
+    pub derived: Derived,
+}
+
+/// Structures made from a classification and a key, at most [`DERIVED`] of them, the least
+/// recently used dropped first. Typed by the integrator that makes them (`Any`), so that this
+/// cache does not depend on the integrators.
+#[derive(Default)]
+pub struct Derived {
+    kept: Mutex<Vec<DerivedEntry>>,
+}
+
+type DerivedEntry = (Vec<u64>, Arc<dyn Any + Send + Sync>);
+
+/// How many derived structures a classification keeps (a light volume is at most 1 MiB).
+pub const DERIVED: usize = 4;
+
+impl Derived {
+    /// The structure kept for `key`, else `make`'s (made without the lock held, as
+    /// [`Prepared::classified`] does).
+    pub fn get_or<V: Any + Send + Sync>(&self, key: Vec<u64>, make: impl FnOnce() -> V) -> Arc<V> {
+        {
+            let mut kept = self.kept.lock().expect("not poisoned");
+            if let Some(i) = kept.iter().position(|(k, _)| *k == key) {
+                let e = kept.remove(i);
+                kept.insert(0, e.clone());
+                if let Ok(v) = e.1.downcast::<V>() {
+                    return v;
+                }
+            }
+        }
+        let v = Arc::new(make());
+        let mut kept = self.kept.lock().expect("not poisoned");
+        kept.retain(|(k, _)| *k != key);
+        kept.insert(0, (key, v.clone()));
+        kept.truncate(DERIVED);
+        v
+    }
+
+    /// How many are kept.
+    pub fn len(&self) -> usize {
+        self.kept.lock().expect("not poisoned").len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+}
+
+impl std::fmt::Debug for Derived {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "Derived({} kept)", self.len())
+    }
 }
 
 impl Classified {
@@ -326,7 +381,13 @@ mod tests {
         let get = |k: ClassifiedKey<'_>| {
             p.classified(&v, k, || {
                 made.set(made.get() + 1);
-                Classified { table: None, pre_table: None, flags: None, empty: None }
+                Classified {
+                    table: None,
+                    pre_table: None,
+                    flags: None,
+                    empty: None,
+                    derived: Default::default(),
+                }
             })
         };
         let (a, b, c) = (get(key(&one, 4.0)), get(key(&one, 2.0)), get(key(&one, 1.0)));

@@ -62,7 +62,7 @@ pub(super) struct Directional {
     pub(super) world: [f32; 3],
     pub(super) index: [f32; 3],
     pub(super) radiance: [f32; 3],
-    grid: Option<LightVolume>,
+    grid: Option<Arc<LightVolume>>,
 }
 
 pub(super) struct Point {
@@ -143,7 +143,7 @@ impl<'a> Scatter<'a> {
                     let index = sc.index_dir(w);
                     let mut d = Directional { world: f32x3(w), index, radiance, grid: None };
                     if shadows == Shadows::LightVolume {
-                        d.grid = Some(LightVolume::build(s, &sc, index));
+                        d.grid = Some(sc.light_volume(s, index));
                     }
                     sc.directional.push(d);
                 }
@@ -154,6 +154,26 @@ impl<'a> Scatter<'a> {
             }
         }
         sc
+    }
+
+    /// The light volume toward a directional light (`dq`: index units per mm), kept with the
+    /// frame's classification, so that a view that moves under a fixed light does not build it
+    /// again (keyed by the direction, the filter and the cuts; made anew without a
+    /// classification).
+    fn light_volume<T: Voxel>(&self, s: &Sampler<'_, T>, dq: [f32; 3]) -> Arc<LightVolume> {
+        let Some(c) = &self.classified else {
+            return Arc::new(LightVolume::build(s, self, dq));
+        };
+        let mut key: Vec<u64> = dq.iter().map(|x| x.to_bits() as u64).collect();
+        key.push(s.filter() as u64); // (the classification's key holds it only where skipping is on)
+        for (p, n) in &self.clip_planes {
+            key.extend(p.iter().chain(n).map(|x| x.to_bits()));
+        }
+        if let Some(b) = self.crop {
+            key.push(u64::MAX); // (a crop box apart from a seventh plane's numbers)
+            key.extend(b.iter().map(|x| x.to_bits()));
+        }
+        c.derived.get_or(key, || LightVolume::build(s, self, dq))
     }
 
     pub(super) fn index_dir(&self, w: V3) -> [f32; 3] {
@@ -227,18 +247,45 @@ impl<'a> Scatter<'a> {
         (-tau).exp()
     }
 
+    /// Transmittance over the first `tmax` mm from `q` toward a light, by the midpoint rule
+    /// on two halves: the stretch a light volume's look-up leaves out (one of its cells), where
+    /// the full march cost a third of the frame for 0.3 dB (the ankle, 2026-12-18).
+    fn transmittance_near<T: Voxel>(&self, s: &Sampler<'_, T>, q: [f32; 3], dq: [f32; 3], tmax: f32) -> f32 {
+        let end = box_exit(q, dq, self.geom.dims).min(tmax);
+        if !(end > 0.0) {
+            return 1.0;
+        }
+        let cuts = self.has_cuts();
+        let h = 0.5 * end;
+        let mut tau = 0.0f32;
+        for k in 0..2 {
+            let m = (k as f32 + 0.5) * h;
+            let p = [q[0] + m * dq[0], q[1] + m * dq[1], q[2] + m * dq[2]];
+            tau += self.medium(s, p, cuts).0 * h;
+        }
+        (-tau).exp()
+    }
+
     /// The light arriving at `q` (index) scattered toward the eye (the camera ray's direction
     /// `dir`, world), per unit albedo: Σ radiance · transmittance · phase.
-    fn inscatter<T: Voxel>(&self, s: &Sampler<'_, T>, q: [f32; 3], w: V3, dir: [f32; 3]) -> [f32; 3] {
+    /// `phases`: the directional lights' phase function for this ray (constant along it).
+    fn inscatter<T: Voxel>(
+        &self,
+        s: &Sampler<'_, T>,
+        q: [f32; 3],
+        w: V3,
+        dir: [f32; 3],
+        phases: &[f32],
+    ) -> [f32; 3] {
         let mut out = [0.0f32; 3];
-        for l in &self.directional {
+        for (l, &p) in self.directional.iter().zip(phases) {
             let t = match &l.grid {
                 // (read one slice toward the light, the first stretch marched: a coarse grid
                 // read at the sample itself would blur the sample's own surface into its shadow)
                 Some(g) => {
                     let h = g.r / l.index.iter().fold(0.0f32, |m, x| m.max(x.abs()));
                     let q2 = [q[0] + h * l.index[0], q[1] + h * l.index[1], q[2] + h * l.index[2]];
-                    let near = self.transmittance(s, q, l.index, h);
+                    let near = self.transmittance_near(s, q, l.index, h);
                     if box_exit(q, l.index, self.geom.dims) <= h {
                         near
                     } else {
@@ -247,8 +294,6 @@ impl<'a> Scatter<'a> {
                 }
                 None => self.transmittance(s, q, l.index, f32::INFINITY),
             };
-            // (θ between the light's travel, −toward, and the scattered light's, −dir)
-            let p = henyey_greenstein(self.g, dot3(l.world, dir));
             for (o, r) in out.iter_mut().zip(l.radiance) {
                 *o += r * t * p;
             }
@@ -279,6 +324,9 @@ impl<'a> Scatter<'a> {
         let mut tr = 1.0f32;
         let mut rad = [0.0f32; 3];
         let mut n = 0u64;
+        // (θ between the light's travel, −toward, and the scattered light's, −dir)
+        let phases: Vec<f32> =
+            self.directional.iter().map(|l| henyey_greenstein(self.g, dot3(l.world, dir))).collect();
         intervals.each(|a, b| {
             let segs = Segments::new(a, b, self.step, jitter);
             for k in 0..segs.count() {
@@ -293,8 +341,9 @@ impl<'a> Scatter<'a> {
                     continue;
                 }
                 let seg = (-kappa * len).exp();
-                let w = math::add(o, math::scale(d, tm as f64));
-                let li = self.inscatter(s, q, w, dir);
+                // (the world point only for point lights)
+                let w = if self.points.is_empty() { o } else { math::add(o, math::scale(d, tm as f64)) };
+                let li = self.inscatter(s, q, w, dir, &phases);
                 let f = tr * (1.0 - seg);
                 for i in 0..3 {
                     rad[i] += f * albedo[i] * li[i];
@@ -311,7 +360,7 @@ impl<'a> Scatter<'a> {
 }
 
 /// The optical depth toward one directional light at the corners of a grid of cells `r` voxels
-/// apart (4 bytes a cell; at most about 2²³ cells whatever the volume). Built by one sweep from
+/// apart (4 bytes a cell; at most about 2¹⁸ cells whatever the volume). Built by one sweep from
 /// the slice nearest the light: each cell's depth is that of the point one slice toward the
 /// light (bilinear in the slice before) plus the extinction between them (trapezoid rule).
 /// Why depth and not transmittance: depth is linear through a homogeneous medium, so its
@@ -323,7 +372,10 @@ pub struct LightVolume {
     depth: Vec<f32>,
 }
 
-const LIGHT_VOLUME_CELLS: f64 = (1u64 << 23) as f64;
+/// The light volume's most cells (1 MiB of depths): r voxels a cell where the volume has more
+/// than 2¹⁸ r³ voxels. On the ankle (512² × 150, r = 6) the frame is 38 dB from exact shadows
+/// at 2¹⁸, 40 at 2²³ (r = 2), whose build took 400 ms: the whole frame 85 and 500 ms.
+const LIGHT_VOLUME_CELLS: f64 = (1u64 << 18) as f64;
 
 impl LightVolume {
     fn build<T: Voxel>(s: &Sampler<'_, T>, sc: &Scatter<'_>, dq: [f32; 3]) -> Self {

@@ -153,7 +153,7 @@ impl<'v, T: Voxel> Frame<'v, T> {
                         (None, None) => g.classify(c),
                     });
                     let empty = g.zip(flags.as_ref()).map(|(g, f)| EmptySpace::new(g.cells(), f));
-                    Classified { table, pre_table, flags, empty }
+                    Classified { table, pre_table, flags, empty, derived: Default::default() }
                 }))
             }
             _ => None,

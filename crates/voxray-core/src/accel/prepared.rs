@@ -12,7 +12,7 @@
 //! for a changed shape and rarely survives an edit in place; callers that edit voxels in place
 //! should still call [`Prepared::clear`] (VTK's `Modified()`), since the hash is a sample.
 
-use std::any::Any;
+use std::any::{Any, TypeId};
 use std::sync::{Arc, Mutex, OnceLock};
 
 use super::{EmptySpace, MacroGrid};
@@ -98,54 +98,61 @@ pub struct Classified {
 }
 
 /// Structures made from a classification and a key, at most [`DERIVED`] of them, the least
-/// recently used dropped first. Typed by the integrator that makes them (`Any`), so that this
-/// cache does not depend on the integrators.
+/// recently used dropped first. Typed by the integrator that makes them (`Any`, the type part
+/// of the key), so that this cache does not depend on the integrators.
 #[derive(Default)]
 pub struct Derived {
     kept: Mutex<Vec<DerivedEntry>>,
 }
 
-type DerivedEntry = (Vec<u64>, Arc<dyn Any + Send + Sync>);
+type DerivedEntry = ((TypeId, Vec<u64>), Arc<dyn Any + Send + Sync>);
 
 /// How many derived structures a classification keeps (a light volume is at most 1 MiB).
 pub const DERIVED: usize = 4;
 
 impl Derived {
-    /// The structure kept for `key`, else `make`'s (made without the lock held, as
-    /// [`Prepared::classified`] does).
+    /// The structure kept for `key`, else `make`'s.
     pub fn get_or<V: Any + Send + Sync>(&self, key: Vec<u64>, make: impl FnOnce() -> V) -> Arc<V> {
-        {
-            let mut kept = self.kept.lock().expect("not poisoned");
-            if let Some(i) = kept.iter().position(|(k, _)| *k == key) {
-                let e = kept.remove(i);
-                kept.insert(0, e.clone());
-                if let Ok(v) = e.1.downcast::<V>() {
-                    return v;
-                }
-            }
-        }
-        let v = Arc::new(make());
-        let mut kept = self.kept.lock().expect("not poisoned");
-        kept.retain(|(k, _)| *k != key);
-        kept.insert(0, (key, v.clone()));
-        kept.truncate(DERIVED);
-        v
-    }
-
-    /// How many are kept.
-    pub fn len(&self) -> usize {
-        self.kept.lock().expect("not poisoned").len()
-    }
-
-    pub fn is_empty(&self) -> bool {
-        self.len() == 0
+        let key = (TypeId::of::<V>(), key);
+        let make = || Arc::new(make()) as Arc<dyn Any + Send + Sync>;
+        let v = most_recent(&self.kept, |k| *k == key, || key.clone(), make, DERIVED);
+        v.downcast::<V>().expect("keyed by its type")
     }
 }
 
 impl std::fmt::Debug for Derived {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(f, "Derived({} kept)", self.len())
+        write!(f, "Derived({} kept)", self.kept.lock().expect("not poisoned").len())
     }
+}
+
+/// The entry of a most-recently-used `list` whose key `matches` (it moves first), else one
+/// made by `make` and kept first under `key()`, the least recently used beyond `cap` dropped.
+/// Made without the lock held: `make` runs parallel loops, and a rayon worker that took up
+/// another render of this volume while waiting in them must not find the lock taken by
+/// itself; two renders that miss at once each make one, the last kept.
+fn most_recent<K, V: ?Sized>(
+    list: &Mutex<Vec<(K, Arc<V>)>>,
+    matches: impl Fn(&K) -> bool,
+    key: impl FnOnce() -> K,
+    make: impl FnOnce() -> Arc<V>,
+    cap: usize,
+) -> Arc<V> {
+    {
+        let mut kept = list.lock().expect("not poisoned");
+        if let Some(i) = kept.iter().position(|(k, _)| matches(k)) {
+            let e = kept.remove(i);
+            let v = e.1.clone();
+            kept.insert(0, e);
+            return v;
+        }
+    }
+    let v = make();
+    let mut kept = list.lock().expect("not poisoned");
+    kept.retain(|(k, _)| !matches(k));
+    kept.insert(0, (key(), v.clone()));
+    kept.truncate(cap);
+    v
 }
 
 impl Classified {
@@ -312,25 +319,8 @@ impl<T: Voxel> PreparedVolume<'_, '_, T> {
     /// the most recent), else `make`'s, which is kept first, the least recently used of
     /// [`KEPT`] dropped.
     pub fn classified(&self, key: ClassifiedKey<'_>, make: impl FnOnce() -> Classified) -> Arc<Classified> {
-        let b = &self.built;
-        {
-            let mut kept = b.classified.lock().expect("not poisoned");
-            if let Some(i) = kept.iter().position(|(k, _)| k.matches(&key)) {
-                let e = kept.remove(i);
-                let c = e.1.clone();
-                kept.insert(0, e);
-                return c;
-            }
-        }
-        // (made without the lock held: `make` runs parallel loops, and a rayon worker that
-        // took up another render of this volume while waiting in them must not find the
-        // lock taken by itself; two renders that miss at once each make one, the last kept)
-        let c = Arc::new(make());
-        let mut kept = b.classified.lock().expect("not poisoned");
-        kept.retain(|(k, _)| !k.matches(&key));
-        kept.insert(0, (Kept::of(&key), c.clone()));
-        kept.truncate(KEPT);
-        c
+        let make = || Arc::new(make());
+        most_recent(&self.built.classified, |k| k.matches(&key), || Kept::of(&key), make, KEPT)
     }
 }
 

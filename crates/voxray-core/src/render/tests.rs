@@ -1015,6 +1015,15 @@ fn lumpy(dims: [usize; 3]) -> Volume<'static, f32> {
     })
 }
 
+/// [`lumpy`] through a transfer function of albedo below 1, and the camera down its z axis.
+fn lumpy_medium() -> (Volume<'static, f32>, Classifier, Camera) {
+    let v = lumpy([25, 21, 13]);
+    let tf = TransferFunction::new(vec![(0.0, [0.8, 0.7, 0.6])], vec![(0.0, 0.0), (2.5, 0.6)]).unwrap();
+    let cls = Classifier::new(vec![tf], 1.0).unwrap();
+    let cam = axis_camera(v.geometry(), 2);
+    (v, cls, cam)
+}
+
 fn furnace_settings(spp: u32) -> RenderSettings {
     use crate::integrate::SceneLight;
     RenderSettings {
@@ -1077,10 +1086,7 @@ fn region_means(
 #[test]
 fn local_and_global_majorants_give_the_same_mean() {
     use crate::integrate::{LightSpace, MajorantGrid, SceneLight};
-    let v = lumpy([25, 21, 13]);
-    let tf = TransferFunction::new(vec![(0.0, [0.8, 0.7, 0.6])], vec![(0.0, 0.0), (2.5, 0.6)]).unwrap();
-    let cls = Classifier::new(vec![tf], 1.0).unwrap();
-    let cam = axis_camera(v.geometry(), 2);
+    let (v, cls, cam) = lumpy_medium();
     let cam = Camera { projection: Projection::Orthographic { parallel_scale: 8.0 }, ..cam };
     let st = RenderSettings {
         lights: Some(vec![
@@ -1111,10 +1117,7 @@ fn local_and_global_majorants_give_the_same_mean() {
 
 #[test]
 fn path_tracing_is_the_same_for_any_thread_count() {
-    let v = lumpy([25, 21, 13]);
-    let tf = TransferFunction::new(vec![(0.0, [0.8, 0.7, 0.6])], vec![(0.0, 0.0), (2.5, 0.6)]).unwrap();
-    let cls = Classifier::new(vec![tf], 1.0).unwrap();
-    let cam = axis_camera(v.geometry(), 2);
+    let (v, cls, cam) = lumpy_medium();
     let st = RenderSettings { max_bounces: 16, width: 8, height: 8, ..furnace_settings(4) };
     let one = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
     let two = rayon::ThreadPoolBuilder::new().num_threads(2).build().unwrap();
@@ -1126,10 +1129,7 @@ fn path_tracing_is_the_same_for_any_thread_count() {
 #[test]
 fn consecutive_path_ranges_average_to_the_whole() {
     // paths 0..8 and 8..16 are the paths of a 16-path render: their mean is its image
-    let v = lumpy([25, 21, 13]);
-    let tf = TransferFunction::new(vec![(0.0, [0.8, 0.7, 0.6])], vec![(0.0, 0.0), (2.5, 0.6)]).unwrap();
-    let cls = Classifier::new(vec![tf], 1.0).unwrap();
-    let cam = axis_camera(v.geometry(), 2);
+    let (v, cls, cam) = lumpy_medium();
     let st = RenderSettings { max_bounces: 16, width: 8, height: 8, ..furnace_settings(16) };
     let whole = render(&v, &cam, Some(&cls), &st, None).unwrap();
     let half = |o| {

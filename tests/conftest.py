@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import os
 import shutil
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -39,6 +40,25 @@ def browser():
         b = p.chromium.launch(executable_path=CHROMIUM, args=BROWSER_ARGS)
         yield b
         b.close()
+
+
+@contextmanager
+def viewer_page(browser, url: str, ready: str, viewport=(1100, 640)):
+    """A page of a viewer at `url`, once the JavaScript condition `ready` holds; on leaving,
+    no page error may have happened, and its context is closed."""
+    ctx = browser.new_context(
+        viewport={"width": viewport[0], "height": viewport[1]}, accept_downloads=True
+    )
+    pg = ctx.new_page()
+    errors = []
+    pg.on("pageerror", lambda e: errors.append(str(e)))
+    try:
+        pg.goto(url)
+        pg.wait_for_function(ready)
+        yield pg
+        assert not errors, errors
+    finally:
+        ctx.close()
 
 
 def shared(name: str) -> Path:

@@ -11,6 +11,8 @@ import pytest
 import voxray
 from voxray import cli
 
+from .conftest import viewer_page
+
 PHANTOM = "phantom:ct:64"
 
 
@@ -23,16 +25,10 @@ def viewer():
 
 @pytest.fixture()
 def page(browser, viewer):
-    ctx = browser.new_context(viewport={"width": 1100, "height": 640}, accept_downloads=True)
-    pg = ctx.new_page()
-    errors = []
-    pg.on("pageerror", lambda e: errors.append(str(e)))
-    pg.goto(viewer.url)
-    pg.wait_for_function("window.voxray && voxray.ready && voxray.exactFrames >= 1")
-    settle(pg)
-    yield pg
-    assert not errors, errors
-    ctx.close()
+    ready = "window.voxray && voxray.ready && voxray.exactFrames >= 1"
+    with viewer_page(browser, viewer.url, ready) as pg:
+        settle(pg)
+        yield pg
 
 
 def settle(pg):

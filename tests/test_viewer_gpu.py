@@ -16,7 +16,7 @@ from PIL import Image
 
 import voxray
 
-from .conftest import SHARED
+from .conftest import SHARED, viewer_page
 from .test_viewer_browser import centre_of
 
 SIZE = (256, 256)
@@ -39,23 +39,17 @@ def ankle():
 def open_page(browser, volume, **settings):
     """The page on a viewer of `volume`, its GPU preview chosen; no page error on leaving."""
     v = voxray.view(volume, size=SIZE, **settings)
-    ctx = browser.new_context(viewport={"width": 1000, "height": 700}, accept_downloads=True)
-    pg = ctx.new_page()
-    errors = []
-    pg.on("pageerror", lambda e: errors.append(str(e)))
-    pg.goto(v.url)
-    pg.wait_for_function("window.voxray && voxray.gpuReady && voxray.exactFrames >= 1")
-    pg.wait_for_function("voxray.gpuFrameMs !== undefined")
-    # (software WebGL is slower than the engine's previews: the page chose the engine; these
-    # tests choose the GPU)
-    pg.select_option("#render-mode", "gpu-preview")
-    # (the view at a fixed size, whatever the page's layout)
-    pg.evaluate(f"voxray.state.size = {list(SIZE)}")
+    ready = "window.voxray && voxray.gpuReady && voxray.exactFrames >= 1"
     try:
-        yield pg
-        assert not errors, errors
+        with viewer_page(browser, v.url, ready, viewport=(1000, 700)) as pg:
+            pg.wait_for_function("voxray.gpuFrameMs !== undefined")
+            # (software WebGL is slower than the engine's previews: the page chose the engine;
+            # these tests choose the GPU)
+            pg.select_option("#render-mode", "gpu-preview")
+            # (the view at a fixed size, whatever the page's layout)
+            pg.evaluate(f"voxray.state.size = {list(SIZE)}")
+            yield pg
     finally:
-        ctx.close()
         v.close()
 
 

@@ -378,7 +378,7 @@ def _accumulated(volume, s: RenderSettings, call: dict):
         acc = rgba.astype(np.float64) * k if acc is None else acc + rgba * k
         done += k
         for key in total:
-            total[key] = (total[key] or 0) + (st[key] or 0)
+            total[key] += st[key] or 0
         result = ((acc / done).astype(np.float32),) + ((z,) if depth else ())
         result += (dict(total),) if stats else ()
         yield 1, result if len(result) > 1 else result[0]

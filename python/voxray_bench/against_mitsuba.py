@@ -91,13 +91,12 @@ def scene(size: int = 128, image: int = 32, kappa_tissue: float = 0.04, phase: f
         "size": image,
         "kappa": lambda v: c * (np.asarray(v, dtype=np.float64) - air),
         "albedo": albedo,
-        "centre": centre,
     }
 
 
-def render_voxray(sc, spp: int, seed: int = 0, offset: int = 0, size: int | None = None):
+def render_voxray(sc, spp: int, seed: int = 0):
     """voxray's image, linear RGB ``(h, w, 3)``."""
-    s = size or sc["size"]
+    s = sc["size"]
     img = voxray.render(
         sc["volume"],
         camera=sc["camera"],
@@ -106,7 +105,6 @@ def render_voxray(sc, spp: int, seed: int = 0, offset: int = 0, size: int | None
         lights=sc["lights"],
         phase=sc["phase"],
         samples_per_pixel=spp,
-        sample_offset=offset,
         max_bounces=4096,
         seed=seed,
         size=(s, s),
@@ -115,10 +113,10 @@ def render_voxray(sc, spp: int, seed: int = 0, offset: int = 0, size: int | None
     return np.asarray(img[..., :3], dtype=np.float64)
 
 
-def mitsuba_scene(mi, sc, size: int | None = None, majorant_resolution: int = 0):
+def mitsuba_scene(mi, sc):
     """The same scene as Mitsuba 3 loads it (``mi.load_dict``)."""
     vol = sc["volume"]
-    s = size or sc["size"]
+    s = sc["size"]
     v = np.asarray(vol.array, dtype=np.float64)
     sigma = sc["kappa"](v).astype(np.float32)[..., None]
     albedo = sc["albedo"](v).astype(np.float32)
@@ -149,8 +147,6 @@ def mitsuba_scene(mi, sc, size: int | None = None, majorant_resolution: int = 0)
         "scale": 1.0,
         "phase": {"type": "hg", "g": sc["phase"]},
     }
-    if majorant_resolution:
-        medium["majorant_resolution_factor"] = majorant_resolution
     cam = sc["camera"]
     ps = cam.parallel_scale
     d = {
@@ -227,7 +223,11 @@ def run_mitsuba(size: int, repeat: int, phantom_size: int = 128) -> list[dict]:
             break
         spp *= 2
     t_v, e_v = timed(lambda r: render_voxray(sc, spp, seed=r + 1), range(repeat))
-    t_v64, e_v64 = timed(lambda r: render_voxray(sc, 64, seed=r + 1), range(repeat))
+    t_v64, e_v64 = (
+        (t_v, e_v)
+        if spp == 64
+        else timed(lambda r: render_voxray(sc, 64, seed=r + 1), range(repeat))
+    )
     row = {
         "scene": f"phantom {phantom_size}³",
         "case": "multiple scattering",

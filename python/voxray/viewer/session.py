@@ -12,6 +12,7 @@ another's render or for another's slow socket.
 from __future__ import annotations
 
 import asyncio
+import itertools
 import json
 
 import numpy as np
@@ -22,7 +23,7 @@ from ..errors import Cancelled, VoxrayError
 from ..image import png_bytes, to_srgb8
 from ..mesh import iso_mesh_image
 from ..mpr import box_polygon, project
-from ..render import CancelToken, coarse_settings, path_passes, render
+from ..render import CancelToken, coarse_settings, path_passes, render, render_progressive
 from ..settings import INTERPOLATIONS, OPTICAL_MODELS, RenderSettings
 from ..shading import SHADINGS
 from ..slicing import POSITION_AXIS, make_plane
@@ -242,7 +243,7 @@ class Session:
             token = self._token = CancelToken()
             try:
                 if level == 1 and self._paths(s, mode):
-                    await self._accumulate(gen, s, mode, planes, sending)
+                    await self._accumulate(gen, s, mode, planes, sending, token)
                     sending, image = None, None
                 else:
                     image = await to_thread.run_sync(self._render, s, mode, level, token)
@@ -272,28 +273,21 @@ class Session:
     def _paths(s: RenderSettings, mode: str) -> bool:
         return mode == "dvr" and s.optical_model == "multiple-scattering"
 
-    async def _accumulate(self, gen, s: RenderSettings, mode: str, planes, sending) -> None:
-        """Multiple scattering while the view is still: passes of 1, 1, 2, 4, … paths a pixel,
-        each frame the mean of all the paths so far, the last `render`'s image (to float
-        rounding; a screenshot renders it anew, exactly)."""
-        acc, done, passes = None, 0, path_passes(s.samples_per_pixel)
-        for i, k in enumerate(passes):
+    async def _accumulate(self, gen, s: RenderSettings, mode: str, planes, sending, token) -> None:
+        """Multiple scattering while the view is still: `render_progressive`'s passes of 1, 1,
+        2, 4, … paths a pixel, each frame the mean of all the paths so far, the last `render`'s
+        image (to float rounding; a screenshot renders it anew, exactly)."""
+        vol, total = self.data.volume, s.samples_per_pixel
+        passes = render_progressive(vol, levels=(1,), settings=s, progress=False, cancel=token)
+        for done in itertools.accumulate(path_passes(total)):
+            _, mean = await to_thread.run_sync(next, passes)
             if gen != self._generation:
                 return
-            token = self._token = CancelToken()
-            p = s.replace(samples_per_pixel=k, sample_offset=s.sample_offset + done)
-            image = await to_thread.run_sync(self._render, p, mode, 1, token)
-            if gen != self._generation:
-                return
-            acc = image.astype(np.float64) * k if acc is None else acc + image * k
-            done += k
             if sending is not None:
                 await sending  # (the coarse frame goes first)
                 sending = None
-            mean = (acc / done).astype(np.float32)
-            last = i == len(passes) - 1
             await self._send_frame(
-                gen, s, mode, 1, mean, await planes, paths=(done, s.samples_per_pixel), exact=last
+                gen, s, mode, 1, mean, await planes, paths=(done, total), exact=done == total
             )
 
     async def _send_frame(self, gen, s, mode, level, image, planes, paths=None, exact=None) -> None:

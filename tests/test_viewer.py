@@ -507,3 +507,15 @@ def test_the_volume_texture_is_served_whole_or_downsampled_to_fit(viewer):
     assert len(data) <= 1 << 16 and h["factor"] == 2
     for bad in ("max=zero", "max=1", "budget=-1"):
         assert http_get(viewer, f"/volume?{bad}")[0] == 400
+
+
+def test_a_partial_texture_block_repeats_the_edge_on_every_axis():
+    from voxray.viewer.dataset import Dataset
+
+    a = np.arange(5 * 4 * 7, dtype=np.int16).reshape(5, 4, 7) * 3
+    h, data = Dataset(voxray.Volume(a)).texture(max_size=3)  # (factor 3: blocks cut short)
+    assert h["factor"] == 3 and h["dims"] == [3, 2, 2]
+    texels = np.frombuffer(data, np.float16).reshape(2, 2, 3)
+    padded = np.pad(a.astype(np.float64), ((0, 1), (0, 2), (0, 2)), mode="edge")
+    want = padded.reshape(2, 3, 2, 3, 3, 3).mean(axis=(1, 3, 5))
+    assert np.array_equal(texels, want.astype(np.float16))

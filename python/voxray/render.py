@@ -294,11 +294,20 @@ def _bar(label, done, total, elapsed):
 
 def coarse_settings(settings: RenderSettings, volume: Volume, level: int) -> RenderSettings:
     """The settings of `render_progressive`'s level `level`: ``size / level`` pixels (rounded
-    up) and a `level`× longer step."""
+    up) and a `level`× longer step; multiple scattering traces one path a pixel there."""
     w, h = settings.size
     step = settings.step if settings.step is not None else 0.5 * min(volume.spacing)
     size = (max(1, -(-w // level)), max(1, -(-h // level)))
-    return settings.replace(size=size, step=step * level)
+    coarse = settings.replace(size=size, step=step * level)
+    if accumulates(settings):
+        coarse = coarse.replace(samples_per_pixel=1)
+    return coarse
+
+
+def accumulates(s: RenderSettings) -> bool:
+    """Whether `render_progressive` refines `s` by accumulating passes of paths (multiple
+    scattering's DVR)."""
+    return s.mode == "dvr" and s.optical_model == "multiple-scattering"
 
 
 def render_progressive(volume: Volume, levels=(4, 2, 1), **kwargs):
@@ -326,17 +335,14 @@ def render_progressive(volume: Volume, levels=(4, 2, 1), **kwargs):
     s = _settings(kwargs.pop("settings", None), kwargs)
     w, h = s.size
     depth, stats = call.get("return_depth", False), call.get("return_stats", False)
-    paths = s.mode == "dvr" and s.optical_model == "multiple-scattering"
     for level in levels:
         if level == 1:
-            if paths:
+            if accumulates(s):
                 yield from _accumulated(volume, s, call)
             else:
                 yield 1, render(volume, settings=s, **call)
             continue
         coarse = coarse_settings(s, volume, level)
-        if paths:
-            coarse = coarse.replace(samples_per_pixel=1)
         out = render(
             volume,
             settings=coarse,

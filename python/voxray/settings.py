@@ -19,7 +19,7 @@ import numpy as np
 
 from . import _core
 from .camera import VIEWS, Camera
-from .lights import LIGHTS, light_from_dict
+from .lights import LIGHTS, EnvironmentLight, light_from_dict
 from .paths import write_json
 from .shading import SHADINGS, engine_shading, material, parse_light
 from .transfer import TransferFunction, TransferFunction2D, TransferFunctionSet
@@ -289,7 +289,7 @@ class RenderSettings:
     shadows: str = option(
         "exact",
         "how single scattering finds the light reaching a sample: marched exactly, or read from "
-        "a light volume built once per frame",
+        "a light volume built once per light and transfer function",
         choices=SHADOWS,
         modes=_DVR,
         models=SCATTERING_MODELS,
@@ -578,7 +578,16 @@ class RenderSettings:
             d = json.loads(s)
         except json.JSONDecodeError as e:
             raise ValueError(f"{source}: not valid JSON ({e.msg} at line {e.lineno})") from None
-        viewer = d.pop("viewer", None) if isinstance(d, dict) else None
+        return cls.from_view(d, source)
+
+    @classmethod
+    def from_view(cls, d, source: str = "settings") -> tuple[RenderSettings, dict]:
+        """:meth:`read_view` of a view already parsed (a mapping, as the viewer's ``load``
+        message carries)."""
+        viewer = None
+        if isinstance(d, dict):
+            d = dict(d)
+            viewer = d.pop("viewer", None)
         if viewer is not None and not isinstance(viewer, dict):
             raise ValueError(f"{source}: viewer must be a mapping, got {viewer!r}")
         return cls.from_dict(d, source), viewer or {}
@@ -654,7 +663,7 @@ def _lights(x):
                 "lights must be a list of voxray.DirectionalLight, PointLight or EnvironmentLight, "
                 f"got {type(light).__name__}"
             )
-    if sum(1 for light in items if type(light).__name__ == "EnvironmentLight") > 1:
+    if sum(1 for light in items if isinstance(light, EnvironmentLight)) > 1:
         raise ValueError("lights may hold one EnvironmentLight")
     return items
 

@@ -573,13 +573,14 @@ settings! {
         };
         /// How single scattering finds the light's transmittance to a sample.
         shadows "shadows": Shadows = Shadows::Exact;
-        /// Multiple scattering: paths per pixel, and the most scattering events on one.
+        /// Multiple scattering: paths per pixel.
         samples_per_pixel "samples_per_pixel": u32 = 16, check |n| {
             if *n >= 1 && *n <= 1 << 20 { Ok(()) } else { Err(format!("must lie in 1 … 2**20, got {n}")) }
         };
         /// The index of a pixel's first path: paths `o … o + n − 1` are traced, each from its
         /// own random stream, so renders of consecutive ranges average to the render of all.
         sample_offset "sample_offset": u32 = 0;
+        /// Multiple scattering: the most scattering events on one path.
         max_bounces "max_bounces": u32 = 256, check |n| {
             if *n <= 1 << 20 { Ok(()) } else { Err(format!("must be at most 2**20, got {n}")) }
         };

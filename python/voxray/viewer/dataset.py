@@ -166,7 +166,10 @@ def _block_mean(a: np.ndarray, f: int) -> np.ndarray:
     nz, ny, nx = a.shape
     out = np.empty((-(-nz // f), -(-ny // f), -(-nx // f)), np.float32)
     for k in range(out.shape[0]):
-        slab = a[k * f : (k + 1) * f].astype(np.float32).mean(axis=0)
+        slab = a[k * f : (k + 1) * f]
+        if len(slab) < f:  # (the last slab, as the rows and columns below: its edge repeated)
+            slab = np.concatenate([slab, np.repeat(slab[-1:], f - len(slab), axis=0)])
+        slab = slab.astype(np.float32).mean(axis=0)
         h, w = -(-ny // f) * f, -(-nx // f) * f
         padded = np.pad(slab, ((0, h - ny), (0, w - nx)), mode="edge")
         out[k] = padded.reshape(h // f, f, w // f, f).mean(axis=(1, 3))

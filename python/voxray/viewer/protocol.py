@@ -32,7 +32,8 @@ MAX_MESSAGE = 1 << 20
 MAX_SIZE = 4096
 VIEW_MODES = ("dvr", "mip", "minip", "average", "iso", "mesh")
 TYPES = ("camera", "settings", "mpr", "screenshot", "state", "load", "engine")
-_CAMERA_KEYS = {"position", "focal_point", "view_up", "projection", "view_angle", "parallel_scale"}
+_CAMERA_NEEDS = {"position", "focal_point", "view_up"}
+_CAMERA_KEYS = _CAMERA_NEEDS | {"projection", "view_angle", "parallel_scale"}
 
 
 class ProtocolError(ValueError):
@@ -72,20 +73,11 @@ def _no_constant(name):
 
 
 def camera(d) -> Camera:
-    if (
-        not isinstance(d, dict)
-        or not set(d) <= _CAMERA_KEYS
-        or not {
-            "position",
-            "focal_point",
-            "view_up",
-        }
-        <= set(d)
-    ):
+    if not isinstance(d, dict) or not _CAMERA_NEEDS <= set(d) <= _CAMERA_KEYS:
         raise ProtocolError(
             f"camera must be a mapping of {', '.join(sorted(_CAMERA_KEYS))} (position, focal_point and view_up required)"
         )
-    for k in ("position", "focal_point", "view_up"):
+    for k in sorted(_CAMERA_NEEDS):
         v = d[k]
         if not (isinstance(v, list) and len(v) == 3 and all(_finite(x) for x in v)):
             raise ProtocolError(f"camera {k} must be three finite numbers, got {v!r}")

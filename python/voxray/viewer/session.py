@@ -23,7 +23,14 @@ from ..errors import Cancelled, VoxrayError
 from ..image import png_bytes, to_srgb8
 from ..mesh import iso_mesh_image
 from ..mpr import box_polygon, project
-from ..render import CancelToken, coarse_settings, path_passes, render, render_progressive
+from ..render import (
+    CancelToken,
+    accumulates,
+    coarse_settings,
+    path_passes,
+    render,
+    render_progressive,
+)
 from ..settings import INTERPOLATIONS, OPTICAL_MODELS, RenderSettings
 from ..shading import SHADINGS
 from ..slicing import POSITION_AXIS, make_plane
@@ -131,15 +138,11 @@ class Session:
         state = msg.get("state")
         if not isinstance(state, dict):
             raise protocol.ProtocolError("load needs a state: a saved view's mapping")
-        state = dict(state)
-        viewer = state.pop("viewer", None) or {}
-        if not isinstance(viewer, dict):
-            raise protocol.ProtocolError("a saved view's viewer entry is a mapping")
-        mode = viewer.get("view_mode")
         try:
-            s = RenderSettings.from_dict(state, "state")
+            s, viewer = RenderSettings.from_view(state, "state")
         except (TypeError, ValueError) as e:
             raise protocol.ProtocolError(str(e)) from None
+        mode = viewer.get("view_mode")
         s, _ = protocol.settings(s, {"view_mode": mode} if mode else {})
         self.settings = s.replace(camera=s.camera or self.data.home(s.view))
         self.view_mode = mode or s.mode
@@ -242,11 +245,10 @@ class Session:
                 break
             token = self._token = CancelToken()
             try:
-                if level == 1 and self._paths(s, mode):
+                if level == 1 and accumulates(s):
                     await self._accumulate(gen, s, mode, planes, sending, token)
-                    sending, image = None, None
-                else:
-                    image = await to_thread.run_sync(self._render, s, mode, level, token)
+                    return  # (its frames are sent)
+                image = await to_thread.run_sync(self._render, s, mode, level, token)
             except Cancelled:
                 break
             except (VoxrayError, ValueError, TypeError, RuntimeError) as e:
@@ -254,8 +256,6 @@ class Session:
                 break
             if gen != self._generation:
                 break  # (stale: a newer input came while it rendered)
-            if level == 1 and image is None:
-                break  # (accumulated: its frames are sent)
             if level == 1:
                 self.exact = (s, mode, image)
                 if sending is not None:
@@ -268,10 +268,6 @@ class Session:
                 self._previewed = key
         if sending is not None:
             await sending
-
-    @staticmethod
-    def _paths(s: RenderSettings, mode: str) -> bool:
-        return mode == "dvr" and s.optical_model == "multiple-scattering"
 
     async def _accumulate(self, gen, s: RenderSettings, mode: str, planes, sending, token) -> None:
         """Multiple scattering while the view is still: `render_progressive`'s passes of 1, 1,
@@ -317,8 +313,6 @@ class Session:
     def _render(self, s: RenderSettings, mode: str, level: int, token) -> np.ndarray:
         vol = self.data.volume
         coarse = s if level == 1 else coarse_settings(s, vol, level)
-        if level > 1 and self._paths(s, mode):
-            coarse = coarse.replace(samples_per_pixel=1)  # (a preview: one path a pixel)
         if mode == "mesh":
             iso = s.iso if np.isscalar(s.iso) else s.iso[0]
             return iso_mesh_image(self.data.mesh(iso), coarse)

@@ -302,8 +302,13 @@ impl<'v, T: Voxel> Frame<'v, T> {
             _ => behind,
         };
         let missed = Traced { pixel: (behind, geo_depth), value: None, samples: 0, cast: false };
+        let over = |[r, g, b, a]: [f32; 4]| {
+            let t = 1.0 - a;
+            [r + t * behind[0], g + t * behind[1], b + t * behind[2], a + t * behind[3]]
+        };
         if let (Some(sc), Some(maj)) = (&self.scatter, &self.majorants) {
-            return self.trace_paths(sc, maj, px, py, behind, geo_depth);
+            let (c, samples, cast) = self.trace_paths(sc, maj, px, py, geo_depth);
+            return Traced { pixel: (over(c), geo_depth), value: None, samples, cast };
         }
         // the depths within which this pixel's ray may meet a visible cell
         let depths = match &self.footprint {
@@ -335,10 +340,6 @@ impl<'v, T: Voxel> Frame<'v, T> {
             None => [0.0; 3], // (unshaded DVR and the projections: unused)
         };
         let j = if st.jitter { pixel_jitter(st.seed, px, py) } else { 1.0 };
-        let over = |[r, g, b, a]: [f32; 4]| {
-            let t = 1.0 - a;
-            [r + t * behind[0], g + t * behind[1], b + t * behind[2], a + t * behind[3]]
-        };
         let grid = self.grid.as_deref();
         let s = &self.sampler;
         match st.mode {
@@ -406,8 +407,9 @@ impl<'v, T: Voxel> Frame<'v, T> {
     }
 
     /// Multiple scattering's pixel: the mean of its paths, each through its own point of the
-    /// pixel (uniform over its square: the box filter), with what lies behind seen by those
-    /// whose first flight leaves. Not limited by the footprint, which holds for the pixel's
+    /// pixel (uniform over its square: the box filter), premultiplied by the share whose first
+    /// flight met the medium (what lies behind is the caller's), the collisions counted, and
+    /// whether a path met the box. Not limited by the footprint, which holds for the pixel's
     /// centre only.
     fn trace_paths(
         &self,
@@ -415,9 +417,8 @@ impl<'v, T: Voxel> Frame<'v, T> {
         maj: &Majorants,
         px: usize,
         py: usize,
-        behind: [f32; 4],
         geo_depth: f32,
-    ) -> Traced {
+    ) -> ([f32; 4], u64, bool) {
         let st = self.st;
         let key = mix64(st.seed ^ mix64(((py as u64) << 32) | px as u64));
         let first = st.sample_offset as u64;
@@ -441,13 +442,9 @@ impl<'v, T: Voxel> Frame<'v, T> {
             hits += u64::from(hit);
             events += k;
         }
-        let a = (hits as f64 / n as f64) as f32;
-        let t = 1.0 - a;
-        let rgb = sum.map(|x| (x / n as f64) as f32);
-        let pixel =
-            [rgb[0] + t * behind[0], rgb[1] + t * behind[1], rgb[2] + t * behind[2], a + t * behind[3]];
+        let [r, g, b] = sum.map(|x| (x / n as f64) as f32);
         let samples = if st.count_samples { events } else { 0 };
-        Traced { pixel: (pixel, geo_depth), value: None, samples, cast }
+        ([r, g, b, (hits as f64 / n as f64) as f32], samples, cast)
     }
 
     /// Tile `ti` (row-major over the image's tiles): its pixels row by row, the samples it

@@ -1,5 +1,6 @@
-//! Deterministic per-pixel random numbers: a hash of (seed, pixel), never a shared generator,
-//! so the image does not depend on which thread rendered which pixel.
+//! Deterministic per-pixel random numbers: a hash of (seed, pixel) and, for a path tracer,
+//! (path, draw), never a shared generator, so the image does not depend on which thread
+//! rendered which pixel.
 
 /// SplitMix64's finaliser: a strong 64-bit mix.
 #[inline]
@@ -10,12 +11,40 @@ pub fn mix64(mut z: u64) -> u64 {
     z ^ (z >> 31)
 }
 
+/// Pixel (x, y)'s hash under `seed`: the key of its random numbers.
+#[inline]
+pub fn pixel_key(seed: u64, x: usize, y: usize) -> u64 {
+    mix64(seed ^ mix64(((y as u64) << 32) | x as u64))
+}
+
 /// A number in (0, 1] for pixel (x, y) under `seed`.
 #[inline]
 pub fn pixel_jitter(seed: u64, x: usize, y: usize) -> f32 {
-    let h = mix64(seed ^ mix64(((y as u64) << 32) | x as u64));
+    let h = pixel_key(seed, x, y);
     // 24 random bits → (0, 1]
     (((h >> 40) as u32 + 1) as f32) * (1.0 / 16_777_216.0)
+}
+
+/// Uniform numbers in [0, 1) from a hash of a key and a counter: path `i` of a pixel draws
+/// from its own stream, so a render of paths `a..b` and one of `b..c` average to the render
+/// of `a..c`.
+pub struct PathRng {
+    key: u64,
+    n: u64,
+}
+
+impl PathRng {
+    /// The stream of path `i` of the pixel whose key is `pixel`.
+    pub fn new(pixel: u64, i: u64) -> Self {
+        PathRng { key: mix64(pixel ^ mix64(0x5bd1_e995 ^ i)), n: 0 }
+    }
+
+    #[inline]
+    pub fn uniform(&mut self) -> f32 {
+        self.n += 1;
+        let h = mix64(self.key ^ mix64(self.n));
+        ((h >> 40) as f32) * (1.0 / 16_777_216.0)
+    }
 }
 
 #[cfg(test)]

@@ -16,7 +16,7 @@ mod segments;
 
 pub use dvr::{integrate_dvr, Compositing, DvrParams, OpticalModel};
 pub use iso::{integrate_iso, iso_span, misses_span, IsoParams, IsoSurface};
-pub use paths::{MajorantGrid, Majorants, PathRng};
+pub use paths::{MajorantGrid, Majorants};
 pub use projection::{integrate_projection, ProjectionKind};
 pub use scatter::{henyey_greenstein, LightSpace, LightVolume, Scatter, SceneLight, Shadows};
 pub use segments::Segments;

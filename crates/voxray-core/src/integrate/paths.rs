@@ -8,7 +8,7 @@
 
 use crate::accel::{MacroGrid, MACROCELL};
 use crate::math::{self, V3};
-use crate::rng::mix64;
+use crate::rng::PathRng;
 use crate::sampler::Sampler;
 use crate::volume::Voxel;
 
@@ -72,28 +72,6 @@ impl Majorants {
         let i = c[0] + self.cells[0] * (c[1] + self.cells[1] * c[2]);
         // (a step past the boundary, so that the next lookup is in the next cell)
         (self.kmax[i], exit.max(t) + 1e-4)
-    }
-}
-
-/// Uniform numbers in [0, 1) from a hash of a key and a counter: path `i` of a pixel draws
-/// from its own stream, so a render of paths `a..b` and one of `b..c` average to the render
-/// of `a..c`.
-pub struct PathRng {
-    key: u64,
-    n: u64,
-}
-
-impl PathRng {
-    /// The stream of path `i` of the pixel whose key is `pixel`.
-    pub fn new(pixel: u64, i: u64) -> Self {
-        PathRng { key: mix64(pixel ^ mix64(0x5bd1_e995 ^ i)), n: 0 }
-    }
-
-    #[inline]
-    pub fn uniform(&mut self) -> f32 {
-        self.n += 1;
-        let h = mix64(self.key ^ mix64(self.n));
-        ((h >> 40) as f32) * (1.0 / 16_777_216.0)
     }
 }
 

@@ -13,10 +13,10 @@ use crate::gradient::{GradientCache, GradientFrame, GradientSource};
 use crate::image::TILE;
 use crate::integrate::{
     integrate_dvr, integrate_iso, integrate_projection, iso_span, misses_span, DvrParams, IndexRay,
-    IsoParams, Majorants, OpticalModel, PathRng, ProjectionKind, Scatter,
+    IsoParams, Majorants, OpticalModel, ProjectionKind, Scatter,
 };
 use crate::math;
-use crate::rng::{mix64, pixel_jitter};
+use crate::rng::{pixel_jitter, pixel_key, PathRng};
 use crate::sampler::{Filter, Sampler};
 use crate::settings::{default_lights, Mode, RenderSettings};
 use crate::volume::{Volume, Voxel};
@@ -420,7 +420,7 @@ impl<'v, T: Voxel> Frame<'v, T> {
         geo_depth: f32,
     ) -> ([f32; 4], u64, bool) {
         let st = self.st;
-        let key = mix64(st.seed ^ mix64(((py as u64) << 32) | px as u64));
+        let key = pixel_key(st.seed, px, py);
         let first = st.sample_offset as u64;
         let n = st.samples_per_pixel.max(1) as u64;
         let (mut sum, mut hits, mut events, mut cast) = ([0.0f64; 3], 0u64, 0u64, false);

@@ -2,12 +2,7 @@
 // pointer gestures of the 3D view: left-drag orbits about the focal point, shift- or middle-drag
 // pans, the wheel zooms, double-click resets.
 
-const sub = (a, b) => [a[0] - b[0], a[1] - b[1], a[2] - b[2]];
-const add = (a, b) => [a[0] + b[0], a[1] + b[1], a[2] + b[2]];
-const scale = (a, s) => [a[0] * s, a[1] * s, a[2] * s];
-const dot = (a, b) => a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
-const cross = (a, b) => [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]];
-const norm = (a) => scale(a, 1 / Math.hypot(...a));
+import { add, cross, dot, norm, scale, sub } from "./vec.js";
 
 // `v` rotated by `deg` degrees about the unit axis `k` (Rodrigues).
 function rotate(v, k, deg) {

@@ -8,6 +8,8 @@
 // the engine's (classify/mod.rs): κ = −ln(1 − α)/unit, several functions add κ and mix colour
 // by κ; shading is its Blinn–Phong headlight, faded below the gradient threshold.
 
+import { cross, dot, norm, sub } from "./vec.js";
+
 const TF_SIZE = 4096;
 
 const VS_QUAD = `#version 300 es
@@ -180,11 +182,6 @@ function compile(gl, vs, fs) {
   const u = new Proxy({}, { get: (c, name) => (c[name] ??= gl.getUniformLocation(p, name)) });
   return { p, u };
 }
-
-const sub = (a, b) => a.map((x, i) => x - b[i]);
-const dot = (a, b) => a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
-const cross = (a, b) => [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]];
-const norm = (a) => { const n = Math.hypot(...a); return a.map((x) => x / n); };
 
 // The engine's camera frame for a w × h image: eye, forward, right and up scaled so that a
 // pixel's ray is fwd + sx·right + sy·up (camera.rs).

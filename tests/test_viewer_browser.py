@@ -67,24 +67,29 @@ def test_the_first_frame_appears_and_is_not_empty(page):
     assert page.evaluate("Object.keys(voxray.slices).sort().join()") == "axial,coronal,sagittal"
 
 
-def test_a_drag_orbits_the_camera_and_changes_the_image(page):
-    before, cam = canvas_hash(page)[0], page.evaluate("voxray.camera.position")
+def drag(page, points):
+    """Presses at the first of `points`, moves through the rest, lets go, and waits for the
+    exact frame of where it ended."""
     n = page.evaluate("voxray.exactFrames")
-    x, y, _ = centre_of(page, "#view3d")
-    page.mouse.move(x, y)
+    page.mouse.move(*points[0])
     page.mouse.down()
-    for k in range(1, 11):
-        page.mouse.move(x + 12 * k, y + 4 * k)
+    for p in points[1:]:
+        page.mouse.move(*p)
     page.mouse.up()
     wait_exact_after(page, n)
     settle(page)
+
+
+def test_a_drag_orbits_the_camera_and_changes_the_image(page):
+    before, cam = canvas_hash(page)[0], page.evaluate("voxray.camera.position")
+    x, y, _ = centre_of(page, "#view3d")
+    drag(page, [(x + 12 * k, y + 4 * k) for k in range(11)])
     assert page.evaluate("voxray.camera.position") != cam
     assert canvas_hash(page)[0] != before
 
 
 def test_dragging_a_tf_point_changes_the_image(page):
     before = canvas_hash(page)[0]
-    n = page.evaluate("voxray.exactFrames")
     # the highest opacity point of the part being edited, in page coordinates
     px, py = page.evaluate(
         """() => { const e = voxray.tfEditor, r = e.c.getBoundingClientRect();
@@ -93,12 +98,7 @@ def test_dragging_a_tf_point_changes_the_image(page):
         return [r.left + e.x(o[k][0]) * s, r.top + e.y(o[k][1]) * s]; }"""
     )
     tf_before = page.evaluate("JSON.stringify(voxray.state.tf)")
-    page.mouse.move(px, py)
-    page.mouse.down()
-    page.mouse.move(px, py - 30, steps=5)
-    page.mouse.up()
-    wait_exact_after(page, n)
-    settle(page)
+    drag(page, [(px, py - 6 * k) for k in range(6)])
     assert page.evaluate("JSON.stringify(voxray.state.tf)") != tf_before
     assert canvas_hash(page)[0] != before
 

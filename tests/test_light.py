@@ -48,6 +48,7 @@ def test_what_single_scattering_cannot_use_is_refused(phantom):
     for kw, what in (
         (dict(shading="phong"), "shading must be none"),
         (dict(classification="pre"), "classification post"),
+        (dict(classification="pre-integrated"), "classification post"),
         (dict(compositing="back-to-front"), "front to back"),
     ):
         with pytest.raises(ValueError, match=what):

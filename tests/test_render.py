@@ -192,7 +192,7 @@ def test_interpolations_and_pre_classification_each_take_effect():
     for interp in ("nearest", "trilinear", "catmull-rom", "bspline"):
         imgs = {
             c: voxray.render(vol, interpolation=interp, classification=c, **kw)
-            for c in ("post", "pre")
+            for c in ("post", "pre", "pre-integrated")
         }
         for cls, img in imgs.items():
             assert np.isfinite(img).all()

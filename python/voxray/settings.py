@@ -250,7 +250,9 @@ class RenderSettings:
     )
     classification: str = option(
         "post",
-        "interpolate then classify (post) or classify the voxels then interpolate (pre)",
+        "interpolate then classify (post), classify the voxels then interpolate (pre), or"
+        " classify each segment between two samples whole (pre-integrated: the opacity right"
+        " for any step)",
         choices=CLASSIFICATIONS,
         modes=_DVR,
     )

@@ -243,7 +243,11 @@ choices!(Filter, "interpolation", [
     Filter::CatmullRom => "catmull-rom",
     Filter::BSpline => "bspline",
 ]);
-choices!(Classification, "classification", [Classification::Post => "post", Classification::Pre => "pre"]);
+choices!(Classification, "classification", [
+    Classification::Post => "post",
+    Classification::Pre => "pre",
+    Classification::PreIntegrated => "pre-integrated",
+]);
 choices!(OpticalModel, "optical_model", [
     OpticalModel::EmissionAbsorption => "emission-absorption",
     OpticalModel::Absorption => "absorption",
@@ -664,6 +668,9 @@ impl RenderSettings {
                 Some(c) if c.needs_gradient() && st.classification == Classification::Pre => {
                     return invalid("pre-classification works with 1D transfer functions only");
                 }
+                Some(c) if c.needs_gradient() && st.classification == Classification::PreIntegrated => {
+                    return invalid("pre-integrated classification works with 1D transfer functions only");
+                }
                 Some(c)
                     if matches!(
                         st.optical,
@@ -682,7 +689,7 @@ impl RenderSettings {
                             "{m} takes 1D transfer functions (its albedo and extinction)"
                         ));
                     }
-                    if st.classification == Classification::Pre {
+                    if st.classification != Classification::Post {
                         return invalid(format!("{m} classifies each sample (classification post)"));
                     }
                     if st.compositing == Compositing::BackToFront {

@@ -16,7 +16,7 @@ use std::any::{Any, TypeId};
 use std::sync::{Arc, Mutex, OnceLock};
 
 use super::{EmptySpace, MacroGrid};
-use crate::classify::{Classification, Classifier, OpticalTable, PreTable};
+use crate::classify::{Classification, Classifier, OpticalTable, PreIntegral, PreTable};
 use crate::gradient::{GradientCache, GradientScheme};
 use crate::sampler::Filter;
 use crate::volume::{Volume, Voxel};
@@ -90,6 +90,7 @@ impl Kept {
 pub struct Classified {
     pub table: Option<OpticalTable>,
     pub pre_table: Option<PreTable>,
+    pub integral: Option<PreIntegral>,
     pub flags: Option<Vec<bool>>,
     pub empty: Option<EmptySpace>,
     /// What integrators derive from this classification and more, kept with it (single
@@ -260,7 +261,9 @@ impl Prepared {
         let kept = b.classified.lock().expect("not poisoned");
         kept.iter()
             .map(|(_, c)| {
-                c.table.as_ref().map_or(0, |t| t.nbytes()) + c.pre_table.as_ref().map_or(0, |t| t.nbytes())
+                c.table.as_ref().map_or(0, |t| t.nbytes())
+                    + c.pre_table.as_ref().map_or(0, |t| t.nbytes())
+                    + c.integral.as_ref().map_or(0, |t| t.nbytes())
             })
             .sum()
     }
@@ -374,6 +377,7 @@ mod tests {
                 Classified {
                     table: None,
                     pre_table: None,
+                    integral: None,
                     flags: None,
                     empty: None,
                     derived: Default::default(),

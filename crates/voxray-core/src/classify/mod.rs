@@ -10,10 +10,12 @@
 //! Several transfer functions combine physically: their extinctions add and their sources add,
 //! so the mixture's colour is the κ-weighted mean of the colours.
 
+mod integral;
 mod table;
 mod tf1d;
 mod tf2d;
 
+pub use integral::PreIntegral;
 pub use table::{OpticalTable, PreTable, TABLE_SIZE};
 pub use tf1d::TransferFunction;
 pub use tf2d::TransferFunction2D;
@@ -31,12 +33,16 @@ pub struct Optical {
     pub color: [f32; 3],
 }
 
-/// Interpolate then classify (the default), or classify the voxels then interpolate the
-/// opacity-weighted colours (pre-classification, Wittenbrink et al. 1998).
+/// Interpolate then classify (the default), classify the voxels then interpolate the
+/// opacity-weighted colours (pre-classification, Wittenbrink et al. 1998), or classify each
+/// segment between two samples as a whole (pre-integration, Engel et al. 2001: the value runs
+/// linearly from one sample to the next, and its extinction is integrated along the way, so
+/// the opacity is right for any step; see [`PreIntegral`]).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Classification {
     Post,
     Pre,
+    PreIntegrated,
 }
 
 /// The transfer functions of one render and the unit distance their opacities refer to.

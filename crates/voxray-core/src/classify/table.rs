@@ -39,7 +39,7 @@ const SEEN: usize = 4;
 /// parallel (a frame waits for them), and the
 /// reciprocal of their spacing; `None` for a 2D transfer function, which needs the gradient
 /// magnitude too, or a range that is not finite.
-fn tabulate(
+pub(super) fn tabulate(
     cls: &Classifier,
     lo: f32,
     hi: f32,
@@ -58,7 +58,7 @@ fn tabulate(
 /// Where a first channel (α) above zero can come out of `lerp`, in table positions: between
 /// entries i and i + 1 for an entry i or i + 1 with α > 0, so within (i − 1, i + 1) of each
 /// such entry, merged; `None` where there are more than `SEEN` such intervals.
-fn seen_intervals(entries: &[[f32; 4]]) -> Option<Vec<(f32, f32)>> {
+pub(super) fn seen_intervals(entries: &[[f32; 4]]) -> Option<Vec<(f32, f32)>> {
     let mut seen: Vec<(f32, f32)> = Vec::new();
     for (i, e) in entries.iter().enumerate() {
         if e[0] > 0.0 {
@@ -80,7 +80,7 @@ fn has_avx2() -> bool {
 }
 
 /// Per entry `i`, how many of the entries before it have a first channel (κ or α) above 0.
-fn counts(entries: &[[f32; 4]]) -> Vec<u32> {
+pub(super) fn counts(entries: &[[f32; 4]]) -> Vec<u32> {
     let mut opaque = Vec::with_capacity(entries.len() + 1);
     opaque.push(0);
     for e in entries {
@@ -91,7 +91,7 @@ fn counts(entries: &[[f32; 4]]) -> Vec<u32> {
 
 /// Whether no entry that a lookup of a value in `[lo, hi]` reads (the two around each) has a
 /// first channel above 0, from the table's [`counts`], its first value `lo0` and `scale`.
-fn none_between(opaque: &[u32], lo0: f32, scale: f32, lo: f32, hi: f32) -> bool {
+pub(super) fn none_between(opaque: &[u32], lo0: f32, scale: f32, lo: f32, hi: f32) -> bool {
     let last = opaque.len() - 2;
     let idx = |v: f32| ((v - lo0) * scale).clamp(0.0, last as f32);
     let i0 = (idx(lo) as usize).min(last);

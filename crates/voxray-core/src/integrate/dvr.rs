@@ -5,7 +5,7 @@ use std::cell::Cell;
 use super::{Batcher, IndexRay, Segments, LANES};
 use crate::accel::RayIntervals;
 use crate::classify::{Classification, Classifier, Optical};
-use crate::classify::{OpticalTable, PreTable};
+use crate::classify::{OpticalTable, PreIntegral, PreTable};
 use crate::gradient::{index_gradient8, GradientScheme, GradientSource};
 use crate::sampler::Sampler;
 use crate::shade::{shade_terms, shade_terms8, Shading};
@@ -59,6 +59,8 @@ pub struct DvrParams<'a> {
     /// The transfer functions' opacity and colour tabulated for pre-classification (1D
     /// transfer functions only): its taps read this instead of evaluating them.
     pub pre_table: Option<&'a PreTable>,
+    /// The transfer functions' integral functions for pre-integration (1D only).
+    pub integral: Option<&'a PreIntegral>,
 }
 
 /// Optical properties of the sample at `q`, or `None` where it is empty (NaN or no opacity).
@@ -70,7 +72,8 @@ fn classify_at<T: Voxel>(
     q: [f32; 3],
 ) -> Option<Optical> {
     let o = match p.classification {
-        Classification::Post => {
+        // (pre-integrated segments are classified whole, in `preint`: never one sample)
+        Classification::Post | Classification::PreIntegrated => {
             let v = s.sample(q);
             if v.is_nan() {
                 return None;
@@ -122,7 +125,12 @@ fn classify_at<T: Voxel>(
 /// blended toward the unshaded colour where the gradient is too weak to give a normal.
 /// Affine in the colour, so it applies to premultiplied colours as `αc · mul + α · add`.
 #[inline(always)]
-fn shading_terms<T: Voxel>(s: &Sampler<'_, T>, p: &DvrParams<'_>, q: [f32; 3], view: [f32; 3]) -> (f32, f32) {
+pub(super) fn shading_terms<T: Voxel>(
+    s: &Sampler<'_, T>,
+    p: &DvrParams<'_>,
+    q: [f32; 3],
+    view: [f32; 3],
+) -> (f32, f32) {
     shading_terms_of(p, p.gradient.world(s, q), view)
 }
 
@@ -188,6 +196,9 @@ pub fn integrate_dvr<T: Voxel, const COUNT: bool>(
     intervals: RayIntervals<'_>,
     view: [f32; 3],
 ) -> ([f32; 4], f32, u64) {
+    if p.classification == Classification::PreIntegrated {
+        return super::preint::integrate_preintegrated::<T, COUNT>(s, ray, jitter, p, intervals, view);
+    }
     // One instance for each of the two common cases, where every test of the optical model,
     // the shading and the table below is a constant: the batch closure is not inlined, so it
     // tested the captured flags at run time for every batch and every composited lane.
@@ -298,16 +309,8 @@ fn dvr<T: Voxel, const COUNT: bool, const PATH: u8>(
     let mut depth = f32::INFINITY;
     let mut c = [0.0f32; 3];
     let mut a = 0.0f32;
-    // the runs of samples to take, as half-open index ranges, front to back (each sample at
-    // most once: a range starts where the last one ended)
-    let mut next_k = 0usize;
-    let mut range_of = |ta: f32, tb: f32| -> (usize, usize) {
-        let (ka, kb) = segs.span(ta, tb);
-        let ka = ka.max(next_k);
-        let kb = kb.max(ka);
-        next_k = kb;
-        (ka, kb)
-    };
+    // the runs of samples to take, as half-open index ranges, front to back
+    let mut range_of = segs.runs();
     match p.compositing {
         Compositing::FrontToBack => {
             // Samples are reconstructed a batch at a time (vectorised), then composited in
@@ -663,7 +666,7 @@ impl Deferred {
 /// (without cancellation for thin segments) and α·c, or for emission only α = 0 and κ·len·c;
 /// and the factor that premultiplies the colour (α, or κ·len).
 #[inline(always)]
-fn optical_terms(o: Optical, len: f32, emission: bool) -> (f32, [f32; 3], f32) {
+pub(super) fn optical_terms(o: Optical, len: f32, emission: bool) -> (f32, [f32; 3], f32) {
     let (alpha, w) = if emission {
         (0.0, o.kappa * len)
     } else {
@@ -798,6 +801,7 @@ mod tf2d_tests {
                 grad_threshold: 0.0,
                 table: None,
                 pre_table: None,
+                integral: None,
             };
             for _ in 0..60 {
                 let q0 = [lcg(&mut seed) * 20.0, lcg(&mut seed) * 16.0, -2.0];
@@ -877,6 +881,7 @@ mod pre_tests {
             grad_threshold: 0.0,
             table: None,
             pre_table: Some(pre),
+            integral: None,
         };
         let mut lit = 0;
         for _ in 0..120 {

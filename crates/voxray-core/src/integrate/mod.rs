@@ -10,6 +10,7 @@ mod average;
 mod dvr;
 mod iso;
 mod paths;
+mod preint;
 mod projection;
 mod scatter;
 mod segments;

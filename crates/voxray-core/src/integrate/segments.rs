@@ -66,6 +66,27 @@ impl Segments {
         (self.t0 + (self.jitter + kf - 1.0) * self.step, self.t0 + (self.jitter + kf) * self.step)
     }
 
+    /// Where segment `k` ends: its far end, clipped to the span (the next one starts there).
+    #[inline(always)]
+    pub fn back(&self, k: usize) -> f32 {
+        let b = self.t0 + (self.jitter + k as f32) * self.step;
+        if b < self.t1 {
+            b
+        } else {
+            self.t1
+        }
+    }
+
+    /// Where segment `k` starts: the span's start for the first, else the last one's [`back`](Self::back).
+    #[inline(always)]
+    pub fn front(&self, k: usize) -> f32 {
+        if k == 0 {
+            self.t0
+        } else {
+            self.back(k - 1)
+        }
+    }
+
     /// The step.
     #[inline(always)]
     pub fn step(&self) -> f32 {
@@ -215,6 +236,20 @@ impl Segments {
         let kb =
             if b > -2.0 { ((if b < n { b } else { n } + 2.0) as i64 as usize).min(self.count) } else { 0 };
         (ka, kb.max(ka))
+    }
+
+    /// The ranges [`span`](Self::span) gives runs `[ta, tb]` met front to back, trimmed so that
+    /// each starts where the one before ended: every segment at most once.
+    #[inline(always)]
+    pub fn runs(&self) -> impl FnMut(f32, f32) -> (usize, usize) + '_ {
+        let mut next_k = 0usize;
+        move |ta, tb| {
+            let (ka, kb) = self.span(ta, tb);
+            let ka = ka.max(next_k);
+            let kb = kb.max(ka);
+            next_k = kb;
+            (ka, kb)
+        }
     }
 
     /// The first segment whose midpoint is ≥ `t` (`count()` if none): the exact bound that

@@ -8,7 +8,7 @@ use crate::accel::{
     Classified, ClassifiedKey, EmptySpace, Footprint, MacroGrid, PreparedVolume, RayIntervals,
 };
 use crate::camera::{Camera, CameraFrame, Ray};
-use crate::classify::{Classification, Classifier, OpticalTable, PreTable};
+use crate::classify::{Classification, Classifier, OpticalTable, PreIntegral, PreTable};
 use crate::gradient::{GradientCache, GradientFrame, GradientSource};
 use crate::image::TILE;
 use crate::integrate::{
@@ -144,16 +144,20 @@ impl<'v, T: Voxel> Frame<'v, T> {
                 Some(prepared.classified(key, || {
                     let table =
                         range.filter(|_| post).and_then(|(lo, hi)| OpticalTable::new(c, lo, hi, step));
-                    let pre_table = range.filter(|_| !post).and_then(|(lo, hi)| PreTable::new(c, lo, hi));
+                    let of = |k: Classification| range.filter(|_| st.classification == k);
+                    let pre_table = of(Classification::Pre).and_then(|(lo, hi)| PreTable::new(c, lo, hi));
+                    let integral =
+                        of(Classification::PreIntegrated).and_then(|(lo, hi)| PreIntegral::new(c, lo, hi));
                     // (against the table a sample will read, where there is one, so that
                     // skipping never changes a pixel)
-                    let flags = g.map(|g| match (&table, &pre_table) {
-                        (Some(t), _) => g.classify_with(|a, b| t.is_transparent(a, b)),
-                        (None, Some(t)) => g.classify_with(|a, b| t.is_transparent(a, b)),
-                        (None, None) => g.classify(c),
+                    let flags = g.map(|g| match (&table, &pre_table, &integral) {
+                        (Some(t), _, _) => g.classify_with(|a, b| t.is_transparent(a, b)),
+                        (None, Some(t), _) => g.classify_with(|a, b| t.is_transparent(a, b)),
+                        (None, None, Some(t)) => g.classify_with(|a, b| t.is_transparent(a, b)),
+                        (None, None, None) => g.classify(c),
                     });
                     let empty = g.zip(flags.as_ref()).map(|(g, f)| EmptySpace::new(g.cells(), f));
-                    Classified { table, pre_table, flags, empty, derived: Default::default() }
+                    Classified { table, pre_table, integral, flags, empty, derived: Default::default() }
                 }))
             }
             _ => None,
@@ -258,6 +262,7 @@ impl<'v, T: Voxel> Frame<'v, T> {
             grad_threshold: self.grad_threshold,
             table: self.classified.as_ref().and_then(|c| c.table.as_ref()),
             pre_table: self.classified.as_ref().and_then(|c| c.pre_table.as_ref()),
+            integral: self.classified.as_ref().and_then(|c| c.integral.as_ref()),
         };
         let iso = IsoParams {
             surfaces: &st.surfaces,

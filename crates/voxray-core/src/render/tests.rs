@@ -92,10 +92,12 @@ fn constant_slab_with_anisotropic_spacing_along_every_axis() {
         let l = [5.0f32, 6.0, 12.0][axis];
         let want = 1.0 - (1.0 - alpha).powf(l);
         for step in [0.1, 0.37, 1.7] {
-            let st = RenderSettings { early_termination: 1.0, ..settings(step) };
-            let img = render(&v, &axis_camera(v.geometry(), axis), Some(&cls), &st, None).unwrap();
-            let a = img.pixel(1, 2)[3];
-            assert!((a - want).abs() < 1e-3, "axis {axis} step {step}: {a} vs {want}");
+            for classification in [Classification::Post, Classification::PreIntegrated] {
+                let st = RenderSettings { early_termination: 1.0, classification, ..settings(step) };
+                let img = render(&v, &axis_camera(v.geometry(), axis), Some(&cls), &st, None).unwrap();
+                let a = img.pixel(1, 2)[3];
+                assert!((a - want).abs() < 1e-3, "axis {axis} step {step} {classification:?}: {a} vs {want}");
+            }
         }
     }
 }
@@ -174,6 +176,7 @@ fn front_to_back_equals_back_to_front() {
         (Shading::phong(), GradientScheme::Central, true, Classification::Post),
         (Shading::phong(), GradientScheme::Sobel, false, Classification::Post),
         (Shading::phong(), GradientScheme::Central, false, Classification::Pre),
+        (Shading::phong(), GradientScheme::Central, false, Classification::PreIntegrated),
     ] {
         let base = RenderSettings {
             width: 40,
@@ -310,17 +313,23 @@ fn identical_for_any_thread_count_and_run() {
     let cls = Classifier::new(vec![TransferFunction::ramp(0.0, 50.0, 0.3).unwrap()], 1.0).unwrap();
     let cam = Camera::orbit(v.geometry(), 10.0, 30.0, 5.0, 1.2, true).unwrap();
     let st = RenderSettings { width: 37, height: 29, seed: 42, ..Default::default() };
-    let run = |n: usize| {
+    let run_with = |st: &RenderSettings, n: usize| {
         rayon::ThreadPoolBuilder::new()
             .num_threads(n)
             .build()
             .unwrap()
-            .install(|| render(&v, &cam, Some(&cls), &st, None).unwrap())
+            .install(|| render(&v, &cam, Some(&cls), st, None).unwrap())
     };
+    let run = |n: usize| run_with(&st, n);
     let one = run(1);
     assert_eq!(one.rgba, run(2).rgba);
     assert_eq!(one.rgba, run(1).rgba);
     assert_eq!(one.rgba, run(3).rgba);
+    // (pre-integration samples the segments' ends: its own image, as deterministic)
+    let pre = RenderSettings { classification: Classification::PreIntegrated, ..st.clone() };
+    let pre1 = run_with(&pre, 1);
+    assert_eq!(pre1.rgba, run_with(&pre, 2).rgba);
+    assert_ne!(pre1.rgba, one.rgba);
     // a different seed jitters differently
     let other = render(&v, &cam, Some(&cls), &RenderSettings { seed: 43, ..st.clone() }, None).unwrap();
     assert_ne!(one.rgba, other.rgba);
@@ -459,7 +468,10 @@ fn empty_space_skipping_never_changes_the_image() {
             Mode::Projection(ProjectionKind::Min),
             Mode::Projection(ProjectionKind::Average),
         ] {
-            for classification in [Classification::Post, Classification::Pre] {
+            for classification in [Classification::Post, Classification::Pre, Classification::PreIntegrated] {
+                if classification == Classification::PreIntegrated && mode != Mode::Dvr {
+                    continue;
+                }
                 let st = RenderSettings {
                     width: 32,
                     height: 28,

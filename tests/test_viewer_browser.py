@@ -137,7 +137,7 @@ def test_an_mpr_click_moves_the_crosshair_and_the_other_panes(page):
 
 
 def test_the_screenshot_is_render_view_of_the_saved_json_bit_for_bit(page, tmp_path):
-    # a view of its own: orbit, a preset, phong
+    # a view of its own: orbit, a preset, phong, pre-integrated and adaptively refined
     x, y, _ = centre_of(page, "#view3d")
     page.mouse.move(x, y)
     page.mouse.down()
@@ -145,8 +145,13 @@ def test_the_screenshot_is_render_view_of_the_saved_json_bit_for_bit(page, tmp_p
     page.mouse.up()
     page.select_option("#preset", "ct-bone")
     page.select_option("#shading", "phong")
+    page.select_option("#classification", "pre-integrated")
+    page.select_option("#refinement", "adaptive")
     settle(page)
-    page.wait_for_function("voxray.lastFrame.exact && voxray.state.shading === 'phong'")
+    page.wait_for_function(
+        "voxray.lastFrame.exact && voxray.state.shading === 'phong'"
+        " && voxray.state.classification === 'pre-integrated' && voxray.state.refinement === 'adaptive'"
+    )
     with page.expect_download() as d:
         page.click("#save")
     state = tmp_path / "state.json"

@@ -33,6 +33,7 @@ COMPOSITINGS = tuple(_core.CHOICES["compositing"])
 GRADIENTS = tuple(_core.CHOICES["gradient"])
 SHADOWS = tuple(_core.CHOICES["shadows"])
 MAJORANTS = tuple(_core.CHOICES["majorants"])
+REFINEMENTS = tuple(_core.CHOICES["refinement"])
 SCATTERING_MODELS = ("single-scattering", "multiple-scattering")
 # which modes use an option (see `option`'s `modes`)
 _DVR = ("dvr",)
@@ -124,6 +125,13 @@ def _mm(name, x):
 
 def _finite(name, x):
     return _number(name, x)
+
+
+def _in_unit(name, x):
+    v = _number(name, x)
+    if not 0 <= v <= 1:
+        raise ValueError(f"{name} must lie in [0, 1], got {x!r}")
+    return v
 
 
 def _fraction(name, x):
@@ -385,6 +393,22 @@ class RenderSettings:
         check=_optional(_window),
         metavar="L",
         modes=_PROJECTIONS,
+    )
+    refinement: str = option(
+        "none",
+        "trace every pixel (none), or every other pixel of every other row first and the rest "
+        "only where those around them differ by more than refinement_tolerance (adaptive: "
+        "about half the rays on a smooth image; the others are their neighbours' mean)",
+        choices=REFINEMENTS,
+        group="quality",
+    )
+    refinement_tolerance: float = option(
+        0.04,
+        "adaptive refinement traces a pixel where the pixels around it differ by more than "
+        "this in a channel of linear premultiplied RGBA, in [0, 1]",
+        check=lambda name, x: _in_unit(name, x),
+        metavar="T",
+        group="quality",
     )
     empty_space_skipping: bool = option(
         True,

@@ -18,6 +18,20 @@ use crate::volume::{Volume, Voxel};
 
 mod frame;
 mod ray;
+mod refine;
+
+/// How a frame's pixels are traced.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Refinement {
+    /// Every pixel's ray.
+    None,
+    /// The pixels of even column and row first; each other pixel is the mean of those around
+    /// it (two or four) where they agree to within `refinement_tolerance` in every channel,
+    /// colour and opacity, and have depths alike (all or none finite), else traced. Where an
+    /// image is smooth (most of a frame) a quarter of the rays and a little more; edges and
+    /// fine detail as traced. Never the default: the image is no longer each pixel's own ray.
+    Adaptive,
+}
 
 pub use crate::image::{GeometryLayer, Image};
 pub use crate::settings::{Mode, RenderSettings};
@@ -67,7 +81,10 @@ pub fn render_prepared<T: Voxel>(
             if progress.is_some_and(|p| p.is_cancelled()) {
                 return Err(Error::Cancelled);
             }
-            let (out, taken, cast) = frame.trace_tile(ti);
+            let (out, taken, cast) = match st.refinement {
+                Refinement::None => frame.trace_tile(ti),
+                Refinement::Adaptive => frame.trace_tile_refined(ti),
+            };
             if st.count_samples {
                 samples.fetch_add(taken, Ordering::Relaxed);
                 rays.fetch_add(cast, Ordering::Relaxed);

@@ -19,6 +19,7 @@ use crate::integrate::{
     Compositing, IsoSurface, LightSpace, MajorantGrid, OpticalModel, ProjectionKind, SceneLight, Shadows,
 };
 use crate::math::{self, V3};
+use crate::render::Refinement;
 use crate::sampler::Filter;
 use crate::shade::{Light, Shading, ShadingModel};
 use crate::volume::Geometry;
@@ -255,6 +256,7 @@ choices!(OpticalModel, "optical_model", [
     OpticalModel::SingleScattering => "single-scattering",
     OpticalModel::MultipleScattering => "multiple-scattering",
 ]);
+choices!(Refinement, "refinement", [Refinement::None => "none", Refinement::Adaptive => "adaptive"]);
 choices!(Shadows, "shadows", [Shadows::Exact => "exact", Shadows::LightVolume => "light-volume"]);
 choices!(MajorantGrid, "majorants", [MajorantGrid::Local => "local", MajorantGrid::Global => "global"]);
 choices!(LightSpace, "space", [LightSpace::World => "world", LightSpace::Camera => "camera"]);
@@ -590,6 +592,14 @@ settings! {
         };
         /// Multiple scattering's delta tracking: per-macrocell majorants, or one global one.
         majorants "majorants": MajorantGrid = MajorantGrid::Local;
+        /// Trace every pixel, or every other pixel of every other row first and the rest only
+        /// where those around them differ ([`Refinement`]).
+        refinement "refinement": Refinement = Refinement::None;
+        /// Adaptive refinement traces a pixel where the traced pixels around it differ by more
+        /// than this in a channel of linear premultiplied RGBA (0: every pixel).
+        refinement_tolerance "refinement_tolerance": f32 = 0.04, check |t| {
+            if (0.0..=1.0).contains(t) { Ok(()) } else { Err(format!("must lie in [0, 1], got {t}")) }
+        };
         /// Count the samples reconstructed and the rays cast ([`Image::samples`](crate::image::Image)),
         /// from a separate instance of the integrators, so the uncounted one carries no counter.
         count_samples "count_samples": bool = false;
@@ -747,6 +757,7 @@ mod tests {
         round_trip::<Compositing>(Compositing::CHOICES);
         round_trip::<GradientScheme>(GradientScheme::CHOICES);
         round_trip::<ShadingModel>(ShadingModel::CHOICES);
+        round_trip::<Refinement>(Refinement::CHOICES);
         assert_eq!(Mode::CHOICES, ["dvr", "mip", "minip", "average", "iso"]);
         // one spelling each: the aliases once accepted here alone are refused
         for alias in ["linear", "cubic", "tricubic", "b-spline"] {
@@ -810,6 +821,8 @@ mod tests {
             ("sample_offset", Value::Int(32)),
             ("max_bounces", Value::Int(9)),
             ("majorants", s("global")),
+            ("refinement", s("adaptive")),
+            ("refinement_tolerance", f(0.125)),
             ("count_samples", Value::Bool(true)),
         ];
         let keys: Vec<&str> = pairs.iter().map(|(k, _)| *k).collect();
@@ -825,6 +838,7 @@ mod tests {
         assert_eq!((st.phase, st.shadows), (0.5, Shadows::LightVolume));
         assert_eq!((st.samples_per_pixel, st.max_bounces, st.majorants), (64, 9, MajorantGrid::Global));
         assert_eq!(st.sample_offset, 32);
+        assert_eq!((st.refinement, st.refinement_tolerance), (Refinement::Adaptive, 0.125));
         assert_eq!((st.optical, st.compositing), (OpticalModel::Absorption, Compositing::BackToFront));
         assert_eq!((st.early_termination, st.classification), (0.5, Classification::Pre));
         assert_eq!(st.density_scale, 2.5);

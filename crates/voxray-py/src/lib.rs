@@ -24,6 +24,7 @@ mod volume;
 use voxray_core::classify::Classification;
 use voxray_core::gradient::GradientScheme;
 use voxray_core::integrate::{Compositing, MajorantGrid, OpticalModel, ProjectionKind, Shadows};
+use voxray_core::render::Refinement;
 use voxray_core::sampler::Filter;
 use voxray_core::settings::Mode;
 use voxray_core::shade::ShadingModel;
@@ -40,6 +41,7 @@ fn choices<'py>(py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
     d.set_item("shading", ShadingModel::CHOICES)?;
     d.set_item("slab_mode", ProjectionKind::CHOICES)?;
     d.set_item("shadows", Shadows::CHOICES)?;
+    d.set_item("refinement", Refinement::CHOICES)?;
     d.set_item("majorants", MajorantGrid::CHOICES)?;
     Ok(d)
 }

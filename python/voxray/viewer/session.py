@@ -31,7 +31,7 @@ from ..render import (
     render,
     render_progressive,
 )
-from ..settings import INTERPOLATIONS, OPTICAL_MODELS, RenderSettings
+from ..settings import CLASSIFICATIONS, INTERPOLATIONS, OPTICAL_MODELS, REFINEMENTS, RenderSettings
 from ..shading import SHADINGS
 from ..slicing import POSITION_AXIS, make_plane
 from ..slicing import slice as slice_volume
@@ -89,6 +89,8 @@ class Session:
                 "shading": list(SHADINGS),
                 "interpolation": list(INTERPOLATIONS),
                 "optical_model": list(OPTICAL_MODELS),
+                "classification": list(CLASSIFICATIONS),
+                "refinement": list(REFINEMENTS),
             },
             "home": self.home.to_dict(),
             "mpr": self._mpr_state(),

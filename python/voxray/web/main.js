@@ -280,8 +280,8 @@ function start(info) {
   iso.min = vol.range[0]; iso.max = vol.range[1]; iso.step = (vol.range[1] - vol.range[0]) / 1000 || 1;
   iso.oninput = () => { $("iso-out").value = (+iso.value).toPrecision(5); sendSettings({ iso: +iso.value }, true); };
   iso.onchange = () => sendSettings({ iso: +iso.value });
-  const lights = [["shading", ["", ...info.choices.shading]], ["interpolation", info.choices.interpolation], ["optical_model", info.choices.optical_model]];
-  for (const [id, list] of lights) {
+  const selects = [["shading", ["", ...info.choices.shading]], ["interpolation", info.choices.interpolation], ["optical_model", info.choices.optical_model], ["classification", info.choices.classification], ["refinement", info.choices.refinement]];
+  for (const [id, list] of selects) {
     for (const x of list) $(id).add(new Option(x || "(default)", x));
     $(id).onchange = () => sendSettings({ [id]: $(id).value || null });
   }
@@ -403,6 +403,8 @@ function applyState(state, editorTF) {
   $("shading").value = state.shading ?? "";
   $("interpolation").value = state.interpolation;
   $("optical_model").value = state.optical_model;
+  $("classification").value = state.classification;
+  $("refinement").value = state.refinement;
   $("step").value = state.step ?? "";
   const m = state.viewer.mpr;
   if (m && mpr) { mpr.window = m.window; mpr.level = m.level; mpr.setPoint(m.point); }

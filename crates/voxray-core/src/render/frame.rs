@@ -244,7 +244,7 @@ impl<'v, T: Voxel> Frame<'v, T> {
     }
 
     /// The integrators' parameters, borrowing the frame's tables and caches.
-    fn params(&self) -> (DvrParams<'_>, IsoParams<'_>) {
+    pub(super) fn params(&self) -> (DvrParams<'_>, IsoParams<'_>) {
         let st = self.st;
         let gradient = match &self.cache {
             Some(c) => GradientSource::Cached(c.as_ref()),
@@ -278,7 +278,7 @@ impl<'v, T: Voxel> Frame<'v, T> {
     /// One pixel's ray; `guess` is a neighbour's projected value (MIP and MinIP find their
     /// extreme faster from it; it never changes the answer).
     #[inline]
-    fn trace_pixel(
+    pub(super) fn trace_pixel(
         &self,
         dvr: &DvrParams<'_>,
         iso: &IsoParams<'_>,
@@ -452,34 +452,38 @@ impl<'v, T: Voxel> Frame<'v, T> {
         ([r, g, b, (hits as f64 / n as f64) as f32], samples, cast)
     }
 
+    /// The guess for a pixel from its traced neighbours' projected values: the lesser of them
+    /// for MIP (MinIP: the greater), a little short of it, so that a pixel whose extreme falls
+    /// just shy of theirs rarely needs a second pass.
+    pub(super) fn guess(&self, a: Option<f32>, b: Option<f32>) -> Option<f32> {
+        let lesser = self.st.mode != Mode::Projection(ProjectionKind::Min);
+        let g = match (a, b) {
+            (Some(a), Some(b)) => Some(if lesser { a.min(b) } else { a.max(b) }),
+            (a, b) => a.or(b),
+        };
+        let m = self.guess_margin;
+        g.map(|x| if lesser { x - m } else { x + m })
+    }
+
+    /// The settings the frame was made for.
+    pub(super) fn settings(&self) -> &RenderSettings {
+        self.st
+    }
+
     /// Tile `ti` (row-major over the image's tiles): its pixels row by row, the samples it
     /// reconstructed and the rays it cast.
     pub fn trace_tile(&self, ti: usize) -> (Vec<([f32; 4], f32)>, u64, u64) {
-        let (w, h) = (self.st.width, self.st.height);
-        let tiles_x = w.div_ceil(TILE);
         let (dvr, iso) = self.params();
-        let (tx, ty) = (ti % tiles_x, ti / tiles_x);
-        let (x0, y0) = (tx * TILE, ty * TILE);
-        let (x1, y1) = ((x0 + TILE).min(w), (y0 + TILE).min(h));
+        let ((x0, y0), (x1, y1)) = tile_bounds(self.st, ti);
         let mut out = Vec::with_capacity((x1 - x0) * (y1 - y0));
-        // each pixel's guess is the lesser (MIP; MinIP: greater) of its left and upper
-        // neighbours' projected values, inside the tile, so it is the same whatever the
-        // threads do
-        let lesser = self.st.mode != Mode::Projection(ProjectionKind::Min);
+        // each pixel's guess comes from its left and upper neighbours inside the tile, so it
+        // is the same whatever the threads do
         let mut above = [None::<f32>; TILE];
         let (mut taken, mut cast) = (0u64, 0u64);
         for py in y0..y1 {
             let mut left: Option<f32> = None;
             for px in x0..x1 {
-                let guess = match (left, above[px - x0]) {
-                    (Some(a), Some(b)) => Some(if lesser { a.min(b) } else { a.max(b) }),
-                    (a, b) => a.or(b),
-                };
-                // (a little short of the neighbours, so that a pixel whose extreme falls just
-                // shy of theirs rarely needs a second pass)
-                let m = self.guess_margin;
-                let guess = guess.map(|x| if lesser { x - m } else { x + m });
-                let t = self.trace_pixel(&dvr, &iso, px, py, guess);
+                let t = self.trace_pixel(&dvr, &iso, px, py, self.guess(left, above[px - x0]));
                 taken += t.samples;
                 cast += u64::from(t.cast);
                 left = t.value;
@@ -489,4 +493,12 @@ impl<'v, T: Voxel> Frame<'v, T> {
         }
         (out, taken, cast)
     }
+}
+
+/// Tile `ti`'s pixels `[x0, x1) × [y0, y1)` (row-major over the image's tiles).
+pub(super) fn tile_bounds(st: &RenderSettings, ti: usize) -> ((usize, usize), (usize, usize)) {
+    let (w, h) = (st.width, st.height);
+    let tiles_x = w.div_ceil(TILE);
+    let (x0, y0) = ((ti % tiles_x) * TILE, (ti / tiles_x) * TILE);
+    ((x0, y0), ((x0 + TILE).min(w), (y0 + TILE).min(h)))
 }

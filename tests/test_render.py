@@ -443,6 +443,32 @@ def test_bench_interleaves_the_renderers_each_timed_frame_after_one_of_its_own(m
     assert calls[4:] == ["voxray", "voxray", "fixed", "fixed", "gpu"] * 3
 
 
+def test_a_bench_reference_differs_from_its_timed_frame_only_in_the_step():
+    """The references every renderer is scored against: the same voxels, geometry and unit
+    (a CT preset then means the same HU), camera, size and options, a quarter of the step."""
+    from voxray_bench import driver as bench
+    from voxray_bench.scenes import CASES, phantom_u8
+
+    ct = voxray.datasets.phantom("ct", 24)
+    for vol in (phantom_u8(24), ct):
+        scene = dict(name="x", volume=vol, tf="ct-bone", step=1.0, iso=100.0, zoom=1.0)
+        ref = bench.reference_scene(scene)
+        v, r = vol, ref["volume"]
+        assert r is not v and r.array is v.array and r.unit == v.unit
+        for a, b in ((r.spacing, v.spacing), (r.origin, v.origin), (r.direction, v.direction)):
+            assert np.array_equal(a, b)
+        assert {k: x for k, x in ref.items() if k != "volume"} == {
+            k: x for k, x in scene.items() if k != "volume"
+        }
+        cam = Camera.orbit(vol, azimuth=20, elevation=-60)
+        for case in CASES:
+            timed = bench.case_kwargs(scene, case, 16, 1.0, cam)
+            refk = bench.case_kwargs(ref, case, 16, 0.25, cam)
+            differ = {k for k in timed.keys() | refk.keys() if timed.get(k) != refk.get(k)}
+            assert differ == (set() if case == "iso" else {"step"}), (case, differ)
+    assert ct.unit == "HU"
+
+
 def test_bench_cli_reports_times_samples_and_memory(tmp_path, capsys):
     from voxray.cli import main
 
@@ -469,6 +495,13 @@ def test_bench_cli_reports_times_samples_and_memory(tmp_path, capsys):
     )
     assert "samples_taken" not in next(row for row in r["rows"] if row["case"] == "iso")
     assert "M taken" in text
+    # the floor measured in the same run (the faster probe layout), and each frame against it
+    assert all(row["floor_ns_per_sample"] > 0 for row in r["rows"])
+    assert all(row["frame_over_floor"] > 0 for row in sampled.values())
+    assert "× (samples taken × floor)" in text
+    # adaptive refinement beside each case, and pre-integration's step for the DVR's PSNR
+    assert all(row["adaptive_ms"] > 0 and row["psnr_adaptive_vs_ref"] > 0 for row in r["rows"])
+    assert "step_factor" in sampled["dvr"]["preintegrated"] and "adaptive refinement" in text
     # and the rays cast, every case (iso too), as a share of the pixels
     assert all(0 < row["rays_cast"] <= 32 * 32 for row in r["rows"])
     assert "of pixels cast" in text

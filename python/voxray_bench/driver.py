@@ -73,15 +73,71 @@ def _progressive(scene, size, step, camera, repeat: int) -> dict:
     return {k: statistics.median(v) for k, v in levels.items()}
 
 
-def _voxray(scene, case, size, step, camera, **extra):
-    kw = dict(CASES[case], **extra)
+def case_kwargs(scene, case, size, step, camera, **extra) -> dict:
+    """What ``render`` is given for `case` of `scene` (besides the volume)."""
+    kw = dict(CASES[case], camera=camera, size=(size, size), progress=False, **extra)
     if kw["mode"] == "iso":
         kw["iso"] = scene["iso"]
     if kw["mode"] == "dvr":
         kw["tf"] = scene["tf"]
     if kw["mode"] != "iso":  # (iso-surfaces are found exactly: no step)
         kw["step"] = step
-    return lambda: render(scene["volume"], camera=camera, size=(size, size), progress=False, **kw)
+    return kw
+
+
+def _voxray(scene, case, size, step, camera, **extra):
+    kw = case_kwargs(scene, case, size, step, camera, **extra)
+    return lambda: render(scene["volume"], **kw)
+
+
+def reference_scene(scene: dict) -> dict:
+    """The scene on a volume of its own (the same voxels, geometry and unit, so a CT preset
+    means the same HU), whose kept structures are not the timed frames'. A reference is
+    ``case_kwargs`` of this scene at a quarter of the step: the timed frame but for the step."""
+    v = scene["volume"]
+    return dict(scene, volume=Volume(v.array, v.spacing, v.origin, v.direction, unit=v.unit))
+
+
+class _Frames:
+    """A render timed as a rival of ``_interleaved``'s: ``frame()`` renders and returns its
+    seconds, ``image`` is the last one's."""
+
+    def __init__(self, fn):
+        self.fn, self.image = fn, None
+
+    def frame(self) -> float:
+        t = time.perf_counter()
+        self.image = self.fn()
+        return time.perf_counter() - t
+
+
+def floor_ns(volume: Volume, min_seconds: float = 0.25) -> tuple[float, dict]:
+    """The sampling floor: ns per trilinear sample of the faster of the probe's two layouts
+    (eight along a ray, and packets of eight rays), measured now, and each layout's."""
+    probes = _probes()
+    each = {x: 1e9 / probes.raw_sampling_rate(volume, min_seconds, x) for x in ("ray", "packet")}
+    return min(each.values()), each
+
+
+def _preintegrated(scene, case, size, step, cam, target: float, ref, repeat: int) -> dict:
+    """The longest step (of 1, 1.25, … 3× the scene's) at which pre-integrated classification
+    still reaches `target` dB against `ref`, its samples and its time (median of `repeat`)."""
+    best = None
+    for f in (1.0, 1.25, 1.5, 1.75, 2.0, 2.5, 3.0):
+        kw = case_kwargs(scene, case, size, step * f, cam, classification="pre-integrated")
+        img, stats = render(scene["volume"], return_stats=True, **kw)
+        db = psnr(to_u8(img), ref)
+        if db < target:
+            break
+        times = []
+        for _ in range(repeat):
+            t = time.perf_counter()
+            render(scene["volume"], **kw)
+            times.append(time.perf_counter() - t)
+        best = dict(
+            step_factor=f, psnr=db, samples=stats["samples"], ms=1000 * statistics.median(times)
+        )
+    return best or dict(step_factor=None, psnr=db)
 
 
 def to_u8(rgba) -> np.ndarray:
@@ -160,11 +216,10 @@ def run(
         cam = Camera.orbit(vol, azimuth=20, elevation=-60, zoom=scene["zoom"])
         step = scene["step"]
         nsamp = ray_samples(vol, cam, size, step)
-        ref_scene = dict(
-            scene, volume=Volume(vol.array, vol.spacing, vol.origin, vol.direction, unit=vol.unit)
-        )
+        ref_scene = reference_scene(scene)
         raw = raw_sampling_rate(vol)
         results.setdefault("raw_trilinear_samples_per_s", {})[scene["name"]] = raw
+        floor0, _ = floor_ns(vol, 0.5)
         print(f"\n{scene['name']}: {vol.dims} {vol.dtype}, {size}², step {step} mm")
         print(
             f"  raw trilinear sampling ({_probes().sampling_kernel()}, no classification): "
@@ -179,9 +234,15 @@ def run(
                     for m in ("fixed", "gpu")
                     if vtk.supports(mapper=m, case=case)
                 }
-            times, img, clock = _interleaved(vox, rivals, repeat)
-            # (the raw rate again, right after the frames: at the clock they ran at)
+            # (adaptive refinement, timed round by round beside the full frame)
+            adaptive = _Frames(_voxray(scene, case, size, step, cam, refinement="adaptive"))
+            times, img, clock = _interleaved(vox, {**rivals, "adaptive": adaptive}, repeat)
+            # (the raw rate again, right after the frames: at the clock they ran at; and the
+            # floor, the faster of the probe's layouts)
             raw_now = raw_sampling_rate(vol, 0.25)
+            floor, layouts = floor_ns(vol)
+            # (a probe only reads slower for what else the machine did: the scene's best)
+            floor = min(floor, floor0)
             ms = 1000 * statistics.median(times["voxray"])
             row = dict(
                 scene=scene["name"], case=case, voxray_ms=ms, samples_per_s=nsamp / (ms / 1e3)
@@ -189,6 +250,8 @@ def run(
             row["clock_ghz"] = clock
             row["raw_trilinear_samples_per_s"] = raw_now
             row["ray_samples_per_s_over_raw"] = row["samples_per_s"] / raw_now
+            row["floor_ns_per_sample"] = floor
+            row["floor_ns_by_layout"] = layouts
             # the samples actually reconstructed, counted in one more frame (a counting
             # instance of the integrators: the timed ones carry no counter)
             stats = _voxray(scene, case, size, step, cam, return_stats=True)()[1]
@@ -204,19 +267,20 @@ def run(
                 row["samples_taken"] = taken
                 row["taken_samples_per_s"] = taken / (ms / 1e3)
                 row["taken_samples_per_s_over_raw"] = row["taken_samples_per_s"] / raw_now
+                # how far the frame is from its samples at the floor: 1 would be nothing but
+                # sampling at the best layout's rate
+                row["frame_over_floor"] = ms * 1e6 / (taken * floor)
                 line += (
                     f"; {taken / 1e6:.2f} M taken, {row['taken_samples_per_s'] / 1e9:.2f} G/s, "
                     f"{row['taken_samples_per_s_over_raw']:.2f}× raw"
                 )
             line += f"; raw {1e9 / raw_now:.2f} ns/sample; clock {clock[0]:.2f}→{clock[1]:.2f} GHz)"
-            images = {}
-            if vtk is not None or images_dir is not None:
-                # (on a volume of its own: the scene's keeps only what its timed frames use,
-                # which its memory line reports)
-                ref = _voxray(ref_scene, case, size, step / 4, cam)()
-                mine = to_u8(img)
-                row["psnr_voxray_vs_ref"] = psnr(mine, to_u8(ref))
-                images = {"voxray": mine, "ref": to_u8(ref)}
+            # (on a volume of its own: the scene's keeps only what its timed frames use,
+            # which its memory line reports)
+            ref = to_u8(_voxray(ref_scene, case, size, step / 4, cam)())
+            mine = to_u8(img)
+            row["psnr_voxray_vs_ref"] = psnr(mine, ref)
+            images = {"voxray": mine, "ref": ref}
             if vtk is not None:
                 for mapper, pipe in rivals.items():
                     vimg = pipe.image()
@@ -228,7 +292,7 @@ def run(
                     row[f"speedup_vs_vtk_{mapper}"] = statistics.median(
                         v / x for v, x in zip(times[mapper], times["voxray"], strict=True)
                     )
-                    row[f"psnr_vtk_{mapper}_vs_ref"] = psnr(vimg, to_u8(ref))
+                    row[f"psnr_vtk_{mapper}_vs_ref"] = psnr(vimg, ref)
                     row[f"psnr_voxray_vs_vtk_{mapper}"] = psnr(mine, vimg)
                     line += f" | VTK {mapper} {vms:7.1f} ms ×{row[f'speedup_vs_vtk_{mapper}']:5.1f}"
                 line += f" | PSNR vs 4×-finer ref: voxray {row['psnr_voxray_vs_ref']:.1f}"
@@ -237,6 +301,42 @@ def run(
                         line += f", VTK {mapper} {row[f'psnr_vtk_{mapper}_vs_ref']:.1f}"
                 line += " dB"
             print(line, flush=True)
+            extra = []
+            if taken is not None:
+                extra.append(
+                    f"floor {floor:.2f} ns/sample (the scene's fastest probe; now: along a ray "
+                    f"{layouts['ray']:.2f}, packets {layouts['packet']:.2f}): frame = "
+                    f"{row['frame_over_floor']:.2f} × (samples taken × floor)"
+                )
+            row["adaptive_ms"] = 1000 * statistics.median(times["adaptive"])
+            row["speedup_adaptive"] = statistics.median(
+                a / x for a, x in zip(times["voxray"], times["adaptive"], strict=True)
+            )
+            row["psnr_adaptive_vs_ref"] = psnr(to_u8(adaptive.image), ref)
+            extra.append(
+                f"adaptive refinement {row['adaptive_ms']:.1f} ms (×{row['speedup_adaptive']:.2f}), "
+                f"PSNR {row['psnr_adaptive_vs_ref']:.1f} dB (full frame "
+                f"{row['psnr_voxray_vs_ref']:.1f})"
+            )
+            if CASES[case]["mode"] == "dvr":
+                # (on the references' volume too: its tables are not the timed frames')
+                pre = _preintegrated(
+                    ref_scene, case, size, step, cam, row["psnr_voxray_vs_ref"], ref, repeat
+                )
+                row["preintegrated"] = pre
+                if pre["step_factor"] is None:
+                    extra.append(
+                        f"pre-integrated at the same step: PSNR {pre['psnr']:.1f} dB, below "
+                        "the full frame's"
+                    )
+                else:
+                    extra.append(
+                        f"pre-integrated to the same PSNR up to {pre['step_factor']:g}× the step: "
+                        f"{pre['samples'] / 1e6:.2f} M samples ({taken / pre['samples']:.2f}× "
+                        f"fewer), {pre['ms']:.1f} ms ({pre['ms'] / ms:.2f}× the full frame's "
+                        f"time), {pre['psnr']:.1f} dB"
+                    )
+            print("".join(f"      {x}\n" for x in extra), end="", flush=True)
             results["rows"].append(row)
             if images_dir is not None:
                 row["image"] = str(_sheet(images_dir, scene, case, step, row, images))

@@ -3,18 +3,31 @@
 
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
-use voxray_core::sampler::{batch_kernel, core_clock_ghz, raw_trilinear_rate};
+use voxray_core::sampler::{batch_kernel, core_clock_ghz, raw_trilinear_rate, Layout};
 
 use crate::volume::{with_volume, PyVolume};
 
-/// Raw trilinear samples per second of this volume on this machine, all threads.
+/// Raw trilinear samples per second of this volume on this machine, all threads, eight along
+/// one ray at a time (`layout="ray"`) or one on each of eight neighbouring rays
+/// (`layout="packet"`).
 #[pyfunction]
-fn raw_sampling_rate(py: Python<'_>, volume: &Bound<'_, PyAny>, min_seconds: f64) -> PyResult<f64> {
+#[pyo3(signature = (volume, min_seconds, layout = "ray"))]
+fn raw_sampling_rate(
+    py: Python<'_>,
+    volume: &Bound<'_, PyAny>,
+    min_seconds: f64,
+    layout: &str,
+) -> PyResult<f64> {
     let pv = PyVolume::of(volume)?;
     if !(min_seconds.is_finite() && min_seconds >= 0.0) {
         return Err(PyValueError::new_err(format!("min_seconds must be ≥ 0, got {min_seconds}")));
     }
-    Ok(with_volume!(py, pv, |vol| Ok(raw_trilinear_rate(&vol, min_seconds))))
+    let layout = match layout {
+        "ray" => Layout::AlongRay,
+        "packet" => Layout::Packet,
+        _ => return Err(PyValueError::new_err(format!("layout must be 'ray' or 'packet', got {layout:?}"))),
+    };
+    Ok(with_volume!(py, pv, |vol| Ok(raw_trilinear_rate(&vol, min_seconds, layout))))
 }
 
 /// This core's clock now in GHz, by a loop of dependent adds over `min_seconds`.

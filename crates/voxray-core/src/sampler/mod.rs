@@ -19,7 +19,7 @@ pub use kernels::{fast_floor, Filter};
 #[cfg(target_arch = "x86_64")]
 pub use reads::Reads;
 #[cfg(feature = "bench")]
-pub use throughput::{core_clock_ghz, raw_trilinear_rate};
+pub use throughput::{core_clock_ghz, raw_trilinear_rate, Layout};
 
 /// The batch kernel trilinear sampling runs on this machine, in words (for benchmarks):
 /// "avx2 loads", "avx2 gathers" or "scalar".

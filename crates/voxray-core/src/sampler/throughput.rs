@@ -52,9 +52,20 @@ pub fn core_clock_ghz(min_seconds: f64) -> f64 {
     }
 }
 
+/// How a probe lays its samples out in a batch of eight.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Layout {
+    /// Eight consecutive samples along one ray, as the ray caster takes them.
+    AlongRay,
+    /// One sample on each of eight neighbouring rays of a tile's row, at the same distance
+    /// from the view plane (a packet: the eight share cache lines at every step); lanes
+    /// outside the box are sampled at its faces and not counted.
+    Packet,
+}
+
 /// Trilinear samples per second over at least `min_seconds` (after one untimed pass), all
-/// threads together.
-pub fn raw_trilinear_rate<T: Voxel>(volume: &Volume<'_, T>, min_seconds: f64) -> f64 {
+/// threads together, in batches laid out by `layout`.
+pub fn raw_trilinear_rate<T: Voxel>(volume: &Volume<'_, T>, min_seconds: f64, layout: Layout) -> f64 {
     let s = Sampler::new(volume, Filter::Trilinear);
     let n = volume.dims();
     let hi = [n[0] as f32 - 1.0, n[1] as f32 - 1.0, n[2] as f32 - 1.0];
@@ -75,8 +86,9 @@ pub fn raw_trilinear_rate<T: Voxel>(volume: &Volume<'_, T>, min_seconds: f64) ->
     const TILE: usize = 16;
     const LANES: [f32; 8] = [0.0, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0];
     let tiles = side.div_ceil(TILE);
-    // one ray: its entry into the grid's box and its length there, or None
-    let ray = |i: usize, j: usize| -> Option<([f32; 3], usize)> {
+    // one ray: its point on the view plane and the span of its distances from there inside
+    // the grid's box, or None
+    let span = |i: usize, j: usize| -> Option<([f32; 3], f32, f32)> {
         let (a, b) = (i as f32 - side as f32 / 2.0, j as f32 - side as f32 / 2.0);
         let o = [0, 1, 2].map(|k| c[k] + a * u[k] + b * v[k]);
         let (mut t0, mut t1) = (f32::NEG_INFINITY, f32::INFINITY);
@@ -85,7 +97,40 @@ pub fn raw_trilinear_rate<T: Voxel>(volume: &Volume<'_, T>, min_seconds: f64) ->
             t0 = t0.max(p.min(q));
             t1 = t1.min(p.max(q));
         }
-        (t1 > t0).then(|| ([0, 1, 2].map(|k| o[k] + t0 * d[k]), (t1 - t0) as usize + 1))
+        (t1 > t0).then_some((o, t0, t1))
+    };
+    // its entry into the box and how many samples it takes there
+    let ray = |i: usize, j: usize| -> Option<([f32; 3], usize)> {
+        span(i, j).map(|(o, t0, t1)| ([0, 1, 2].map(|k| o[k] + t0 * d[k]), (t1 - t0) as usize + 1))
+    };
+    // eight rays from `i0` of row `j` (those before `end`), stepped together one voxel at a
+    // time from the first one's entry to the last one's exit: the samples inside the box
+    let packet = |s: &Sampler<'_, T>, i0: usize, j: usize, end: usize, acc: &mut f32| -> usize {
+        let rays: [Option<([f32; 3], f32, f32)>; 8] =
+            std::array::from_fn(|l| if i0 + l < end { span(i0 + l, j) } else { None });
+        let (lo, hi) = rays
+            .iter()
+            .flatten()
+            .fold((f32::INFINITY, f32::NEG_INFINITY), |(lo, hi), r| (lo.min(r.1), hi.max(r.2)));
+        let Some(&(first, ..)) = rays.iter().flatten().next().filter(|_| lo < hi) else { return 0 };
+        // the samples at lo + n inside each ray's span, counted once
+        let inside: usize = rays
+            .iter()
+            .flatten()
+            .map(|&(_, t0, t1)| ((t1 - lo).floor() - (t0 - lo).ceil() + 1.0).max(0.0) as usize)
+            .sum();
+        // (a lane without a ray follows the first one's, uncounted)
+        let o: [[f32; 8]; 3] =
+            std::array::from_fn(|k| std::array::from_fn(|l| rays[l].map_or(first[k], |r| r.0[k])));
+        let mut out = [0.0f32; 8];
+        let steps = (hi - lo) as usize + 1;
+        for n in 0..steps {
+            let t = lo + n as f32;
+            let q = [0, 1, 2].map(|k| o[k].map(|x| x + t * d[k]));
+            s.sample8(&q, &mut out);
+            *acc += out[0] + out[7];
+        }
+        inside
     };
     let pass = || -> usize {
         (0..tiles * tiles)
@@ -95,7 +140,14 @@ pub fn raw_trilinear_rate<T: Voxel>(volume: &Volume<'_, T>, min_seconds: f64) ->
                 let mut acc = 0.0f32;
                 let mut count = 0usize;
                 let mut out = [0.0f32; 8];
+                let s = &s;
                 for j in ty..(ty + TILE).min(side) {
+                    if layout == Layout::Packet {
+                        for i0 in (tx..(tx + TILE).min(side)).step_by(8) {
+                            count += packet(&s, i0, j, (tx + TILE).min(side), &mut acc);
+                        }
+                        continue;
+                    }
                     for i in tx..(tx + TILE).min(side) {
                         let Some((a, len)) = ray(i, j) else { continue };
                         for i0 in (0..len).step_by(8) {

@@ -6,8 +6,8 @@
 //! K(v) = ∫ κ and Kc(v) = ∫ κ·c over the value axis, a segment of length `len` has the mean
 //! extinction κ̄ = (K(vb) − K(vf)) / (vb − vf), so α = 1 − e^(−κ̄·len) is exact for every
 //! length (the partial first and last segments too, which a table for one step cannot give),
-//! at the 1D table's resolution (4096 entries, not a 256² grid), in 160 KiB instead of 1 MiB per
-//! step. The colour is the κ-weighted mean (Kc(vb) − Kc(vf)) / (K(vb) − K(vf)): exact where the
+//! at the 1D table's resolution (4096 entries, not a 256² grid), in 272 KiB for every step
+//! (a 256² table of one step's RGBA is 1 MiB). The colour is the κ-weighted mean (Kc(vb) − Kc(vf)) / (K(vb) − K(vf)): exact where the
 //! colour is constant along the segment; what it leaves out is the attenuation of the
 //! segment's far part by its near part, second order in the segment's opacity.
 

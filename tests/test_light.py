@@ -228,3 +228,66 @@ def test_a_kept_light_volume_is_the_one_its_light_and_cuts_would_build():
         assert np.array_equal(voxray.render(vol, **kw, **extra), fresh[name]), name
     assert not np.array_equal(fresh["a"], fresh["clip"])
     assert not np.array_equal(fresh["a"], fresh["nearest"])
+
+
+def _ramp_z(n=24):
+    """Values rising along z (v = z), so that the iso-surface 10.5 is the plane z = 10.5."""
+    z = np.arange(n, dtype=np.float32)
+    return voxray.Volume(np.broadcast_to(z[:, None, None], (n, 16, 16)).copy())
+
+
+def _above(vol):
+    c = np.asarray(vol.extent) / 2
+    return voxray.Camera.look_at(
+        (c[0], c[1], 200), (c[0], c[1], 0), (0, 1, 0), projection="orthographic", parallel_scale=4
+    )
+
+
+def test_iso_surfaces_are_lit_by_the_scattering_models():
+    """The plane z = 10.5 under a light 60° from its normal: single scattering reflects
+    (albedo/π)·E·cos 60° (Lambert); multiple scattering, whose paths leave the plane upward,
+    the same; with albedo 1 under a uniform sky of radiance 1, exactly 1."""
+    vol = _ramp_z()
+    sun = voxray.DirectionalLight((np.sin(np.pi / 3), 0, np.cos(np.pi / 3)), intensity=2.0)
+    kw = dict(mode="iso", iso=10.5, iso_colors=[(0.9, 0.6, 0.3)], camera=_above(vol), size=(8, 8))
+    want = np.array([0.9, 0.6, 0.3]) * 2.0 * 0.5 / np.pi
+    ss = voxray.render(vol, optical_model=SS, lights=[sun], **kw)
+    np.testing.assert_allclose(ss[..., :3], np.broadcast_to(want, (8, 8, 3)), rtol=1e-4)
+    assert (ss[..., 3] == 1).all()
+    ms = voxray.render(
+        vol, optical_model="multiple-scattering", lights=[sun], samples_per_pixel=4, **kw
+    )
+    np.testing.assert_allclose(ms, ss, atol=1e-5)
+    sky = voxray.EnvironmentLight(1.0)
+    kw["iso_colors"] = [(1, 1, 1)]
+    furnace = voxray.render(vol, optical_model="multiple-scattering", lights=[sky], **kw)
+    np.testing.assert_allclose(furnace, 1.0, atol=1e-5)
+    # the default lights light a surface: a picture, not black
+    img = voxray.render(vol, optical_model=SS, **{**kw, "camera": None})
+    assert img[..., :3].max() > 0.2
+
+
+def test_iso_surfaces_cast_shadows_on_each_other():
+    """A slab of low values above the plane, between it and a light from straight above:
+    the plane beneath is dark in single scattering, lit where the slab does not reach."""
+    a = np.broadcast_to(np.arange(24, dtype=np.float32)[:, None, None], (24, 16, 16)).copy()
+    a[15:19, :, :8] = 0.0  # (x < 8: the slab's surface hangs over the plane there)
+    vol = voxray.Volume(a)
+    up = voxray.DirectionalLight((0, 0, 1), intensity=3.0)
+    cam = voxray.Camera.look_at(
+        (7.5, 7.5, 13), (7.5, 7.5, 0), (0, 1, 0), projection="orthographic", parallel_scale=8
+    )
+    # (seen from between the slab and the plane, looking down: the plane fills the view)
+    img = voxray.render(
+        vol, mode="iso", iso=10.5, optical_model=SS, lights=[up], camera=cam, size=(16, 16)
+    )
+    left, right = img[:, :4, :3], img[:, -4:, :3]
+    assert np.allclose(left, 0.0) and right.min() > 0.5, (left.max(), right.min())
+
+
+def test_iso_surfaces_in_multiple_scattering_accumulate_progressively():
+    vol = _ramp_z()
+    kw = dict(mode="iso", iso=10.5, optical_model="multiple-scattering", size=(8, 8))
+    kw["samples_per_pixel"] = 8
+    *_, (level, last) = voxray.render_progressive(vol, levels=(1,), **kw)
+    np.testing.assert_allclose(last, voxray.render(vol, **kw), atol=1e-6)

@@ -306,8 +306,8 @@ def coarse_settings(settings: RenderSettings, volume: Volume, level: int) -> Ren
 
 def accumulates(s: RenderSettings) -> bool:
     """Whether `render_progressive` refines `s` by accumulating passes of paths (multiple
-    scattering's DVR)."""
-    return s.mode == "dvr" and s.optical_model == "multiple-scattering"
+    scattering, of a volume or of iso-surfaces)."""
+    return s.mode in ("dvr", "iso") and s.optical_model == "multiple-scattering"
 
 
 def render_progressive(volume: Volume, levels=(4, 2, 1), **kwargs):

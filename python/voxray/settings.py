@@ -41,6 +41,8 @@ _PROJECTIONS = ("mip", "minip", "average")
 _SAMPLED = _DVR + _PROJECTIONS
 _SURFACES = ("dvr", "iso")
 _ISO = ("iso",)
+# (iso-surfaces are lit by the scattering models too: their lights, paths and seed)
+_LIT = ("dvr", "iso")
 _ISO_PALETTE = [(0.93, 0.78, 0.68), (0.95, 0.93, 0.85), (0.55, 0.75, 0.95), (0.9, 0.45, 0.4)]
 
 
@@ -273,9 +275,10 @@ class RenderSettings:
     )
     optical_model: str = option(
         "emission-absorption",
-        "the optical model of the DVR integral",
+        "the optical model of the DVR integral; for iso-surfaces, single-scattering lights them "
+        "with shadows and multiple-scattering path-traces the light between them",
         choices=OPTICAL_MODELS,
-        modes=_DVR,
+        modes=_LIT,
     )
     lights: object = option(
         None,
@@ -284,7 +287,7 @@ class RenderSettings:
         "environment)",
         check=lambda name, x: _lights(x),
         cli=False,
-        modes=_DVR,
+        modes=_LIT,
         models=SCATTERING_MODELS,
     )
     phase: float = option(
@@ -309,7 +312,7 @@ class RenderSettings:
         "multiple scattering: paths traced per pixel (the noise falls as 1/√n)",
         check=lambda name, x: _count(name, x, 1, 1 << 20),
         metavar="N",
-        modes=_DVR,
+        modes=_LIT,
         models=SCATTERING_MODELS,
     )
     sample_offset: int = option(
@@ -318,7 +321,7 @@ class RenderSettings:
         "ranges, 0 … n − 1 then n … 2n − 1, average to the render of all their paths)",
         check=lambda name, x: _count(name, x, 0, (1 << 32) - 1),
         metavar="N",
-        modes=_DVR,
+        modes=_LIT,
         models=SCATTERING_MODELS,
     )
     max_bounces: int = option(
@@ -326,7 +329,7 @@ class RenderSettings:
         "multiple scattering: the most scattering events on one path",
         check=lambda name, x: _count(name, x, 0, 1 << 20),
         metavar="N",
-        modes=_DVR,
+        modes=_LIT,
         models=SCATTERING_MODELS,
     )
     majorants: str = option(
@@ -372,7 +375,7 @@ class RenderSettings:
         check=_seed,
         metavar="N",
         group="quality",
-        modes=_SAMPLED,
+        modes=_SAMPLED + _ISO,
     )
     background: tuple = option(
         (0.0, 0.0, 0.0),
@@ -437,7 +440,7 @@ class RenderSettings:
     )
     shading: str | None = option(
         None,
-        "local shading (default lambert for iso, none otherwise)",
+        "local shading (default lambert for iso, none otherwise and for the scattering models)",
         check=_optional(lambda name, x: _choice(name, x, SHADINGS)),
         choices=SHADINGS,
         modes=_SURFACES,
@@ -621,7 +624,9 @@ class RenderSettings:
     # ---- what the engine receives ----------------------------------------------------
 
     def resolved_shading(self) -> str:
-        return self.shading or ("lambert" if self.mode == "iso" else "none")
+        # (iso-surfaces in the scattering models are shaded by their lights)
+        lit = self.optical_model in SCATTERING_MODELS
+        return self.shading or ("lambert" if self.mode == "iso" and not lit else "none")
 
     def engine(self, volume, count_samples: bool = False) -> dict:
         """The engine's settings for `volume` (``settings.rs``'s keys): defaults that depend on

@@ -107,3 +107,6 @@ mod tests;
 
 #[cfg(test)]
 mod iso_tests;
+
+#[cfg(test)]
+mod surface_tests;

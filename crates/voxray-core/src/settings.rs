@@ -606,12 +606,21 @@ settings! {
     }
 }
 
-/// The scattering models' lights when none are given.
-pub fn default_lights() -> Vec<SceneLight> {
-    vec![
+/// The scattering models' lights when none are given, for a volume (DVR) or for
+/// iso-surfaces: one directional light from the upper left behind the viewer and a dim
+/// environment.
+pub fn default_lights(mode: Mode) -> Vec<SceneLight> {
+    let toward = [-0.5, 0.7, 0.5];
+    let (sun, sky) = match mode {
+        // (irradiance 0.9π: a white Lambertian surface facing it returns radiance 0.9; a
+        // sky of 0.1 fills what the sun does not reach, for paths that bounce)
+        Mode::Iso => (0.9 * std::f32::consts::PI, 0.1),
         // (irradiance 4π: an isotropic scatterer of albedo 1 facing it returns radiance ~1)
-        SceneLight::Directional { toward: [-0.5, 0.7, 0.5], space: LightSpace::Camera, radiance: [12.5; 3] },
-        SceneLight::Environment { top: [0.005; 3], bottom: [0.005; 3] },
+        _ => (12.5, 0.005),
+    };
+    vec![
+        SceneLight::Directional { toward, space: LightSpace::Camera, radiance: [sun; 3] },
+        SceneLight::Environment { top: [sky; 3], bottom: [sky; 3] },
     ]
 }
 
@@ -670,6 +679,31 @@ impl RenderSettings {
             }
             if volume_geom.dims.contains(&1) {
                 return invalid("iso mode needs at least two voxels along every axis");
+            }
+            match st.optical {
+                OpticalModel::EmissionAbsorption => {}
+                OpticalModel::SingleScattering | OpticalModel::MultipleScattering => {
+                    // (the lights shade the surfaces, which are opaque and cast exact shadows)
+                    let m = format!("iso mode with optical_model {}", st.optical);
+                    if st.shading.is_on() {
+                        return invalid(format!("{m} is lit by its lights: shading must be none"));
+                    }
+                    if st.shadows != Shadows::Exact {
+                        return invalid(format!(
+                            "{m} walks its shadow rays through the surfaces: shadows is single \
+                             scattering's in a volume"
+                        ));
+                    }
+                    if st.surfaces.iter().any(|s| s.alpha < 1.0) {
+                        return invalid(format!("{m} takes opaque iso-surfaces (alpha 1)"));
+                    }
+                }
+                m => {
+                    return invalid(format!(
+                        "iso mode draws surfaces; optical_model {m} is a volume's (choose \
+                         emission-absorption, single-scattering or multiple-scattering)"
+                    ))
+                }
             }
         }
         if st.mode == Mode::Dvr {

@@ -24,6 +24,7 @@ pub struct IsoSurface {
 }
 
 /// What the iso integrator needs besides the ray.
+#[derive(Clone, Copy)]
 pub struct IsoParams<'a> {
     pub surfaces: &'a [IsoSurface],
     pub shading: Shading,

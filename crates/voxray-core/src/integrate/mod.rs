@@ -14,6 +14,7 @@ mod preint;
 mod projection;
 mod scatter;
 mod segments;
+mod surface;
 
 pub use dvr::{integrate_dvr, Compositing, DvrParams, OpticalModel};
 pub use iso::{integrate_iso, iso_span, misses_span, IsoParams, IsoSurface};

@@ -40,7 +40,7 @@ impl Majorants {
             .map(|i| {
                 let (lo, hi) = grid.range(i);
                 if lo <= hi {
-                    s.cls.max_kappa(lo, hi)
+                    s.cls.map_or(0.0, |c| c.max_kappa(lo, hi))
                 } else {
                     0.0
                 }

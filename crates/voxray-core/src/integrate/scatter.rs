@@ -82,7 +82,8 @@ impl Point {
 
 /// One frame's lights in the volume's index frame, and what the integral needs besides.
 pub struct Scatter<'a> {
-    pub(super) cls: &'a Classifier,
+    /// the medium's transfer functions (none: iso-surfaces alone, in clear space)
+    pub(super) cls: Option<&'a Classifier>,
     /// the frame's tabulated classification, where given (κ and colour by a look-up); not for
     /// multiple scattering, whose majorants bound the transfer functions themselves
     classified: Option<Arc<Classified>>,
@@ -103,7 +104,7 @@ impl<'a> Scatter<'a> {
     pub fn new<T: Voxel>(
         s: &Sampler<'_, T>,
         geom: &Geometry,
-        cls: &'a Classifier,
+        cls: Option<&'a Classifier>,
         classified: Option<Arc<Classified>>,
         lights: &[SceneLight],
         camera: (V3, V3, V3),
@@ -201,13 +202,14 @@ impl<'a> Scatter<'a> {
         if check_cuts && self.cut_away(q) {
             return (0.0, [0.0; 3]);
         }
+        let Some(cls) = self.cls else { return (0.0, [0.0; 3]) };
         let v = s.sample(q);
         if v.is_nan() {
             return (0.0, [0.0; 3]); // (NaN voxels are empty space)
         }
         let o = match self.classified.as_ref().and_then(|c| c.table.as_ref()) {
             Some(t) => t.optical(v),
-            None => self.cls.optical(v, 0.0),
+            None => cls.optical(v, 0.0),
         };
         (o.kappa, o.color)
     }

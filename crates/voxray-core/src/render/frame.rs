@@ -184,17 +184,24 @@ impl<'v, T: Voxel> Frame<'v, T> {
             }
             _ => 0.0,
         };
-        let scatter = match (classifier, st.mode, st.optical) {
-            (Some(c), Mode::Dvr, OpticalModel::SingleScattering | OpticalModel::MultipleScattering) => {
+        // (iso-surfaces lit by the scattering models are alone in clear space: no medium)
+        let scatters =
+            matches!(st.optical, OpticalModel::SingleScattering | OpticalModel::MultipleScattering);
+        let medium = match st.mode {
+            Mode::Dvr => classifier,
+            _ => None,
+        };
+        let scatter = match (scatters, st.mode) {
+            (true, Mode::Dvr | Mode::Iso) => {
                 let fwd = world.forward();
                 let right = math::normalize(math::cross(fwd, camera.view_up));
                 let up = math::cross(right, fwd);
                 Some(Scatter::new(
                     &sampler,
                     geom,
-                    c,
+                    medium,
                     classified.clone().filter(|_| st.optical == OpticalModel::SingleScattering),
-                    &st.lights.clone().unwrap_or_else(default_lights),
+                    &st.lights.clone().unwrap_or_else(|| default_lights(st.mode)),
                     (right, up, fwd),
                     st.phase,
                     step,
@@ -207,8 +214,8 @@ impl<'v, T: Voxel> Frame<'v, T> {
             _ => None,
         };
         // (from the grid whether or not skipping is on: delta tracking needs bounds)
-        let majorants = match (&scatter, st.optical) {
-            (Some(sc), OpticalModel::MultipleScattering) => {
+        let majorants = match (&scatter, st.optical, st.mode) {
+            (Some(sc), OpticalModel::MultipleScattering, Mode::Dvr) => {
                 Some(Majorants::new(&prepared.grid(filter), sc, st.majorants))
             }
             _ => None,
@@ -311,8 +318,8 @@ impl<'v, T: Voxel> Frame<'v, T> {
             let t = 1.0 - a;
             [r + t * behind[0], g + t * behind[1], b + t * behind[2], a + t * behind[3]]
         };
-        if let (Some(sc), Some(maj)) = (&self.scatter, &self.majorants) {
-            let (c, samples, cast) = self.trace_paths(sc, maj, px, py, geo_depth);
+        if let Some(sc) = self.scatter.as_ref().filter(|_| st.optical == OpticalModel::MultipleScattering) {
+            let (c, samples, cast) = self.trace_paths(sc, iso, px, py, geo_depth);
             return Traced { pixel: (over(c), geo_depth), value: None, samples, cast };
         }
         // the depths within which this pixel's ray may meet a visible cell
@@ -381,7 +388,14 @@ impl<'v, T: Voxel> Frame<'v, T> {
                 if !(t0 < t1) {
                     return missed;
                 }
-                let (c, depth) = integrate_iso(s, &IndexRay { t0, t1, ..ray }, iso, view);
+                let ray = IndexRay { t0, t1, ..ray };
+                if let (Some(sc), Some(w)) = (&self.scatter, &world_ray) {
+                    return match sc.lit_surface(s, iso, &ray, (w.origin, w.dir)) {
+                        Some((c, depth)) => Traced { pixel: (c, depth), value: None, samples: 0, cast: true },
+                        None => Traced { cast: true, ..missed },
+                    };
+                }
+                let (c, depth) = integrate_iso(s, &ray, iso, view);
                 Traced { pixel: (over(c), depth.min(geo_depth)), value: None, samples: 0, cast: true }
             }
             Mode::Projection(kind) => {
@@ -419,7 +433,7 @@ impl<'v, T: Voxel> Frame<'v, T> {
     fn trace_paths(
         &self,
         sc: &Scatter<'_>,
-        maj: &Majorants,
+        iso: &IsoParams<'_>,
         px: usize,
         py: usize,
         geo_depth: f32,
@@ -439,8 +453,11 @@ impl<'v, T: Voxel> Frame<'v, T> {
                 continue;
             };
             cast = true;
-            let (c, hit, k) =
-                sc.trace_path(&self.sampler, maj, &ray, (w.origin, w.dir), &mut rng, st.max_bounces);
+            let world = (w.origin, w.dir);
+            let (c, hit, k) = match &self.majorants {
+                Some(maj) => sc.trace_path(&self.sampler, maj, &ray, world, &mut rng, st.max_bounces),
+                None => sc.trace_surface_path(&self.sampler, iso, &ray, world, &mut rng, st.max_bounces),
+            };
             for (acc, x) in sum.iter_mut().zip(c) {
                 *acc += x as f64;
             }

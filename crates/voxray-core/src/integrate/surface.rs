@@ -1,0 +1,224 @@
+//! Opaque iso-surfaces lit by the scattering models' lights (mode iso with
+//! `optical_model` single- or multiple-scattering). The surfaces are Lambertian, their colour
+//! the albedo, two-sided, and they cast shadows: a shadow ray walks the cells exactly as the
+//! camera ray does ([`integrate_iso`]), so a surface is in shadow wherever another surface, or
+//! itself, lies between it and the light.
+//!
+//! Single scattering is direct light: at the first surface a camera ray meets, the radiance
+//! (albedo/π) Σ E·cos θ over the lights it sees. Multiple scattering follows paths that bounce
+//! off the surfaces (cosine-weighted, so the throughput takes the albedo alone), with next-event
+//! estimation to the directional and point lights at every hit and Russian roulette, until they
+//! leave the box and see the environment; so the surfaces light each other.
+
+use super::scatter::{box_exit, f32x3};
+use super::{integrate_iso, IndexRay, IsoParams, Scatter};
+use crate::math::{self, V3};
+use crate::rng::PathRng;
+use crate::sampler::Sampler;
+use crate::shade::Shading;
+use crate::volume::Voxel;
+
+/// Where a ray meets a surface: the world point, the unit world normal facing
+/// where the ray came from, and the surface's albedo.
+struct Hit {
+    w: V3,
+    n: V3,
+    albedo: [f32; 3],
+}
+
+/// How far off a surface a ray leaving it starts, in voxels (the hits are found to 1e-4).
+const OFFSET: f64 = 2e-3;
+
+impl Scatter<'_> {
+    /// The first opaque surface along `q0 + t·dq` for `t` in `[t0, t1]` (mm), the ray's world
+    /// origin and unit direction `world`, and its time.
+    fn first_hit<T: Voxel>(
+        &self,
+        s: &Sampler<'_, T>,
+        iso: &IsoParams<'_>,
+        ray: &IndexRay,
+        (wo, wd): (V3, V3),
+    ) -> Option<(Hit, f32)> {
+        let unlit = IsoParams { shading: Shading::NONE, early_termination: 1.0, ..*iso };
+        let view = f32x3(math::scale(wd, -1.0));
+        let (c, t) = integrate_iso(s, ray, &unlit, view);
+        if !t.is_finite() || !(c[3] > 0.0) {
+            return None;
+        }
+        let q = ray.at(t);
+        let g = iso.gradient.world(s, q);
+        let g = [g[0] as f64, g[1] as f64, g[2] as f64];
+        let len = math::norm(g);
+        // (out of brighter values, turned toward the ray's origin: two-sided)
+        let mut n = if len > 0.0 { math::scale(g, -1.0 / len) } else { math::scale(wd, -1.0) };
+        if math::dot(n, wd) > 0.0 {
+            n = math::scale(n, -1.0);
+        }
+        let w = math::add(wo, math::scale(wd, t as f64));
+        Some((Hit { w, n, albedo: [c[0] / c[3], c[1] / c[3], c[2] / c[3]] }, t))
+    }
+
+    /// Whether the light toward `to` (world unit) from `hit` is blocked by a surface within
+    /// `dist` mm.
+    fn occluded<T: Voxel>(
+        &self,
+        s: &Sampler<'_, T>,
+        iso: &IsoParams<'_>,
+        hit: &Hit,
+        to: V3,
+        dist: f32,
+    ) -> bool {
+        let (q0, dq) = self.leaving(hit, to);
+        let t1 = box_exit(q0, dq, self.geom.dims).min(dist);
+        if !(t1 > 0.0) {
+            return false;
+        }
+        let unlit = IsoParams { shading: Shading::NONE, early_termination: 1.0, ..*iso };
+        integrate_iso(s, &IndexRay { q0, dq, t0: 0.0, t1 }, &unlit, f32x3(to)).1.is_finite()
+    }
+
+    /// A ray leaving `hit` toward `to` (world unit): its start off the surface, index units,
+    /// and its direction in index units per mm.
+    fn leaving(&self, hit: &Hit, to: V3) -> ([f32; 3], [f32; 3]) {
+        let sp = self.geom.spacing;
+        let off = OFFSET * sp[0].min(sp[1]).min(sp[2]);
+        let w = math::add(hit.w, math::scale(hit.n, off));
+        let local = self.geom.world_to_local(w);
+        let q0 = [(local[0] / sp[0]) as f32, (local[1] / sp[1]) as f32, (local[2] / sp[2]) as f32];
+        (q0, self.index_dir(to))
+    }
+
+    /// The direct light a surface point reflects, per unit albedo: (1/π) Σ E·cos θ over the
+    /// directional and point lights it sees.
+    fn direct<T: Voxel>(&self, s: &Sampler<'_, T>, iso: &IsoParams<'_>, hit: &Hit) -> [f32; 3] {
+        let mut out = [0.0f32; 3];
+        let inv_pi = std::f32::consts::FRAC_1_PI;
+        for l in &self.directional {
+            let to = [l.world[0] as f64, l.world[1] as f64, l.world[2] as f64];
+            let cos = math::dot(hit.n, to) as f32;
+            if cos > 0.0 && !self.occluded(s, iso, hit, to, f32::INFINITY) {
+                for (o, r) in out.iter_mut().zip(l.radiance) {
+                    *o += r * cos * inv_pi;
+                }
+            }
+        }
+        for l in &self.points {
+            let Some((to, r2)) = l.toward(hit.w) else { continue };
+            let cos = math::dot(hit.n, to) as f32;
+            if cos > 0.0 && !self.occluded(s, iso, hit, to, r2.sqrt() as f32) {
+                for (o, r) in out.iter_mut().zip(l.radiance) {
+                    *o += r * cos * inv_pi / r2 as f32;
+                }
+            }
+        }
+        out
+    }
+
+    /// Single scattering off the surfaces: the first surface `ray` meets, lit directly, as
+    /// premultiplied RGBA (opaque), and its time; None where the ray meets none.
+    pub fn lit_surface<T: Voxel>(
+        &self,
+        s: &Sampler<'_, T>,
+        iso: &IsoParams<'_>,
+        ray: &IndexRay,
+        world: (V3, V3),
+    ) -> Option<([f32; 4], f32)> {
+        let (hit, t) = self.first_hit(s, iso, ray, world)?;
+        let e = self.direct(s, iso, &hit);
+        let a = hit.albedo;
+        Some(([a[0] * e[0], a[1] * e[1], a[2] * e[2], 1.0], t))
+    }
+
+    /// One path off the surfaces from the camera along `ray` (`world`: its origin and unit
+    /// direction): the radiance it brings back (what lies behind is the caller's), whether
+    /// it met a surface first, and the bounces it made.
+    pub fn trace_surface_path<T: Voxel>(
+        &self,
+        s: &Sampler<'_, T>,
+        iso: &IsoParams<'_>,
+        ray: &IndexRay,
+        world: (V3, V3),
+        rng: &mut PathRng,
+        max_bounces: u32,
+    ) -> ([f32; 3], bool, u64) {
+        let mut sum = [0.0f32; 3];
+        let mut beta = [1.0f32; 3];
+        let (mut r, mut wd) = (*ray, world.1);
+        let mut wo = world.0;
+        let mut first = false;
+        let mut events = 0u64;
+        for bounce in 0..=max_bounces {
+            let Some((hit, _)) = self.first_hit(s, iso, &r, (wo, wd)) else {
+                if bounce > 0 {
+                    if let Some(env) = self.environment(wd) {
+                        for k in 0..3 {
+                            sum[k] += beta[k] * env[k];
+                        }
+                    }
+                }
+                break;
+            };
+            events += 1;
+            first |= bounce == 0;
+            beta = [0, 1, 2].map(|k| beta[k] * hit.albedo[k]);
+            let e = self.direct(s, iso, &hit);
+            for k in 0..3 {
+                sum[k] += beta[k] * e[k];
+            }
+            if bounce == max_bounces {
+                break;
+            }
+            // Russian roulette on the throughput (never on a path that keeps all of it)
+            let m = beta[0].max(beta[1]).max(beta[2]);
+            if bounce >= 3 && m < 1.0 {
+                if !(m > 0.0) || rng.uniform() >= m {
+                    break;
+                }
+                beta = beta.map(|b| b / m);
+            }
+            wd = cosine_about(hit.n, rng.uniform(), rng.uniform());
+            let (q0, dq) = self.leaving(&hit, wd);
+            r = IndexRay { q0, dq, t0: 0.0, t1: box_exit(q0, dq, self.geom.dims) };
+            wo = math::add(hit.w, math::scale(hit.n, OFFSET * self.geom.min_spacing()));
+        }
+        (sum, first, events)
+    }
+}
+
+/// A direction about the unit normal `n` with density cos θ / π (Malley's method: a uniform
+/// point of the unit disc, lifted to the hemisphere).
+fn cosine_about(n: V3, u1: f32, u2: f32) -> V3 {
+    let r = (u1 as f64).sqrt();
+    let phi = 2.0 * std::f64::consts::PI * u2 as f64;
+    let z = (1.0 - u1 as f64).max(0.0).sqrt();
+    let a = if n[0].abs() > 0.9 { [0.0, 1.0, 0.0] } else { [1.0, 0.0, 0.0] };
+    let u = math::normalize(math::cross(n, a));
+    let v = math::cross(n, u);
+    math::normalize(math::add(
+        math::add(math::scale(u, r * phi.cos()), math::scale(v, r * phi.sin())),
+        math::scale(n, z),
+    ))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Cosine-weighted directions: E[cos θ] = 2/3 and every one in the hemisphere.
+    #[test]
+    fn cosine_directions_have_the_cosine_density() {
+        let n = math::normalize([0.3, -0.5, 0.8]);
+        let mut rng = PathRng::new(7, 0);
+        let m = 20000;
+        let mut sum = 0.0;
+        for _ in 0..m {
+            let d = cosine_about(n, rng.uniform(), rng.uniform());
+            let c = math::dot(d, n);
+            assert!(c >= 0.0 && (math::norm(d) - 1.0).abs() < 1e-9);
+            sum += c;
+        }
+        let mean = sum / m as f64;
+        // (σ of cos θ under this density: √(1/2 − 4/9) ≈ 0.236)
+        assert!((mean - 2.0 / 3.0).abs() < 4.0 * 0.236 / (m as f64).sqrt(), "{mean}");
+    }
+}

@@ -291,3 +291,21 @@ def test_iso_surfaces_in_multiple_scattering_accumulate_progressively():
     kw["samples_per_pixel"] = 8
     *_, (level, last) = voxray.render_progressive(vol, levels=(1,), **kw)
     np.testing.assert_allclose(last, voxray.render(vol, **kw), atol=1e-6)
+
+
+def test_embedded_iso_surfaces_are_opaque_inside_the_medium(phantom):
+    """With embedded_iso an iso-surface stands inside the scattering medium: opaque where it
+    is seen (the medium in front of it still scatters), refused without a scattering model,
+    and an iso value without it is said to do nothing."""
+    kw = dict(tf="ct-skin", iso=300, size=(32, 32))
+    plain = voxray.render(phantom, optical_model=SS, **kw)
+    emb = voxray.render(phantom, optical_model=SS, embedded_iso=True, **kw)
+    surface = voxray.render(phantom, mode="iso", iso=300, size=(32, 32))[..., 3] > 0
+    assert surface.any() and (emb[..., 3][surface] == 1.0).all()
+    assert not np.allclose(emb, plain)
+    with pytest.raises(ValueError, match="lit by the scattering models"):
+        voxray.render(phantom, embedded_iso=True, **kw)
+    with pytest.raises(ValueError, match="embedded_iso needs iso"):
+        voxray.render(phantom, optical_model=SS, embedded_iso=True, tf="ct-skin", size=(8, 8))
+    with pytest.warns(UserWarning, match="iso does nothing in mode 'dvr'"):
+        voxray.render(phantom, optical_model=SS, **kw)

@@ -421,11 +421,11 @@ class RenderSettings:
     )
     iso: object = option(
         None,
-        "iso-value(s) for mode iso (repeat the flag for several surfaces)",
+        "iso-value(s) for mode iso, and for embedded_iso (repeat the flag for several surfaces)",
         check=_optional(lambda name, x: _iso_values(x)),
         metavar="V",
         group="mode",
-        modes=_ISO,
+        modes=_LIT,
     )
     iso_colors: object = option(
         None,
@@ -433,7 +433,16 @@ class RenderSettings:
         flag="--iso-color",
         metavar="COLOR",
         group="mode",
-        modes=_ISO,
+        modes=_LIT,
+    )
+    embedded_iso: bool = option(
+        False,
+        "draw the iso-surfaces (iso) inside the volume as opaque surfaces lit with it, casting "
+        "and receiving its shadows",
+        check=_flag,
+        group="mode",
+        modes=_DVR,
+        models=SCATTERING_MODELS,
     )
     gradient: str = option(
         "central", "the gradient scheme of the normals", choices=GRADIENTS, modes=_SURFACES
@@ -512,7 +521,9 @@ class RenderSettings:
             if f.name not in names or getattr(self, f.name) == f.default:
                 continue
             modes, models = f.metadata["modes"], f.metadata["models"]
-            if models and self.optical_model not in models:
+            if f.name in ("iso", "iso_colors") and self.mode == "dvr" and not self.embedded_iso:
+                out.append((f.name, ("iso", "embedded_iso")))
+            elif models and self.optical_model not in models:
                 out.append((f.name, tuple(f"optical_model {m}" for m in models)))
             elif modes and self.mode not in modes:
                 out.append((f.name, modes))
@@ -633,9 +644,10 @@ class RenderSettings:
         the volume or the mode resolved, composite options in the engine's form."""
         w, h = self.size
         surfaces = []
-        if self.mode == "iso":
+        if self.mode == "iso" or (self.mode == "dvr" and self.embedded_iso):
             if self.iso is None:
-                raise ValueError("mode='iso' needs iso=VALUE (or a list of values)")
+                what = "mode='iso'" if self.mode == "iso" else "embedded_iso"
+                raise ValueError(f"{what} needs iso=VALUE (or a list of values)")
             surfaces = _surfaces(self.iso, self.iso_colors)
         shared = {n: getattr(self, n) for n in self.names() if n in _ENGINE_KEYS}
         if self.lights is not None:  # (None: the engine's default lights)

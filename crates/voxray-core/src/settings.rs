@@ -706,6 +706,23 @@ impl RenderSettings {
                 }
             }
         }
+        if st.mode == Mode::Dvr && !st.surfaces.is_empty() {
+            // (opaque surfaces inside the medium, lit as the medium is)
+            if !matches!(st.optical, OpticalModel::SingleScattering | OpticalModel::MultipleScattering) {
+                return invalid(
+                    "iso-surfaces inside a DVR are lit by the scattering models: optical_model \
+                     single-scattering or multiple-scattering (or mode iso)",
+                );
+            }
+            if st.shadows != Shadows::Exact {
+                return invalid(
+                    "the light volume does not see iso-surfaces: shadows must be exact with them",
+                );
+            }
+            if st.surfaces.iter().any(|s| s.alpha < 1.0) {
+                return invalid("iso-surfaces inside a DVR are opaque (alpha 1)");
+            }
+        }
         if st.mode == Mode::Dvr {
             match classifier {
                 None => return invalid("direct volume rendering needs a transfer function"),

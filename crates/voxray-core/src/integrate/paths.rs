@@ -13,7 +13,8 @@ use crate::sampler::Sampler;
 use crate::volume::Voxel;
 
 use super::scatter::{box_exit, dot3, f32x3, henyey_greenstein, Scatter};
-use super::IndexRay;
+use super::surface::{cosine_about, OFFSET};
+use super::{IndexRay, IsoParams};
 
 /// What the free flights are sampled against.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -127,7 +128,11 @@ impl Scatter<'_> {
 
     /// One path from the camera along `ray` (`world`: its origin and unit direction): the
     /// radiance it carries back (what lies behind the volume is the caller's), whether its
-    /// first flight met the medium, and the collisions it had.
+    /// first flight met the medium (or a surface), and the collisions it had. With `iso`,
+    /// opaque Lambertian surfaces in the medium: a flight that reaches one before a collision
+    /// reflects off it (as `trace_surface_path`), and they hide the lights from what lies
+    /// behind them.
+    #[allow(clippy::too_many_arguments)]
     pub fn trace_path<T: Voxel>(
         &self,
         s: &Sampler<'_, T>,
@@ -136,15 +141,42 @@ impl Scatter<'_> {
         world: (V3, V3),
         rng: &mut PathRng,
         max_bounces: u32,
+        iso: Option<&IsoParams<'_>>,
     ) -> ([f32; 3], bool, u64) {
         let mut sum = [0.0f32; 3];
-        let mut hit = false;
+        let mut met = false;
         let mut events = 0u64;
         let (mut q0, mut dq, mut t0, mut t1) = (ray.q0, ray.dq, ray.t0, ray.t1);
         let (mut wo, mut wd) = world;
         let mut beta = [1.0f32; 3];
         for bounce in 0..=max_bounces {
-            let Some((t, albedo)) = self.free_flight(s, maj, (q0, dq), (t0, t1), rng) else {
+            let surface = iso.and_then(|p| {
+                let r = IndexRay { q0, dq, t0, t1 };
+                self.first_hit(s, p, &r, (wo, wd)).map(|(h, t)| (h, t, p))
+            });
+            let end = surface.as_ref().map_or(t1, |(_, t, _)| *t);
+            let flight = self.free_flight(s, maj, (q0, dq), (t0, end), rng);
+            if let (None, Some((hit, _, p))) = (&flight, &surface) {
+                // the flight reached a surface: it reflects there
+                events += 1;
+                met |= bounce == 0;
+                beta = [0, 1, 2].map(|k| beta[k] * hit.albedo[k]);
+                let e =
+                    self.direct(s, p, hit, |q, d, dist| self.transmittance_estimate(s, maj, q, d, dist, rng));
+                for k in 0..3 {
+                    sum[k] += beta[k] * e[k];
+                }
+                if bounce == max_bounces || !self.roulette(&mut beta, bounce, rng) {
+                    break;
+                }
+                wd = cosine_about(hit.n, rng.uniform(), rng.uniform());
+                (q0, dq) = self.leaving(hit, wd);
+                wo = math::add(hit.w, math::scale(hit.n, OFFSET * self.geom.min_spacing()));
+                t0 = 0.0;
+                t1 = box_exit(q0, dq, self.geom.dims);
+                continue;
+            }
+            let Some((t, albedo)) = flight else {
                 if bounce > 0 {
                     if let Some(env) = self.environment(wd) {
                         for k in 0..3 {
@@ -155,14 +187,20 @@ impl Scatter<'_> {
                 break;
             };
             events += 1;
-            hit |= bounce == 0;
+            met |= bounce == 0;
             let q = [q0[0] + t * dq[0], q0[1] + t * dq[1], q0[2] + t * dq[2]];
             let w = math::add(wo, math::scale(wd, t as f64));
             beta = [beta[0] * albedo[0], beta[1] * albedo[1], beta[2] * albedo[2]];
             let dir = f32x3(wd);
             // next-event estimation to the lights that paths cannot hit
+            // (a light an opaque surface hides gives nothing)
+            let hidden = |dq: [f32; 3], dist: f32| iso.is_some_and(|p| self.occluded(s, p, q, dq, dist));
             for l in &self.directional {
-                let tr = self.transmittance_estimate(s, maj, q, l.index, f32::INFINITY, rng);
+                let tr = if hidden(l.index, f32::INFINITY) {
+                    0.0
+                } else {
+                    self.transmittance_estimate(s, maj, q, l.index, f32::INFINITY, rng)
+                };
                 let p = henyey_greenstein(self.g, dot3(l.world, dir)) * tr;
                 for k in 0..3 {
                     sum[k] += beta[k] * l.radiance[k] * p;
@@ -170,8 +208,8 @@ impl Scatter<'_> {
             }
             for l in &self.points {
                 let Some((wi, r2)) = l.toward(w) else { continue };
-                let r = r2.sqrt() as f32;
-                let tr = self.transmittance_estimate(s, maj, q, self.index_dir(wi), r, rng);
+                let (r, d) = (r2.sqrt() as f32, self.index_dir(wi));
+                let tr = if hidden(d, r) { 0.0 } else { self.transmittance_estimate(s, maj, q, d, r, rng) };
                 let p = henyey_greenstein(self.g, dot3(f32x3(wi), dir)) * tr / r2 as f32;
                 for k in 0..3 {
                     sum[k] += beta[k] * l.radiance[k] * p;
@@ -180,13 +218,8 @@ impl Scatter<'_> {
             if bounce == max_bounces {
                 break;
             }
-            // Russian roulette on the throughput (never on a path that keeps all of it)
-            let m = beta[0].max(beta[1]).max(beta[2]);
-            if bounce >= 3 && m < 1.0 {
-                if !(m > 0.0) || rng.uniform() >= m {
-                    break;
-                }
-                beta = beta.map(|b| b / m);
+            if !self.roulette(&mut beta, bounce, rng) {
+                break;
             }
             wd = sample_hg(self.g, wd, rng.uniform(), rng.uniform());
             wo = w;
@@ -195,7 +228,20 @@ impl Scatter<'_> {
             t0 = 0.0;
             t1 = box_exit(q, dq, self.geom.dims);
         }
-        (sum, hit, events)
+        (sum, met, events)
+    }
+
+    /// Russian roulette on the throughput from the fourth event (never on a path that keeps
+    /// all of it): false where the path ends, else the survivor's throughput scaled up.
+    pub(super) fn roulette(&self, beta: &mut [f32; 3], bounce: u32, rng: &mut PathRng) -> bool {
+        let m = beta[0].max(beta[1]).max(beta[2]);
+        if bounce >= 3 && m < 1.0 {
+            if !(m > 0.0) || rng.uniform() >= m {
+                return false;
+            }
+            *beta = beta.map(|b| b / m);
+        }
+        true
     }
 }
 

@@ -20,7 +20,7 @@ use crate::math::{self, V3};
 use crate::sampler::Sampler;
 use crate::volume::{Geometry, Voxel};
 
-use super::{IndexRay, Segments};
+use super::{IndexRay, IsoParams, Segments};
 
 /// Where a directional light's direction is given: the world, or the camera's frame
 /// (x right, y up, z toward the viewer).
@@ -264,7 +264,10 @@ impl<'a> Scatter<'a> {
         w: V3,
         dir: [f32; 3],
         phases: &[f32],
+        iso: Option<&IsoParams<'_>>,
     ) -> [f32; 3] {
+        // (a light an opaque surface hides gives nothing)
+        let hidden = |dq: [f32; 3], dist: f32| iso.is_some_and(|p| self.occluded(s, p, q, dq, dist));
         let mut out = [0.0f32; 3];
         for (l, &p) in self.directional.iter().zip(phases) {
             let t = match &l.grid {
@@ -283,6 +286,7 @@ impl<'a> Scatter<'a> {
                         near * g.lookup(q2)
                     }
                 }
+                None if hidden(l.index, f32::INFINITY) => 0.0,
                 None => self.transmittance(s, q, l.index, f32::INFINITY),
             };
             for (o, r) in out.iter_mut().zip(l.radiance) {
@@ -291,7 +295,8 @@ impl<'a> Scatter<'a> {
         }
         for l in &self.points {
             let Some((wi, r2)) = l.toward(w) else { continue };
-            let t = self.transmittance(s, q, self.index_dir(wi), r2.sqrt() as f32);
+            let (dq, dist) = (self.index_dir(wi), r2.sqrt() as f32);
+            let t = if hidden(dq, dist) { 0.0 } else { self.transmittance(s, q, dq, dist) };
             let p = henyey_greenstein(self.g, dot3(f32x3(wi), dir));
             for (o, r) in out.iter_mut().zip(l.radiance) {
                 *o += r * t * p / r2 as f32;
@@ -301,7 +306,9 @@ impl<'a> Scatter<'a> {
     }
 
     /// Single scattering along `ray`: `[radiance · (1 − …), 1 − transmittance]`, premultiplied as
-    /// the DVR's (the caller composites what lies behind), and the number of samples.
+    /// the DVR's (the caller composites what lies behind), and the number of samples. With
+    /// `iso`, opaque surfaces in the medium: the ray ends at the first, which reflects the light
+    /// that reaches it through the medium, and they hide the lights from the medium behind them.
     pub fn integrate<T: Voxel>(
         &self,
         s: &Sampler<'_, T>,
@@ -309,7 +316,10 @@ impl<'a> Scatter<'a> {
         world: (V3, V3),
         jitter: f32,
         intervals: RayIntervals<'_>,
+        iso: Option<&IsoParams<'_>>,
     ) -> ([f32; 4], u64) {
+        let surface = iso.and_then(|p| self.first_hit(s, p, ray, world));
+        let end = surface.as_ref().map_or(f32::INFINITY, |(_, t)| *t);
         let (o, d) = world;
         let dir = f32x3(d);
         let mut tr = 1.0f32;
@@ -318,7 +328,12 @@ impl<'a> Scatter<'a> {
         // (θ between the light's travel, −toward, and the scattered light's, −dir)
         let phases: Vec<f32> =
             self.directional.iter().map(|l| henyey_greenstein(self.g, dot3(l.world, dir))).collect();
+        let mut ended = false;
         intervals.each(|a, b| {
+            let b = if b < end { b } else { end };
+            if !(a < b) {
+                return false;
+            }
             let segs = Segments::new(a, b, self.step, jitter);
             for k in 0..segs.count() {
                 let (tm, len) = segs.get(k);
@@ -334,18 +349,28 @@ impl<'a> Scatter<'a> {
                 let seg = (-kappa * len).exp();
                 // (the world point only for point lights)
                 let w = if self.points.is_empty() { o } else { math::add(o, math::scale(d, tm as f64)) };
-                let li = self.inscatter(s, q, w, dir, &phases);
+                let li = self.inscatter(s, q, w, dir, &phases, iso);
                 let f = tr * (1.0 - seg);
                 for i in 0..3 {
                     rad[i] += f * albedo[i] * li[i];
                 }
                 tr *= seg;
                 if tr <= self.stop {
+                    ended = true;
                     return false;
                 }
             }
             true
         });
+        if let (Some((hit, _)), Some(p)) = (&surface, iso) {
+            if !ended {
+                let e = self.direct(s, p, hit, |q0, dq, dist| self.transmittance(s, q0, dq, dist));
+                for i in 0..3 {
+                    rad[i] += tr * hit.albedo[i] * e[i];
+                }
+            }
+            tr = 0.0;
+        }
         ([rad[0], rad[1], rad[2], 1.0 - tr], n)
     }
 }

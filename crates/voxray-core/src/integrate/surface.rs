@@ -20,19 +20,19 @@ use crate::volume::Voxel;
 
 /// Where a ray meets a surface: the world point, the unit world normal facing
 /// where the ray came from, and the surface's albedo.
-struct Hit {
-    w: V3,
-    n: V3,
-    albedo: [f32; 3],
+pub(super) struct Hit {
+    pub(super) w: V3,
+    pub(super) n: V3,
+    pub(super) albedo: [f32; 3],
 }
 
 /// How far off a surface a ray leaving it starts, in voxels (the hits are found to 1e-4).
-const OFFSET: f64 = 2e-3;
+pub(super) const OFFSET: f64 = 2e-3;
 
 impl Scatter<'_> {
     /// The first opaque surface along `q0 + t·dq` for `t` in `[t0, t1]` (mm), the ray's world
     /// origin and unit direction `world`, and its time.
-    fn first_hit<T: Voxel>(
+    pub(super) fn first_hit<T: Voxel>(
         &self,
         s: &Sampler<'_, T>,
         iso: &IsoParams<'_>,
@@ -58,28 +58,27 @@ impl Scatter<'_> {
         Some((Hit { w, n, albedo: [c[0] / c[3], c[1] / c[3], c[2] / c[3]] }, t))
     }
 
-    /// Whether the light toward `to` (world unit) from `hit` is blocked by a surface within
-    /// `dist` mm.
-    fn occluded<T: Voxel>(
+    /// Whether a surface lies within `dist` mm of index point `q0` along `dq` (index units
+    /// per mm): the light that way is blocked.
+    pub(super) fn occluded<T: Voxel>(
         &self,
         s: &Sampler<'_, T>,
         iso: &IsoParams<'_>,
-        hit: &Hit,
-        to: V3,
+        q0: [f32; 3],
+        dq: [f32; 3],
         dist: f32,
     ) -> bool {
-        let (q0, dq) = self.leaving(hit, to);
         let t1 = box_exit(q0, dq, self.geom.dims).min(dist);
         if !(t1 > 0.0) {
             return false;
         }
         let unlit = IsoParams { shading: Shading::NONE, early_termination: 1.0, ..*iso };
-        integrate_iso(s, &IndexRay { q0, dq, t0: 0.0, t1 }, &unlit, f32x3(to)).1.is_finite()
+        integrate_iso(s, &IndexRay { q0, dq, t0: 0.0, t1 }, &unlit, [0.0, 0.0, 1.0]).1.is_finite()
     }
 
     /// A ray leaving `hit` toward `to` (world unit): its start off the surface, index units,
     /// and its direction in index units per mm.
-    fn leaving(&self, hit: &Hit, to: V3) -> ([f32; 3], [f32; 3]) {
+    pub(super) fn leaving(&self, hit: &Hit, to: V3) -> ([f32; 3], [f32; 3]) {
         let sp = self.geom.spacing;
         let off = OFFSET * sp[0].min(sp[1]).min(sp[2]);
         let w = math::add(hit.w, math::scale(hit.n, off));
@@ -88,30 +87,57 @@ impl Scatter<'_> {
         (q0, self.index_dir(to))
     }
 
-    /// The direct light a surface point reflects, per unit albedo: (1/π) Σ E·cos θ over the
-    /// directional and point lights it sees.
-    fn direct<T: Voxel>(&self, s: &Sampler<'_, T>, iso: &IsoParams<'_>, hit: &Hit) -> [f32; 3] {
+    /// The direct light a surface point reflects, per unit albedo: (1/π) Σ E·cos θ·T over the
+    /// directional and point lights no surface hides, T the medium's transmittance toward
+    /// each (`through(q0, dq, dist)`; 1 without a medium).
+    pub(super) fn direct<T: Voxel>(
+        &self,
+        s: &Sampler<'_, T>,
+        iso: &IsoParams<'_>,
+        hit: &Hit,
+        mut through: impl FnMut([f32; 3], [f32; 3], f32) -> f32,
+    ) -> [f32; 3] {
         let mut out = [0.0f32; 3];
         let inv_pi = std::f32::consts::FRAC_1_PI;
-        for l in &self.directional {
-            let to = [l.world[0] as f64, l.world[1] as f64, l.world[2] as f64];
+        let mut add = |to: V3, dist: f32, radiance: [f32; 3], falloff: f32| {
             let cos = math::dot(hit.n, to) as f32;
-            if cos > 0.0 && !self.occluded(s, iso, hit, to, f32::INFINITY) {
-                for (o, r) in out.iter_mut().zip(l.radiance) {
-                    *o += r * cos * inv_pi;
-                }
+            if !(cos > 0.0) {
+                return;
             }
+            let (q0, dq) = self.leaving(hit, to);
+            if self.occluded(s, iso, q0, dq, dist) {
+                return;
+            }
+            let t = through(q0, dq, dist);
+            for (o, r) in out.iter_mut().zip(radiance) {
+                *o += r * cos * inv_pi * t * falloff;
+            }
+        };
+        for l in &self.directional {
+            add([l.world[0] as f64, l.world[1] as f64, l.world[2] as f64], f32::INFINITY, l.radiance, 1.0);
         }
         for l in &self.points {
             let Some((to, r2)) = l.toward(hit.w) else { continue };
-            let cos = math::dot(hit.n, to) as f32;
-            if cos > 0.0 && !self.occluded(s, iso, hit, to, r2.sqrt() as f32) {
-                for (o, r) in out.iter_mut().zip(l.radiance) {
-                    *o += r * cos * inv_pi / r2 as f32;
-                }
-            }
+            add(to, r2.sqrt() as f32, l.radiance, 1.0 / r2 as f32);
         }
         out
+    }
+
+    /// The first surface along `ray` (`world`: its origin and unit direction) with the light
+    /// it reflects toward the ray's origin (a medium's transmittance toward the lights by
+    /// `through`), and its time.
+    pub(super) fn surface_seen<T: Voxel>(
+        &self,
+        s: &Sampler<'_, T>,
+        iso: &IsoParams<'_>,
+        ray: &IndexRay,
+        world: (V3, V3),
+        through: impl FnMut([f32; 3], [f32; 3], f32) -> f32,
+    ) -> Option<([f32; 3], f32)> {
+        let (hit, t) = self.first_hit(s, iso, ray, world)?;
+        let e = self.direct(s, iso, &hit, through);
+        let a = hit.albedo;
+        Some(([a[0] * e[0], a[1] * e[1], a[2] * e[2]], t))
     }
 
     /// Single scattering off the surfaces: the first surface `ray` meets, lit directly, as
@@ -123,10 +149,8 @@ impl Scatter<'_> {
         ray: &IndexRay,
         world: (V3, V3),
     ) -> Option<([f32; 4], f32)> {
-        let (hit, t) = self.first_hit(s, iso, ray, world)?;
-        let e = self.direct(s, iso, &hit);
-        let a = hit.albedo;
-        Some(([a[0] * e[0], a[1] * e[1], a[2] * e[2], 1.0], t))
+        let (c, t) = self.surface_seen(s, iso, ray, world, |_, _, _| 1.0)?;
+        Some(([c[0], c[1], c[2], 1.0], t))
     }
 
     /// One path off the surfaces from the camera along `ray` (`world`: its origin and unit
@@ -161,20 +185,15 @@ impl Scatter<'_> {
             events += 1;
             first |= bounce == 0;
             beta = [0, 1, 2].map(|k| beta[k] * hit.albedo[k]);
-            let e = self.direct(s, iso, &hit);
+            let e = self.direct(s, iso, &hit, |_, _, _| 1.0);
             for k in 0..3 {
                 sum[k] += beta[k] * e[k];
             }
             if bounce == max_bounces {
                 break;
             }
-            // Russian roulette on the throughput (never on a path that keeps all of it)
-            let m = beta[0].max(beta[1]).max(beta[2]);
-            if bounce >= 3 && m < 1.0 {
-                if !(m > 0.0) || rng.uniform() >= m {
-                    break;
-                }
-                beta = beta.map(|b| b / m);
+            if !self.roulette(&mut beta, bounce, rng) {
+                break;
             }
             wd = cosine_about(hit.n, rng.uniform(), rng.uniform());
             let (q0, dq) = self.leaving(&hit, wd);
@@ -187,7 +206,7 @@ impl Scatter<'_> {
 
 /// A direction about the unit normal `n` with density cos θ / π (Malley's method: a uniform
 /// point of the unit disc, lifted to the hemisphere).
-fn cosine_about(n: V3, u1: f32, u2: f32) -> V3 {
+pub(super) fn cosine_about(n: V3, u1: f32, u2: f32) -> V3 {
     let r = (u1 as f64).sqrt();
     let phi = 2.0 * std::f64::consts::PI * u2 as f64;
     let z = (1.0 - u1 as f64).max(0.0).sqrt();

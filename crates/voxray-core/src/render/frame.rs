@@ -174,6 +174,8 @@ impl<'v, T: Voxel> Frame<'v, T> {
         let flags = classified.as_ref().and_then(|c| c.flags.as_ref()).or(iso_flags.as_ref());
         // rays are made in the volume's frame; the world ray only where something needs it
         let local = world.transformed(|p| geom.world_to_local(p), |d| geom.world_dir_to_local(d));
+        // (surfaces in a scattering medium may lie where it is clear: every ray is cast)
+        let flags = flags.filter(|_| st.mode != Mode::Dvr || st.surfaces.is_empty());
         let footprint = g
             .zip(flags)
             .and_then(|(g, f)| Footprint::new(&local, geom.spacing, g.cells(), f, st.width, st.height));
@@ -371,7 +373,8 @@ impl<'v, T: Voxel> Frame<'v, T> {
                     None => RayIntervals::Whole { t0: ray.t0, t1: ray.t1 },
                 };
                 if let (Some(sc), Some(w)) = (&self.scatter, &world_ray) {
-                    let (c, n) = sc.integrate(s, &ray, (w.origin, w.dir), j, intervals);
+                    let (c, n) =
+                        sc.integrate(s, &ray, (w.origin, w.dir), j, intervals, self.lit_surfaces(iso));
                     let n = if st.count_samples { n } else { 0 };
                     return Traced { pixel: (over(c), geo_depth), value: None, samples: n, cast: true };
                 }
@@ -455,7 +458,10 @@ impl<'v, T: Voxel> Frame<'v, T> {
             cast = true;
             let world = (w.origin, w.dir);
             let (c, hit, k) = match &self.majorants {
-                Some(maj) => sc.trace_path(&self.sampler, maj, &ray, world, &mut rng, st.max_bounces),
+                Some(maj) => {
+                    let iso = self.lit_surfaces(iso);
+                    sc.trace_path(&self.sampler, maj, &ray, world, &mut rng, st.max_bounces, iso)
+                }
                 None => sc.trace_surface_path(&self.sampler, iso, &ray, world, &mut rng, st.max_bounces),
             };
             for (acc, x) in sum.iter_mut().zip(c) {
@@ -467,6 +473,11 @@ impl<'v, T: Voxel> Frame<'v, T> {
         let [r, g, b] = sum.map(|x| (x / n as f64) as f32);
         let samples = if st.count_samples { events } else { 0 };
         ([r, g, b, (hits as f64 / n as f64) as f32], samples, cast)
+    }
+
+    /// The opaque iso-surfaces inside a scattering medium, where there are any.
+    fn lit_surfaces<'a>(&self, iso: &'a IsoParams<'a>) -> Option<&'a IsoParams<'a>> {
+        (self.st.mode == Mode::Dvr && !self.st.surfaces.is_empty()).then_some(iso)
     }
 
     /// The guess for a pixel from its traced neighbours' projected values: the lesser of them

@@ -4,6 +4,7 @@
 
 use super::*;
 use crate::camera::Projection;
+use crate::classify::Classifier;
 use crate::integrate::{IsoSurface, LightSpace, OpticalModel, SceneLight};
 use crate::math;
 use crate::volume::Geometry;
@@ -158,4 +159,82 @@ fn iso_surfaces_in_the_scattering_models_refuse_what_they_cannot_use() {
     let glass = vec![IsoSurface { value: 10.5, color: [1.0; 3], alpha: 0.5 }];
     refused(RenderSettings { surfaces: glass, ..base.clone() }, "opaque");
     refused(RenderSettings { optical: OpticalModel::Absorption, ..base }, "optical_model absorption");
+}
+
+/// The plane (v = z, iso-surface 10.5) under a slab of medium (values 13…20) with opacity α
+/// per mm and albedo `medium_albedo`, in DVR mode with the plane as an opaque surface.
+fn under_a_slab(
+    optical: OpticalModel,
+    alpha: f32,
+    medium_albedo: f32,
+    lights: Vec<SceneLight>,
+) -> (Classifier, RenderSettings) {
+    use crate::classify::TransferFunction;
+    let tf = TransferFunction::new(
+        vec![(0.0, [medium_albedo; 3])],
+        vec![(12.999, 0.0), (13.0, alpha), (20.0, alpha), (20.001, 0.0)],
+    )
+    .unwrap();
+    let st = RenderSettings {
+        mode: Mode::Dvr,
+        step: Some(0.05),
+        early_termination: 1.0,
+        samples_per_pixel: 64,
+        ..lit(optical, [0.8, 0.6, 0.4], lights)
+    };
+    (Classifier::new(vec![tf], 1.0).unwrap(), st)
+}
+
+/// A black (albedo 0) slab only absorbs: light from straight above reaches the plane dimmed
+/// by e^(−κL) and its reflection reaches the eye dimmed again, (albedo/π)·E·e^(−2κL) with
+/// L = 7 mm; single scattering marches it exactly, multiple scattering's paths (delta and
+/// ratio tracking) agree in the mean.
+#[test]
+fn a_surface_in_a_medium_sees_the_light_through_it() {
+    let v = plane_and_block(false);
+    let cam = down();
+    let above =
+        SceneLight::Directional { toward: [0.0, 0.0, 1.0], space: LightSpace::World, radiance: [E; 3] };
+    let alpha = 0.1f32;
+    let kappa = -(1.0 - alpha).ln();
+    let want = |a: f32| a * E / std::f32::consts::PI * (-2.0 * kappa * 7.0).exp();
+    let (cls, st) = under_a_slab(OpticalModel::SingleScattering, alpha, 0.0, vec![above]);
+    let img = render(&v, &cam, Some(&cls), &st, None).unwrap();
+    let inside: Vec<usize> = (0..64).filter(|&px| (2.0..30.0).contains(&column_x(&cam, px))).collect();
+    for &px in &inside {
+        let p = img.pixel(px, 4);
+        assert!((p[0] - want(0.8)).abs() < 2e-3 * want(0.8), "{p:?} vs {}", want(0.8));
+        assert_eq!(p[3], 1.0, "opaque: the surface ends the ray");
+    }
+    let (cls, st) = under_a_slab(OpticalModel::MultipleScattering, alpha, 0.0, vec![above]);
+    let img = render(&v, &cam, Some(&cls), &st, None).unwrap();
+    let reds: Vec<f64> = (0..8)
+        .flat_map(|y| inside.iter().map(move |&px| (px, y)))
+        .map(|(px, y)| img.pixel(px, y)[0] as f64)
+        .collect();
+    let n = reds.len() as f64;
+    let mean = reds.iter().sum::<f64>() / n;
+    let sd = (reds.iter().map(|r| (r - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt();
+    let z = (mean - want(0.8) as f64) / (sd / n.sqrt());
+    assert!(z.abs() < 4.0, "mean {mean} vs {} (z {z})", want(0.8));
+}
+
+/// Light from below: the plane stands between it and the slab above, so neither the slab
+/// (albedo 1) nor the plane's top face gets any: black, in both models.
+#[test]
+fn a_surface_hides_the_light_from_the_medium_behind_it() {
+    let v = plane_and_block(false);
+    let cam = down();
+    let below =
+        SceneLight::Directional { toward: [0.0, 0.0, -1.0], space: LightSpace::World, radiance: [E; 3] };
+    for optical in [OpticalModel::SingleScattering, OpticalModel::MultipleScattering] {
+        let (cls, st) = under_a_slab(optical, 0.1, 1.0, vec![below]);
+        let img = render(&v, &cam, Some(&cls), &st, None).unwrap();
+        let px = 32;
+        assert_eq!(&img.pixel(px, 4)[..3], &[0.0; 3], "{optical:?}");
+        // (and without the plane the slab glows)
+        let st = RenderSettings { surfaces: vec![], ..st };
+        let img = render(&v, &cam, Some(&cls), &st, None).unwrap();
+        assert!(img.pixel(px, 4)[0] > 0.01, "{optical:?}");
+    }
 }

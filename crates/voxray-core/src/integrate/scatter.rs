@@ -20,7 +20,7 @@ use crate::math::{self, V3};
 use crate::sampler::Sampler;
 use crate::volume::{Geometry, Voxel};
 
-use super::{IndexRay, IsoParams, Segments};
+use super::{IndexRay, IsoParams, Segments, LANES};
 
 /// Where a directional light's direction is given: the world, or the camera's frame
 /// (x right, y up, z toward the viewer).
@@ -202,8 +202,16 @@ impl<'a> Scatter<'a> {
         if check_cuts && self.cut_away(q) {
             return (0.0, [0.0; 3]);
         }
+        if self.cls.is_none() {
+            return (0.0, [0.0; 3]);
+        }
+        self.optical_of(s.sample(q))
+    }
+
+    /// Extinction κ and albedo of a sampled value (nothing for NaN, or without a medium).
+    #[inline]
+    pub(super) fn optical_of(&self, v: f32) -> (f32, [f32; 3]) {
         let Some(cls) = self.cls else { return (0.0, [0.0; 3]) };
-        let v = s.sample(q);
         if v.is_nan() {
             return (0.0, [0.0; 3]); // (NaN voxels are empty space)
         }
@@ -335,14 +343,32 @@ impl<'a> Scatter<'a> {
                 return false;
             }
             let segs = Segments::new(a, b, self.step, jitter);
+            // (eight samples at a time, as the DVR takes them: most see nothing, and need no more)
+            // (a lane the table's full step gives no opacity has κ = 0: passed without a look-up)
+            let table = self.classified.as_ref().and_then(|c| c.table.as_ref());
+            let mut batch = ([(0.0f32, 0.0f32); LANES], [[0.0f32; LANES]; 3], [0.0f32; LANES], [true; LANES]);
             for k in 0..segs.count() {
-                let (tm, len) = segs.get(k);
+                let i = k % LANES;
+                if i == 0 {
+                    let m = (segs.count() - k).min(LANES);
+                    let (seg, q) = segs.place8(k, m, ray.q0, ray.dq);
+                    batch = (seg, q, [0.0; LANES], [true; LANES]);
+                    s.sample8(&batch.1, &mut batch.2);
+                    if let Some(t) = table {
+                        let alpha = t.step8(&batch.2)[0];
+                        batch.3 = alpha.map(|a| a > 0.0);
+                    }
+                }
+                let (tm, len) = batch.0[i];
                 if !(len > 0.0) {
                     continue;
                 }
                 n += 1;
-                let q = ray.at(tm);
-                let (kappa, albedo) = self.medium(s, q, false);
+                if !batch.3[i] {
+                    continue;
+                }
+                let q = [batch.1[0][i], batch.1[1][i], batch.1[2][i]];
+                let (kappa, albedo) = self.optical_of(batch.2[i]);
                 if !(kappa > 0.0) {
                     continue;
                 }

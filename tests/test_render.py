@@ -474,7 +474,7 @@ def test_bench_cli_reports_times_samples_and_memory(tmp_path, capsys):
 
     out = tmp_path / "bench.json"
     args = ["bench", "--scene", "phantom", "--phantom-size", "40", "--size", "32", "--repeat", "1"]
-    assert main(args + ["--json", str(out)]) == 0
+    assert main(args + ["--light", "--json", str(out)]) == 0
     text = capsys.readouterr().out
     assert "phantom-40-u8" in text and "G ray samples/s" in text and "B/voxel" in text
     r = json.loads(out.read_text())
@@ -502,6 +502,10 @@ def test_bench_cli_reports_times_samples_and_memory(tmp_path, capsys):
     # adaptive refinement beside each case, and pre-integration's step for the DVR's PSNR
     assert all(row["adaptive_ms"] > 0 and row["psnr_adaptive_vs_ref"] > 0 for row in r["rows"])
     assert "step_factor" in sampled["dvr"]["preintegrated"] and "adaptive refinement" in text
+    # single scattering's light volume beside the shaded DVR, at two zooms
+    assert [row["zoom"] for row in r["light"]] == [1.0, 1.5]
+    assert all(row["kept_ms"] > 0 and row["kept_over_shaded"] > 0 for row in r["light"])
+    assert "light volume kept" in text
     # and the rays cast, every case (iso too), as a share of the pixels
     assert all(0 < row["rays_cast"] <= 32 * 32 for row in r["rows"])
     assert "of pixels cast" in text

@@ -458,6 +458,7 @@ def _bench(args) -> int:
             against=against,
             mesh=args.mesh,
             viewer=args.viewer,
+            light=args.light,
             size=args.size,
             phantom_size=args.phantom_size,
             repeat=args.repeat,
@@ -589,6 +590,11 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="also the viewer's server over its WebSocket, beside voxray.render "
         "(--cases '' for the viewer alone)",
+    )
+    p.add_argument(
+        "--light",
+        action="store_true",
+        help="also single scattering with the light volume beside the shaded DVR (kept and rebuilt)",
     )
     p.add_argument("--size", type=int, default=512, help="image side in pixels (default 512)")
     p.add_argument(

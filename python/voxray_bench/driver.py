@@ -190,6 +190,7 @@ def run(
     against=(),
     mesh: bool = False,
     viewer: bool = False,
+    light: bool = False,
     size: int = 512,
     phantom_size: int = 256,
     repeat: int = 5,
@@ -197,7 +198,9 @@ def run(
     images: str | None = None,
 ) -> dict:
     """Times the standard scenes (see the module's docstring) and returns the results; `against`
-    names the rivals (``"vtk"``, ``"mitsuba"``: multiple scattering beside Mitsuba 3), `images` a folder for side-by-side pictures."""
+    names the rivals (``"vtk"``, ``"mitsuba"``: multiple scattering beside Mitsuba 3), `light`
+    adds single scattering's light volume beside the shaded DVR, `images` a folder for
+    side-by-side pictures."""
     cases = [c for c in cases if c]
     unknown = set(cases) - set(CASES)
     if unknown:
@@ -376,6 +379,10 @@ def run(
             f"transfer-function table {table / 1024:.0f} KiB (fixed); "
             "optional gradient cache 6 B/voxel (not built by these scenes)"
         )
+    if light:
+        from .light import run_light
+
+        results["light"] = run_light(which, data, size, repeat, phantom_size)
     if viewer:
         from .against_viewer import run_viewer
 

@@ -85,7 +85,7 @@ bench-deps: $(STAMP) llvm
 
 bench: build bench-deps
 	cargo bench -p voxray-core
-	$(VENV)/bin/voxray bench --against vtk --mesh --json bench-results.json --images bench-figures --force
+	$(VENV)/bin/voxray bench --against vtk,mitsuba --light --mesh --json bench-results.json --images bench-figures --force
 
 fmt: $(STAMP)
 	cargo fmt --all

@@ -24,6 +24,8 @@ pub struct OpticalTable {
     step: Vec<[f32; 4]>,
     /// `opaque[i]`: how many of the entries before `i` have κ > 0.
     opaque: Vec<u32>,
+    /// The greatest κ of each block of [`BLOCK`] entries (majorants for delta tracking).
+    block_max: Vec<f32>,
     /// Open intervals of table position `x = (v − lo)·scale` outside which a full step's
     /// opacity is exactly 0 (a lerp between two entries of α = 0), where there are at most
     /// [`SEEN`] of them (`None`: more; `step8` then always reads the table).
@@ -31,6 +33,9 @@ pub struct OpticalTable {
     /// Whether `step8` may use AVX2 (detected once, not per batch).
     avx2: bool,
 }
+
+/// Entries a block of [`OpticalTable::max_kappa`]'s maxima covers.
+const BLOCK: usize = 64;
 
 /// Most intervals of visible values that [`OpticalTable::step8`] tests before it reads the table.
 const SEEN: usize = 4;
@@ -117,7 +122,8 @@ impl OpticalTable {
             .collect();
         let opaque = counts(&optical);
         let seen = seen_intervals(&step);
-        Some(OpticalTable { lo, scale, optical, step, opaque, seen, avx2: has_avx2() })
+        let block_max = optical.chunks(BLOCK).map(|b| b.iter().fold(0.0f32, |m, e| m.max(e[0]))).collect();
+        Some(OpticalTable { lo, scale, optical, step, opaque, block_max, seen, avx2: has_avx2() })
     }
 
     /// Whether every value in `[lo, hi]` looks up κ = 0: then so does every sample there.
@@ -128,7 +134,27 @@ impl OpticalTable {
 
     /// Bytes the table holds.
     pub fn nbytes(&self) -> usize {
-        (self.optical.len() + self.step.len()) * 16 + self.opaque.len() * 4
+        (self.optical.len() + self.step.len()) * 16 + (self.opaque.len() + self.block_max.len()) * 4
+    }
+
+    /// The greatest κ a look-up of any value in `[lo, hi]` can give: the largest of the entries
+    /// those values lerp between (a majorant of the tabulated medium, for delta tracking).
+    pub fn max_kappa(&self, lo: f32, hi: f32) -> f32 {
+        let last = self.optical.len() - 1;
+        let idx = |v: f32| ((v - self.lo) * self.scale).clamp(0.0, last as f32);
+        let (i0, i1) = (idx(lo) as usize, (idx(hi).ceil() as usize).min(last));
+        let mut m = 0.0f32;
+        let mut i = i0;
+        while i <= i1 {
+            if i % BLOCK == 0 && i + BLOCK - 1 <= i1 {
+                m = m.max(self.block_max[i / BLOCK]);
+                i += BLOCK;
+            } else {
+                m = m.max(self.optical[i][0]);
+                i += 1;
+            }
+        }
+        m
     }
 
     #[inline(always)]

@@ -125,3 +125,36 @@ fn the_pre_classification_table_follows_the_classifier() {
     assert!(t.is_transparent(-1024.0, -700.0) && !t.is_transparent(-500.0, -450.0));
     assert!(PreTable::new(&cls, 0.0, f32::NAN).is_none());
 }
+
+/// The table's majorant over a value range bounds every look-up in it and is attained by one
+/// of the entries those look-ups lerp between (brute force over random ranges).
+#[test]
+fn the_tables_majorant_bounds_every_look_up_in_its_range() {
+    let tf = TransferFunction::new(
+        vec![(0.0, [1.0; 3])],
+        vec![(0.0, 0.0), (20.0, 0.7), (21.0, 0.0), (60.0, 0.2), (90.0, 0.9), (91.0, 0.1)],
+    )
+    .unwrap();
+    let cls = Classifier::new(vec![tf], 1.0).unwrap();
+    let t = OpticalTable::new(&cls, -5.0, 100.0, 0.5).unwrap();
+    let mut seed = 3u32;
+    for _ in 0..300 {
+        let a = -10.0 + 115.0 * crate::testutil::lcg(&mut seed);
+        let b = a + 40.0 * crate::testutil::lcg(&mut seed).powi(3);
+        let m = t.max_kappa(a, b);
+        let mut seen = 0.0f32;
+        for i in 0..=400 {
+            let v = a + (b - a) * i as f32 / 400.0;
+            let k = t.optical(v).kappa;
+            assert!(k <= m, "{a}…{b}: κ({v}) = {k} above {m}");
+            seen = seen.max(k);
+        }
+        // (and it is the largest entry those look-ups lerp between: each entry is the
+        // look-up at its own value)
+        let (lo, h) = (-5.0f32, 105.0f32 / 4095.0);
+        let x = |v: f32| ((v - lo) / h).clamp(0.0, 4095.0);
+        let (i0, i1) = (x(a).floor() as usize, (x(b).ceil() as usize).min(4095));
+        let want = (i0..=i1).map(|i| t.optical(lo + i as f32 * h).kappa).fold(0.0f32, f32::max);
+        assert!((m - want).abs() <= 1e-5 * want.max(1.0) && m >= seen, "{a}…{b}: {m} vs {want}");
+    }
+}

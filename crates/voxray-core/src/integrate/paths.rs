@@ -41,7 +41,12 @@ impl Majorants {
             .map(|i| {
                 let (lo, hi) = grid.range(i);
                 if lo <= hi {
-                    s.cls.map_or(0.0, |c| c.max_kappa(lo, hi))
+                    // (of the table the medium is looked up in, where it is; else of the
+                    // transfer functions themselves)
+                    match s.table() {
+                        Some(t) => t.max_kappa(lo, hi),
+                        None => s.cls.map_or(0.0, |c| c.max_kappa(lo, hi)),
+                    }
                 } else {
                     0.0
                 }
@@ -49,30 +54,6 @@ impl Majorants {
             .collect();
         let global = kmax.iter().copied().fold(0.0, f32::max);
         Majorants { cells: grid.cells(), kmax, global, kind }
-    }
-
-    /// The majorant at `q` and the time at which the ray leaves its cell (∞: the whole ray).
-    #[inline]
-    fn at(&self, q0: [f32; 3], dq: [f32; 3], t: f32) -> (f32, f32) {
-        if self.kind == MajorantGrid::Global {
-            return (self.global, f32::INFINITY);
-        }
-        let m = MACROCELL as f32;
-        let mut c = [0usize; 3];
-        let mut exit = f32::INFINITY;
-        for k in 0..3 {
-            let q = q0[k] + t * dq[k];
-            let ck = ((q.max(0.0) / m) as usize).min(self.cells[k] - 1);
-            c[k] = ck;
-            if dq[k] > 0.0 {
-                exit = exit.min(((ck + 1) as f32 * m - q0[k]) / dq[k]);
-            } else if dq[k] < 0.0 {
-                exit = exit.min((ck as f32 * m - q0[k]) / dq[k]);
-            }
-        }
-        let i = c[0] + self.cells[0] * (c[1] + self.cells[1] * c[2]);
-        // (a step past the boundary, so that the next lookup is in the next cell)
-        (self.kmax[i], exit.max(t) + 1e-4)
     }
 }
 
@@ -246,8 +227,10 @@ impl Scatter<'_> {
 }
 
 /// The next tentative collision after `t` on `q0 + t·dq` before `t1`, sampled against the
-/// majorants cell by cell (memoryless: a flight that leaves a cell starts afresh in the next):
-/// its time, point and majorant.
+/// majorants cell by cell: one exponential optical depth, spent cell by cell (the majorant
+/// times the length through it) until a cell holds the rest, so one logarithm a collision
+/// rather than one a cell; the cells walked in order (Amanatides & Woo), each exit time from
+/// its plane, never accumulated. Its time, point and majorant.
 fn tentative(
     maj: &Majorants,
     (q0, dq): ([f32; 3], [f32; 3]),
@@ -255,18 +238,59 @@ fn tentative(
     t1: f32,
     rng: &mut PathRng,
 ) -> Option<(f32, [f32; 3], f32)> {
-    while t < t1 {
-        let (mu, exit) = maj.at(q0, dq, t);
-        let end = exit.min(t1);
-        if mu > 0.0 {
-            let tn = t - (1.0 - rng.uniform()).ln() / mu;
-            if tn < end {
-                return Some((tn, [q0[0] + tn * dq[0], q0[1] + tn * dq[1], q0[2] + tn * dq[2]], mu));
-            }
-        }
-        t = end;
+    let mut tau = -(1.0 - rng.uniform()).ln();
+    let at = |tn: f32, mu: f32| Some((tn, [q0[0] + tn * dq[0], q0[1] + tn * dq[1], q0[2] + tn * dq[2]], mu));
+    if maj.kind == MajorantGrid::Global {
+        let mu = maj.global;
+        return if mu > 0.0 && t + tau / mu < t1 { at(t + tau / mu, mu) } else { None };
     }
-    None
+    if !(t < t1) {
+        return None;
+    }
+    let m = MACROCELL as f32;
+    let n = maj.cells;
+    let stride = [1isize, n[0] as isize, (n[0] * n[1]) as isize];
+    let mut c = [0isize; 3];
+    let mut next = [f32::INFINITY; 3];
+    let mut step = [0isize; 3];
+    let inv = dq.map(|d| 1.0 / d);
+    // the time the ray reaches cell `ck`'s far plane along axis k
+    let plane = |k: usize, ck: isize, up: bool| ((ck + isize::from(up)) as f32 * m - q0[k]) * inv[k];
+    for k in 0..3 {
+        let q = q0[k] + t * dq[k];
+        c[k] = ((q.max(0.0) * (1.0 / m)) as isize).min(n[k] as isize - 1);
+        if dq[k] != 0.0 {
+            step[k] = if dq[k] > 0.0 { 1 } else { -1 };
+            next[k] = plane(k, c[k], dq[k] > 0.0);
+        }
+    }
+    let mut idx = c[0] + stride[1] * c[1] + stride[2] * c[2];
+    loop {
+        let k = if next[0] <= next[1] && next[0] <= next[2] {
+            0
+        } else if next[1] <= next[2] {
+            1
+        } else {
+            2
+        };
+        let end = next[k].min(t1).max(t);
+        let mu = maj.kmax[idx as usize];
+        let depth = mu * (end - t);
+        if tau < depth {
+            return at(t + tau / mu, mu);
+        }
+        tau -= depth;
+        t = end;
+        if t >= t1 {
+            return None;
+        }
+        c[k] += step[k];
+        if c[k] < 0 || c[k] >= n[k] as isize {
+            return None;
+        }
+        idx += step[k] * stride[k];
+        next[k] = plane(k, c[k], step[k] > 0);
+    }
 }
 
 /// A direction scattered from `d` (unit, world) with Henyey–Greenstein's distribution of the

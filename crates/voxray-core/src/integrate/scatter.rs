@@ -15,7 +15,7 @@ use std::sync::Arc;
 use rayon::prelude::*;
 
 use crate::accel::{Classified, RayIntervals};
-use crate::classify::Classifier;
+use crate::classify::{Classifier, OpticalTable};
 use crate::math::{self, V3};
 use crate::sampler::Sampler;
 use crate::volume::{Geometry, Voxel};
@@ -84,8 +84,8 @@ impl Point {
 pub struct Scatter<'a> {
     /// the medium's transfer functions (none: iso-surfaces alone, in clear space)
     pub(super) cls: Option<&'a Classifier>,
-    /// the frame's tabulated classification, where given (κ and colour by a look-up); not for
-    /// multiple scattering, whose majorants bound the transfer functions themselves
+    /// the frame's tabulated classification, where given (κ and colour by a look-up; multiple
+    /// scattering's majorants then bound the table's entries)
     classified: Option<Arc<Classified>>,
     pub(super) geom: Geometry,
     pub(super) directional: Vec<Directional>,
@@ -208,6 +208,11 @@ impl<'a> Scatter<'a> {
         self.optical_of(s.sample(q))
     }
 
+    /// The tabulated classification the medium is looked up in, where there is one.
+    pub(super) fn table(&self) -> Option<&OpticalTable> {
+        self.classified.as_ref().and_then(|c| c.table.as_ref())
+    }
+
     /// Extinction κ and albedo of a sampled value (nothing for NaN, or without a medium).
     #[inline]
     pub(super) fn optical_of(&self, v: f32) -> (f32, [f32; 3]) {
@@ -215,7 +220,7 @@ impl<'a> Scatter<'a> {
         if v.is_nan() {
             return (0.0, [0.0; 3]); // (NaN voxels are empty space)
         }
-        let o = match self.classified.as_ref().and_then(|c| c.table.as_ref()) {
+        let o = match self.table() {
             Some(t) => t.optical(v),
             None => cls.optical(v, 0.0),
         };
@@ -345,7 +350,7 @@ impl<'a> Scatter<'a> {
             let segs = Segments::new(a, b, self.step, jitter);
             // (eight samples at a time, as the DVR takes them: most see nothing, and need no more)
             // (a lane the table's full step gives no opacity has κ = 0: passed without a look-up)
-            let table = self.classified.as_ref().and_then(|c| c.table.as_ref());
+            let table = self.table();
             let mut batch = ([(0.0f32, 0.0f32); LANES], [[0.0f32; LANES]; 3], [0.0f32; LANES], [true; LANES]);
             for k in 0..segs.count() {
                 let i = k % LANES;

@@ -202,7 +202,7 @@ impl<'v, T: Voxel> Frame<'v, T> {
                     &sampler,
                     geom,
                     medium,
-                    classified.clone().filter(|_| st.optical == OpticalModel::SingleScattering),
+                    classified.clone(),
                     &st.lights.clone().unwrap_or_else(|| default_lights(st.mode)),
                     (right, up, fwd),
                     st.phase,

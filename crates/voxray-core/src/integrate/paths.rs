@@ -36,6 +36,11 @@ pub struct Majorants {
 }
 
 impl Majorants {
+    /// No medium at all: every flight leaves (paths that meet only surfaces).
+    pub fn none() -> Self {
+        Majorants { cells: [1; 3], kmax: vec![0.0], global: 0.0, kind: MajorantGrid::Global }
+    }
+
     pub fn new(grid: &MacroGrid, s: &Scatter<'_>, kind: MajorantGrid) -> Self {
         let kmax: Vec<f32> = (0..grid.cell_count())
             .map(|i| {
@@ -111,8 +116,8 @@ impl Scatter<'_> {
     /// radiance it carries back (what lies behind the volume is the caller's), whether its
     /// first flight met the medium (or a surface), and the collisions it had. With `iso`,
     /// opaque Lambertian surfaces in the medium: a flight that reaches one before a collision
-    /// reflects off it (as `trace_surface_path`), and they hide the lights from what lies
-    /// behind them.
+    /// reflects off it (cosine-weighted: the throughput takes the albedo alone), and they hide
+    /// the lights from what lies behind them. With [`Majorants::none`], surfaces alone.
     #[allow(clippy::too_many_arguments)]
     pub fn trace_path<T: Voxel>(
         &self,

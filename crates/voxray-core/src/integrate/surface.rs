@@ -5,15 +5,14 @@
 //! itself, lies between it and the light.
 //!
 //! Single scattering is direct light: at the first surface a camera ray meets, the radiance
-//! (albedo/π) Σ E·cos θ over the lights it sees. Multiple scattering follows paths that bounce
-//! off the surfaces (cosine-weighted, so the throughput takes the albedo alone), with next-event
-//! estimation to the directional and point lights at every hit and Russian roulette, until they
-//! leave the box and see the environment; so the surfaces light each other.
+//! (albedo/π) Σ E·cos θ over the lights it sees. Multiple scattering's paths (`paths.rs`)
+//! bounce off the surfaces (cosine-weighted, so the throughput takes the albedo alone), with
+//! next-event estimation to the directional and point lights at every hit, until they leave
+//! the box and see the environment; so the surfaces light each other.
 
 use super::scatter::{box_exit, f32x3};
 use super::{integrate_iso, IndexRay, IsoParams, Scatter};
 use crate::math::{self, V3};
-use crate::rng::PathRng;
 use crate::sampler::Sampler;
 use crate::shade::Shading;
 use crate::volume::Voxel;
@@ -152,56 +151,6 @@ impl Scatter<'_> {
         let (c, t) = self.surface_seen(s, iso, ray, world, |_, _, _| 1.0)?;
         Some(([c[0], c[1], c[2], 1.0], t))
     }
-
-    /// One path off the surfaces from the camera along `ray` (`world`: its origin and unit
-    /// direction): the radiance it brings back (what lies behind is the caller's), whether
-    /// it met a surface first, and the bounces it made.
-    pub fn trace_surface_path<T: Voxel>(
-        &self,
-        s: &Sampler<'_, T>,
-        iso: &IsoParams<'_>,
-        ray: &IndexRay,
-        world: (V3, V3),
-        rng: &mut PathRng,
-        max_bounces: u32,
-    ) -> ([f32; 3], bool, u64) {
-        let mut sum = [0.0f32; 3];
-        let mut beta = [1.0f32; 3];
-        let (mut r, mut wd) = (*ray, world.1);
-        let mut wo = world.0;
-        let mut first = false;
-        let mut events = 0u64;
-        for bounce in 0..=max_bounces {
-            let Some((hit, _)) = self.first_hit(s, iso, &r, (wo, wd)) else {
-                if bounce > 0 {
-                    if let Some(env) = self.environment(wd) {
-                        for k in 0..3 {
-                            sum[k] += beta[k] * env[k];
-                        }
-                    }
-                }
-                break;
-            };
-            events += 1;
-            first |= bounce == 0;
-            beta = [0, 1, 2].map(|k| beta[k] * hit.albedo[k]);
-            let e = self.direct(s, iso, &hit, |_, _, _| 1.0);
-            for k in 0..3 {
-                sum[k] += beta[k] * e[k];
-            }
-            if bounce == max_bounces {
-                break;
-            }
-            if !self.roulette(&mut beta, bounce, rng) {
-                break;
-            }
-            wd = cosine_about(hit.n, rng.uniform(), rng.uniform());
-            let (q0, dq) = self.leaving(&hit, wd);
-            r = IndexRay { q0, dq, t0: 0.0, t1: box_exit(q0, dq, self.geom.dims) };
-            wo = math::add(hit.w, math::scale(hit.n, OFFSET * self.geom.min_spacing()));
-        }
-        (sum, first, events)
-    }
 }
 
 /// A direction about the unit normal `n` with density cos θ / π (Malley's method: a uniform
@@ -222,6 +171,7 @@ pub(super) fn cosine_about(n: V3, u1: f32, u2: f32) -> V3 {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::rng::PathRng;
 
     /// Cosine-weighted directions: E[cos θ] = 2/3 and every one in the hemisphere.
     #[test]

@@ -446,6 +446,7 @@ impl<'v, T: Voxel> Frame<'v, T> {
         let first = st.sample_offset as u64;
         let n = st.samples_per_pixel.max(1) as u64;
         let (mut sum, mut hits, mut events, mut cast) = ([0.0f64; 3], 0u64, 0u64, false);
+        let no_medium = Majorants::none();
         for i in first..first + n {
             let mut rng = PathRng::new(key, i);
             let (wx, wy) = (px as f64 + rng.uniform() as f64, py as f64 + rng.uniform() as f64);
@@ -457,12 +458,15 @@ impl<'v, T: Voxel> Frame<'v, T> {
             };
             cast = true;
             let world = (w.origin, w.dir);
+            // (iso mode: the surfaces alone, in no medium)
             let (c, hit, k) = match &self.majorants {
                 Some(maj) => {
                     let iso = self.lit_surfaces(iso);
                     sc.trace_path(&self.sampler, maj, &ray, world, &mut rng, st.max_bounces, iso)
                 }
-                None => sc.trace_surface_path(&self.sampler, iso, &ray, world, &mut rng, st.max_bounces),
+                None => {
+                    sc.trace_path(&self.sampler, &no_medium, &ray, world, &mut rng, st.max_bounces, Some(iso))
+                }
             };
             for (acc, x) in sum.iter_mut().zip(c) {
                 *acc += x as f64;

@@ -511,8 +511,9 @@ def test_bench_cli_reports_times_samples_and_memory(tmp_path, capsys):
     assert "of pixels cast" in text
     mem = r["memory"][0]
     assert mem["volume_bytes_per_voxel"] == 1 and 1.0 < mem["total_over_raw"] < 1.25
-    # (the DVR's transfer-function table, kept for the next frame, is reported on its own)
-    assert mem["tf_table_bytes"] == 4096 * 32 + 4097 * 4
+    # (the DVR's transfer-function table, kept for the next frame, is reported on its own:
+    # entries, counts, and the maxima of its 64 blocks that bound multiple scattering's κ)
+    assert mem["tf_table_bytes"] == 4096 * 32 + 4097 * 4 + 64 * 4
     # the coarse-to-fine levels of a DVR frame, each timed as it comes
     prog = r["progressive_ms"]["phantom-40-u8"]
     assert list(prog) == ["4", "2", "1"] and all(v > 0 for v in prog.values())

@@ -309,13 +309,17 @@ fn sample_hg(g: f32, d: V3, u1: f32, u2: f32) -> V3 {
     }
     .clamp(-1.0, 1.0) as f64;
     let sin = (1.0 - cos * cos).max(0.0).sqrt();
-    let phi = 2.0 * std::f64::consts::PI * u2 as f64;
-    // an orthonormal frame about d
-    let a = if d[0].abs() > 0.9 { [0.0, 1.0, 0.0] } else { [1.0, 0.0, 0.0] };
-    let u = math::normalize(math::cross(d, a));
-    let v = math::cross(d, u);
+    about(d, cos, sin, 2.0 * std::f64::consts::PI * u2 as f64)
+}
+
+/// The unit direction at angle θ (`cos`, `sin`) from the unit `axis` and azimuth `phi` about
+/// it, in an orthonormal frame made from the axis alone.
+pub(super) fn about(axis: V3, cos: f64, sin: f64, phi: f64) -> V3 {
+    let a = if axis[0].abs() > 0.9 { [0.0, 1.0, 0.0] } else { [1.0, 0.0, 0.0] };
+    let u = math::normalize(math::cross(axis, a));
+    let v = math::cross(axis, u);
     math::normalize(math::add(
         math::add(math::scale(u, sin * phi.cos()), math::scale(v, sin * phi.sin())),
-        math::scale(d, cos),
+        math::scale(axis, cos),
     ))
 }

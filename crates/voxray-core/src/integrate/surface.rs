@@ -10,6 +10,7 @@
 //! next-event estimation to the directional and point lights at every hit, until they leave
 //! the box and see the environment; so the surfaces light each other.
 
+use super::paths::about;
 use super::scatter::{box_exit, f32x3};
 use super::{integrate_iso, IndexRay, IsoParams, Scatter};
 use crate::math::{self, V3};
@@ -122,23 +123,6 @@ impl Scatter<'_> {
         out
     }
 
-    /// The first surface along `ray` (`world`: its origin and unit direction) with the light
-    /// it reflects toward the ray's origin (a medium's transmittance toward the lights by
-    /// `through`), and its time.
-    pub(super) fn surface_seen<T: Voxel>(
-        &self,
-        s: &Sampler<'_, T>,
-        iso: &IsoParams<'_>,
-        ray: &IndexRay,
-        world: (V3, V3),
-        through: impl FnMut([f32; 3], [f32; 3], f32) -> f32,
-    ) -> Option<([f32; 3], f32)> {
-        let (hit, t) = self.first_hit(s, iso, ray, world)?;
-        let e = self.direct(s, iso, &hit, through);
-        let a = hit.albedo;
-        Some(([a[0] * e[0], a[1] * e[1], a[2] * e[2]], t))
-    }
-
     /// Single scattering off the surfaces: the first surface `ray` meets, lit directly, as
     /// premultiplied RGBA (opaque), and its time; None where the ray meets none.
     pub fn lit_surface<T: Voxel>(
@@ -148,24 +132,19 @@ impl Scatter<'_> {
         ray: &IndexRay,
         world: (V3, V3),
     ) -> Option<([f32; 4], f32)> {
-        let (c, t) = self.surface_seen(s, iso, ray, world, |_, _, _| 1.0)?;
-        Some(([c[0], c[1], c[2], 1.0], t))
+        let (hit, t) = self.first_hit(s, iso, ray, world)?;
+        let e = self.direct(s, iso, &hit, |_, _, _| 1.0);
+        let a = hit.albedo;
+        Some(([a[0] * e[0], a[1] * e[1], a[2] * e[2], 1.0], t))
     }
 }
 
 /// A direction about the unit normal `n` with density cos θ / π (Malley's method: a uniform
 /// point of the unit disc, lifted to the hemisphere).
 pub(super) fn cosine_about(n: V3, u1: f32, u2: f32) -> V3 {
-    let r = (u1 as f64).sqrt();
-    let phi = 2.0 * std::f64::consts::PI * u2 as f64;
-    let z = (1.0 - u1 as f64).max(0.0).sqrt();
-    let a = if n[0].abs() > 0.9 { [0.0, 1.0, 0.0] } else { [1.0, 0.0, 0.0] };
-    let u = math::normalize(math::cross(n, a));
-    let v = math::cross(n, u);
-    math::normalize(math::add(
-        math::add(math::scale(u, r * phi.cos()), math::scale(v, r * phi.sin())),
-        math::scale(n, z),
-    ))
+    let sin = (u1 as f64).sqrt();
+    let cos = (1.0 - u1 as f64).max(0.0).sqrt();
+    about(n, cos, sin, 2.0 * std::f64::consts::PI * u2 as f64)
 }
 
 #[cfg(test)]

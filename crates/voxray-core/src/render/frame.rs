@@ -216,10 +216,12 @@ impl<'v, T: Voxel> Frame<'v, T> {
             _ => None,
         };
         // (from the grid whether or not skipping is on: delta tracking needs bounds)
+        // (iso mode's paths meet the surfaces alone, in no medium)
         let majorants = match (&scatter, st.optical, st.mode) {
             (Some(sc), OpticalModel::MultipleScattering, Mode::Dvr) => {
                 Some(Majorants::new(&prepared.grid(filter), sc, st.majorants))
             }
+            (Some(_), OpticalModel::MultipleScattering, Mode::Iso) => Some(Majorants::none()),
             _ => None,
         };
         let needs_world_ray = !st.clip_planes.is_empty()
@@ -320,8 +322,8 @@ impl<'v, T: Voxel> Frame<'v, T> {
             let t = 1.0 - a;
             [r + t * behind[0], g + t * behind[1], b + t * behind[2], a + t * behind[3]]
         };
-        if let Some(sc) = self.scatter.as_ref().filter(|_| st.optical == OpticalModel::MultipleScattering) {
-            let (c, samples, cast) = self.trace_paths(sc, iso, px, py, geo_depth);
+        if let (Some(sc), Some(maj)) = (&self.scatter, &self.majorants) {
+            let (c, samples, cast) = self.trace_paths(sc, maj, iso, px, py, geo_depth);
             return Traced { pixel: (over(c), geo_depth), value: None, samples, cast };
         }
         // the depths within which this pixel's ray may meet a visible cell
@@ -436,6 +438,7 @@ impl<'v, T: Voxel> Frame<'v, T> {
     fn trace_paths(
         &self,
         sc: &Scatter<'_>,
+        maj: &Majorants,
         iso: &IsoParams<'_>,
         px: usize,
         py: usize,
@@ -446,7 +449,6 @@ impl<'v, T: Voxel> Frame<'v, T> {
         let first = st.sample_offset as u64;
         let n = st.samples_per_pixel.max(1) as u64;
         let (mut sum, mut hits, mut events, mut cast) = ([0.0f64; 3], 0u64, 0u64, false);
-        let no_medium = Majorants::none();
         for i in first..first + n {
             let mut rng = PathRng::new(key, i);
             let (wx, wy) = (px as f64 + rng.uniform() as f64, py as f64 + rng.uniform() as f64);
@@ -458,16 +460,15 @@ impl<'v, T: Voxel> Frame<'v, T> {
             };
             cast = true;
             let world = (w.origin, w.dir);
-            // (iso mode: the surfaces alone, in no medium)
-            let (c, hit, k) = match &self.majorants {
-                Some(maj) => {
-                    let iso = self.lit_surfaces(iso);
-                    sc.trace_path(&self.sampler, maj, &ray, world, &mut rng, st.max_bounces, iso)
-                }
-                None => {
-                    sc.trace_path(&self.sampler, &no_medium, &ray, world, &mut rng, st.max_bounces, Some(iso))
-                }
-            };
+            let (c, hit, k) = sc.trace_path(
+                &self.sampler,
+                maj,
+                &ray,
+                world,
+                &mut rng,
+                st.max_bounces,
+                self.lit_surfaces(iso),
+            );
             for (acc, x) in sum.iter_mut().zip(c) {
                 *acc += x as f64;
             }
@@ -479,9 +480,10 @@ impl<'v, T: Voxel> Frame<'v, T> {
         ([r, g, b, (hits as f64 / n as f64) as f32], samples, cast)
     }
 
-    /// The opaque iso-surfaces inside a scattering medium, where there are any.
+    /// The opaque iso-surfaces the scattering models light, where there are any: iso mode's,
+    /// or those embedded in the medium.
     fn lit_surfaces<'a>(&self, iso: &'a IsoParams<'a>) -> Option<&'a IsoParams<'a>> {
-        (self.st.mode == Mode::Dvr && !self.st.surfaces.is_empty()).then_some(iso)
+        (self.st.mode == Mode::Iso || !self.st.surfaces.is_empty()).then_some(iso)
     }
 
     /// The guess for a pixel from its traced neighbours' projected values: the lesser of them

@@ -150,12 +150,6 @@ def psnr(a, b) -> float:
     return float("inf") if d == 0 else float(10 * np.log10(255.0**2 / d))
 
 
-def raw_sampling_rate(volume: Volume, min_seconds: float = 0.5) -> float:
-    """Trilinear samples per second of this volume along straight rays, all threads, with
-    nothing else done: the floor a renderer's rate is compared with."""
-    return _probes().raw_sampling_rate(volume, min_seconds)
-
-
 def ray_samples(volume: Volume, camera: Camera, size: int, step: float) -> float:
     """Samples per frame without any skipping: the rays' path length in the box / step."""
     o, d = camera.rays((size, size))
@@ -220,9 +214,10 @@ def run(
         step = scene["step"]
         nsamp = ray_samples(vol, cam, size, step)
         ref_scene = reference_scene(scene)
-        raw = raw_sampling_rate(vol)
+        # (the along-a-ray probe is the raw rate; the faster layout, the floor)
+        floor0, layouts0 = floor_ns(vol, 0.5)
+        raw = 1e9 / layouts0["ray"]
         results.setdefault("raw_trilinear_samples_per_s", {})[scene["name"]] = raw
-        floor0, _ = floor_ns(vol, 0.5)
         print(f"\n{scene['name']}: {vol.dims} {vol.dtype}, {size}², step {step} mm")
         print(
             f"  raw trilinear sampling ({_probes().sampling_kernel()}, no classification): "
@@ -242,8 +237,8 @@ def run(
             times, img, clock = _interleaved(vox, {**rivals, "adaptive": adaptive}, repeat)
             # (the raw rate again, right after the frames: at the clock they ran at; and the
             # floor, the faster of the probe's layouts)
-            raw_now = raw_sampling_rate(vol, 0.25)
             floor, layouts = floor_ns(vol)
+            raw_now = 1e9 / layouts["ray"]
             # (a probe only reads slower for what else the machine did: the scene's best)
             floor = min(floor, floor0)
             ms = 1000 * statistics.median(times["voxray"])

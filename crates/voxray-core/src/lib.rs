@@ -19,6 +19,7 @@
 //! * [`shade`]: Lambert and Blinn–Phong shading with a directional light.
 //! * [`slice`]: axis-aligned and oblique slices and thick slabs.
 //! * [`mesh`]: marching cubes and triangle meshes (area, volume, components).
+//! * [`scene`]: opaque meshes and textured planes that the scattering models light (a BVH).
 //! * [`raster`]: a z-buffer rasteriser for meshes and point splats, with the same cameras.
 //! * [`settings`]: one description of a render's options (keys, types, defaults, checks),
 //!   which every interface hands over as plain values.
@@ -47,6 +48,7 @@ pub mod raster;
 pub mod render;
 pub mod rng;
 pub mod sampler;
+pub mod scene;
 pub mod settings;
 pub mod shade;
 pub mod slice;

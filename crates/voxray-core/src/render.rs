@@ -110,3 +110,6 @@ mod iso_tests;
 
 #[cfg(test)]
 mod surface_tests;
+
+#[cfg(test)]
+mod scene_tests;

@@ -8,6 +8,7 @@
 
 use std::fmt;
 use std::str::FromStr;
+use std::sync::Arc;
 
 use crate::camera::{Camera, Projection};
 use crate::classify::Classification;
@@ -21,6 +22,7 @@ use crate::integrate::{
 use crate::math::{self, V3};
 use crate::render::Refinement;
 use crate::sampler::Filter;
+use crate::scene::Scene;
 use crate::shade::{Light, Shading, ShadingModel};
 use crate::volume::Geometry;
 
@@ -402,6 +404,12 @@ impl FromValue for GeometryLayer {
     }
 }
 
+impl FromValue for Arc<Scene> {
+    fn from_value(key: &str, v: &Value) -> std::result::Result<Self, String> {
+        Err(format!("{key} is meshes and planes, not a value: pass it as the scene, got {v}"))
+    }
+}
+
 impl FromValue for Camera {
     /// `{position, focal_point, view_up, projection, view_angle, parallel_scale}` (world mm,
     /// degrees), as `voxray.Camera.to_dict()` writes it.
@@ -566,6 +574,9 @@ settings! {
         /// Geometry already drawn for this camera (per pixel premultiplied RGBA and depth):
         /// rays stop at its depth and what lies in front is composited over it.
         geometry "geometry": Option<GeometryLayer> = None;
+        /// Opaque meshes and textured planes that the scattering models light: they shadow
+        /// the medium and each other and are shadowed by them. Built by the bindings.
+        scene "scene": Option<Arc<Scene>> = None;
         /// The scattering models' lights: one directional light from the upper left behind
         /// the viewer, and a dim environment.
         /// (`None`: those of [`default_lights`].)
@@ -664,6 +675,27 @@ impl RenderSettings {
             let n = st.width * st.height;
             if gl.rgba.len() != n || gl.depth.len() != n {
                 return invalid(format!("the geometry layer must hold {}×{} pixels", st.width, st.height));
+            }
+        }
+        if st.scene.is_some() {
+            // (the scattering models light them; the other models have no light to cast)
+            if !matches!(st.optical, OpticalModel::SingleScattering | OpticalModel::MultipleScattering)
+                || !matches!(st.mode, Mode::Dvr | Mode::Iso)
+            {
+                return invalid(
+                    "meshes and slice planes in the scene are lit by the scattering models: optical_model \
+                     single-scattering or multiple-scattering, mode dvr or iso",
+                );
+            }
+            if st.shadows != Shadows::Exact {
+                return invalid(
+                    "the light volume does not see meshes or slice planes: shadows must be exact with them",
+                );
+            }
+            if st.geometry.is_some() {
+                return invalid(
+                    "a render takes its meshes and planes as the scene or as a geometry layer, not both",
+                );
             }
         }
         if st.mode == Mode::Iso {
@@ -858,6 +890,7 @@ mod tests {
             ),
             ("crop", list(vec![f(-1.0), f(1.0), f(-2.0), f(2.0), f(-3.0), f(3.0)])),
             ("geometry", Value::None),
+            ("scene", Value::None),
             (
                 "lights",
                 list(vec![Value::Map(vec![

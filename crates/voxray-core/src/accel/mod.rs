@@ -15,12 +15,14 @@
 //!
 //! [`Prepared`] keeps a volume's structures across renders (built on first use).
 
+mod bvh;
 mod footprint;
 mod intervals;
 mod leap;
 mod macrocell;
 mod prepared;
 
+pub use bvh::{Aabb, Bvh};
 pub use footprint::{Footprint, BLOCK as FOOTPRINT_BLOCK};
 pub use intervals::RayIntervals;
 pub use leap::{EmptySpace, Ladder};

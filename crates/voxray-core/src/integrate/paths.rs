@@ -12,7 +12,7 @@ use crate::rng::PathRng;
 use crate::sampler::Sampler;
 use crate::volume::Voxel;
 
-use super::scatter::{box_exit, dot3, f32x3, henyey_greenstein, Scatter};
+use super::scatter::{box_span, dot3, f32x3, henyey_greenstein, Scatter};
 use super::surface::{cosine_about, OFFSET};
 use super::{IndexRay, IsoParams};
 
@@ -97,8 +97,10 @@ impl Scatter<'_> {
         rng: &mut PathRng,
     ) -> f32 {
         let cuts = self.has_cuts();
-        let t1 = box_exit(q0, dq, self.geom.dims).min(tmax);
-        let (mut t, mut tr) = (0.0f32, 1.0f32);
+        // (from where it enters the box, for a point outside: a mesh's)
+        let (t0, t1) = box_span(q0, dq, self.geom.dims);
+        let t1 = t1.min(tmax);
+        let (mut t, mut tr) = (t0, 1.0f32);
         while let Some((tn, q, mu)) = tentative(maj, (q0, dq), t, t1, rng) {
             t = tn;
             tr *= 1.0 - (self.medium(s, q, cuts).0 / mu).min(1.0);
@@ -136,19 +138,17 @@ impl Scatter<'_> {
         let (mut wo, mut wd) = world;
         let mut beta = [1.0f32; 3];
         for bounce in 0..=max_bounces {
-            let surface = iso.and_then(|p| {
-                let r = IndexRay { q0, dq, t0, t1 };
-                self.first_hit(s, p, &r, (wo, wd)).map(|(h, t)| (h, t, p))
-            });
-            let end = surface.as_ref().map_or(t1, |(_, t, _)| *t);
+            let surface = self.first_hit(s, iso, &IndexRay { q0, dq, t0, t1 }, (wo, wd));
+            // (a mesh may lie beyond the box: the medium ends at its edge)
+            let end = surface.as_ref().map_or(t1, |(_, t)| t.min(t1));
             let flight = self.free_flight(s, maj, (q0, dq), (t0, end), rng);
-            if let (None, Some((hit, _, p))) = (&flight, &surface) {
+            if let (None, Some((hit, _))) = (&flight, &surface) {
                 // the flight reached a surface: it reflects there
                 events += 1;
                 met |= bounce == 0;
                 beta = [0, 1, 2].map(|k| beta[k] * hit.albedo[k]);
-                let e =
-                    self.direct(s, p, hit, |q, d, dist| self.transmittance_estimate(s, maj, q, d, dist, rng));
+                let e = self
+                    .direct(s, iso, hit, |q, d, dist| self.transmittance_estimate(s, maj, q, d, dist, rng));
                 for k in 0..3 {
                     sum[k] += beta[k] * e[k];
                 }
@@ -158,8 +158,7 @@ impl Scatter<'_> {
                 wd = cosine_about(hit.n, rng.uniform(), rng.uniform());
                 (q0, dq) = self.leaving(hit, wd);
                 wo = math::add(hit.w, math::scale(hit.n, OFFSET * self.geom.min_spacing()));
-                t0 = 0.0;
-                t1 = box_exit(q0, dq, self.geom.dims);
+                (t0, t1) = box_span(q0, dq, self.geom.dims);
                 continue;
             }
             let Some((t, albedo)) = flight else {
@@ -180,7 +179,7 @@ impl Scatter<'_> {
             let dir = f32x3(wd);
             // next-event estimation to the lights that paths cannot hit
             // (a light an opaque surface hides gives nothing)
-            let hidden = |dq: [f32; 3], dist: f32| iso.is_some_and(|p| self.occluded(s, p, q, dq, dist));
+            let hidden = |dq: [f32; 3], dist: f32| self.occluded(s, iso, q, dq, dist);
             for l in &self.directional {
                 let tr = if hidden(l.index, f32::INFINITY) {
                     0.0
@@ -211,8 +210,7 @@ impl Scatter<'_> {
             wo = w;
             q0 = q;
             dq = self.index_dir(wd);
-            t0 = 0.0;
-            t1 = box_exit(q, dq, self.geom.dims);
+            (t0, t1) = box_span(q, dq, self.geom.dims);
         }
         (sum, met, events)
     }

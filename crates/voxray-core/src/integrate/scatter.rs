@@ -18,6 +18,7 @@ use crate::accel::{Classified, RayIntervals};
 use crate::classify::{Classifier, OpticalTable};
 use crate::math::{self, V3};
 use crate::sampler::Sampler;
+use crate::scene::Scene;
 use crate::volume::{Geometry, Voxel};
 
 use super::{IndexRay, IsoParams, Segments, LANES};
@@ -96,6 +97,8 @@ pub struct Scatter<'a> {
     stop: f32,
     clip_planes: Vec<(V3, V3)>,
     crop: Option<[f64; 6]>,
+    /// opaque meshes and planes, lit and shadowing as the iso-surfaces are
+    pub(super) scene: Option<&'a Scene>,
 }
 
 impl<'a> Scatter<'a> {
@@ -128,6 +131,7 @@ impl<'a> Scatter<'a> {
             stop: 1.0 - early_termination,
             clip_planes: clip_planes.to_vec(),
             crop,
+            scene: None,
         };
         for l in lights {
             match *l {
@@ -155,6 +159,11 @@ impl<'a> Scatter<'a> {
             }
         }
         sc
+    }
+
+    /// The same lights with `scene`'s meshes and planes in the medium.
+    pub fn with_scene(self, scene: Option<&'a Scene>) -> Self {
+        Scatter { scene: scene.filter(|s| !s.is_empty()), ..self }
     }
 
     /// The light volume toward a directional light (`dq`: index units per mm), kept with the
@@ -241,8 +250,17 @@ impl<'a> Scatter<'a> {
 
     /// Transmittance from index point `q` along `dq` (index units per mm) for `tmax` mm or to
     /// the box's edge, by the midpoint rule at the camera ray's step.
-    fn transmittance<T: Voxel>(&self, s: &Sampler<'_, T>, q: [f32; 3], dq: [f32; 3], tmax: f32) -> f32 {
-        self.march(s, q, dq, box_exit(q, dq, self.geom.dims).min(tmax), self.step)
+    /// (From where it enters, for a point outside: a mesh's.)
+    pub(super) fn transmittance<T: Voxel>(
+        &self,
+        s: &Sampler<'_, T>,
+        q: [f32; 3],
+        dq: [f32; 3],
+        tmax: f32,
+    ) -> f32 {
+        let (tin, tout) = box_span(q, dq, self.geom.dims);
+        let q = [q[0] + tin * dq[0], q[1] + tin * dq[1], q[2] + tin * dq[2]];
+        self.march(s, q, dq, tout.min(tmax) - tin, self.step)
     }
 
     /// Transmittance over `[0, end]` mm from `q` along `dq` by the midpoint rule, `step` mm a
@@ -280,7 +298,7 @@ impl<'a> Scatter<'a> {
         iso: Option<&IsoParams<'_>>,
     ) -> [f32; 3] {
         // (a light an opaque surface hides gives nothing)
-        let hidden = |dq: [f32; 3], dist: f32| iso.is_some_and(|p| self.occluded(s, p, q, dq, dist));
+        let hidden = |dq: [f32; 3], dist: f32| self.occluded(s, iso, q, dq, dist);
         let mut out = [0.0f32; 3];
         for (l, &p) in self.directional.iter().zip(phases) {
             let t = match &l.grid {
@@ -320,8 +338,9 @@ impl<'a> Scatter<'a> {
 
     /// Single scattering along `ray`: `[radiance · (1 − …), 1 − transmittance]`, premultiplied as
     /// the DVR's (the caller composites what lies behind), and the number of samples. With
-    /// `iso`, opaque surfaces in the medium: the ray ends at the first, which reflects the light
-    /// that reaches it through the medium, and they hide the lights from the medium behind them.
+    /// `iso` (and the scene's meshes and planes), opaque surfaces in the medium: the ray ends at
+    /// the first, which reflects the light that reaches it through the medium, and they hide the
+    /// lights from the medium behind them.
     pub fn integrate<T: Voxel>(
         &self,
         s: &Sampler<'_, T>,
@@ -331,7 +350,7 @@ impl<'a> Scatter<'a> {
         intervals: RayIntervals<'_>,
         iso: Option<&IsoParams<'_>>,
     ) -> ([f32; 4], u64) {
-        let surface = iso.and_then(|p| self.first_hit(s, p, ray, world));
+        let surface = self.first_hit(s, iso, ray, world);
         let end = surface.as_ref().map_or(f32::INFINITY, |(_, t)| *t);
         let (o, d) = world;
         let dir = f32x3(d);
@@ -393,9 +412,9 @@ impl<'a> Scatter<'a> {
             }
             true
         });
-        if let (Some((hit, _)), Some(p)) = (&surface, iso) {
+        if let Some((hit, _)) = &surface {
             if !ended {
-                let e = self.direct(s, p, hit, |q0, dq, dist| self.transmittance(s, q0, dq, dist));
+                let e = self.direct(s, iso, hit, |q0, dq, dist| self.transmittance(s, q0, dq, dist));
                 for i in 0..3 {
                     rad[i] += tr * hit.albedo[i] * e[i];
                 }
@@ -523,6 +542,30 @@ fn bilinear(p: &[f32], nb: usize, nc: usize, u: f32, v: f32) -> f32 {
     let at = |x: usize, y: usize| p[x.min(nb - 1) + nb * y.min(nc - 1)];
     (1.0 - fv) * ((1.0 - fu) * at(i, j) + fu * at(i + 1, j))
         + fv * ((1.0 - fu) * at(i, j + 1) + fu * at(i + 1, j + 1))
+}
+
+/// The times (mm, from 0 on) at which `q + t·dq` enters and leaves the voxel centres' box
+/// `[0, n − 1]`: entry 0 for a point inside, and the exit as [`box_exit`] finds it; empty
+/// (entry ≥ exit) where the ray misses it.
+pub(super) fn box_span(q: [f32; 3], dq: [f32; 3], dims: [usize; 3]) -> (f32, f32) {
+    let (mut tin, mut tout) = (0.0f32, f32::INFINITY);
+    for k in 0..3 {
+        let hi = (dims[k] - 1) as f32;
+        if dq[k] > 0.0 {
+            tout = tout.min((hi - q[k]) / dq[k]);
+            if q[k] < 0.0 {
+                tin = tin.max(-q[k] / dq[k]);
+            }
+        } else if dq[k] < 0.0 {
+            tout = tout.min(-q[k] / dq[k]);
+            if q[k] > hi {
+                tin = tin.max((hi - q[k]) / dq[k]);
+            }
+        } else if q[k] < 0.0 || q[k] > hi {
+            return (0.0, 0.0);
+        }
+    }
+    (tin, tout.max(0.0))
 }
 
 /// The time (mm) at which `q + t·dq` leaves the voxel centres' box `[0, n − 1]`.

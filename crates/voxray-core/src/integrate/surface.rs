@@ -11,7 +11,7 @@
 //! the box and see the environment; so the surfaces light each other.
 
 use super::paths::about;
-use super::scatter::{box_exit, f32x3};
+use super::scatter::{box_span, f32x3};
 use super::{integrate_iso, IndexRay, IsoParams, Scatter};
 use crate::math::{self, V3};
 use crate::sampler::Sampler;
@@ -30,50 +30,67 @@ pub(super) struct Hit {
 pub(super) const OFFSET: f64 = 2e-3;
 
 impl Scatter<'_> {
-    /// The first opaque surface along `q0 + t·dq` for `t` in `[t0, t1]` (mm), the ray's world
-    /// origin and unit direction `world`, and its time.
+    /// The first opaque surface along `q0 + t·dq`: an iso-surface of `iso` for `t` in
+    /// `[t0, t1]` (mm), or the scene's nearer mesh or plane (anywhere ahead); `world` is the
+    /// ray's world origin and unit direction. The hit and its time.
     pub(super) fn first_hit<T: Voxel>(
         &self,
         s: &Sampler<'_, T>,
-        iso: &IsoParams<'_>,
+        iso: Option<&IsoParams<'_>>,
         ray: &IndexRay,
         (wo, wd): (V3, V3),
     ) -> Option<(Hit, f32)> {
-        let unlit = IsoParams { shading: Shading::NONE, early_termination: 1.0, ..*iso };
-        let view = f32x3(math::scale(wd, -1.0));
-        let (c, t) = integrate_iso(s, ray, &unlit, view);
-        if !t.is_finite() || !(c[3] > 0.0) {
-            return None;
+        let mut best = None;
+        if let Some(iso) = iso.filter(|_| ray.t0 < ray.t1) {
+            let unlit = IsoParams { shading: Shading::NONE, early_termination: 1.0, ..*iso };
+            let view = f32x3(math::scale(wd, -1.0));
+            let (c, t) = integrate_iso(s, ray, &unlit, view);
+            if t.is_finite() && c[3] > 0.0 {
+                let g = iso.gradient.world(s, ray.at(t));
+                let g = [g[0] as f64, g[1] as f64, g[2] as f64];
+                let len = math::norm(g);
+                // (out of brighter values)
+                let n = if len > 0.0 { math::scale(g, -1.0 / len) } else { math::scale(wd, -1.0) };
+                best = Some((n, [c[0] / c[3], c[1] / c[3], c[2] / c[3]], t));
+            }
         }
-        let q = ray.at(t);
-        let g = iso.gradient.world(s, q);
-        let g = [g[0] as f64, g[1] as f64, g[2] as f64];
-        let len = math::norm(g);
-        // (out of brighter values, turned toward the ray's origin: two-sided)
-        let mut n = if len > 0.0 { math::scale(g, -1.0 / len) } else { math::scale(wd, -1.0) };
+        if let Some(scene) = self.scene {
+            let tmax = best.map_or(f32::INFINITY, |b| b.2);
+            if let Some(h) = scene.closest(ray.q0, ray.dq, tmax) {
+                best = Some((h.normal, h.albedo, h.t));
+            }
+        }
+        let (mut n, albedo, t) = best?;
+        // (turned toward the ray's origin: two-sided)
         if math::dot(n, wd) > 0.0 {
             n = math::scale(n, -1.0);
         }
         let w = math::add(wo, math::scale(wd, t as f64));
-        Some((Hit { w, n, albedo: [c[0] / c[3], c[1] / c[3], c[2] / c[3]] }, t))
+        Some((Hit { w, n, albedo }, t))
     }
 
-    /// Whether a surface lies within `dist` mm of index point `q0` along `dq` (index units
-    /// per mm): the light that way is blocked.
+    /// Whether a surface (of `iso`, or the scene's) lies within `dist` mm of index point `q0`
+    /// along `dq` (index units per mm): the light that way is blocked.
     pub(super) fn occluded<T: Voxel>(
         &self,
         s: &Sampler<'_, T>,
-        iso: &IsoParams<'_>,
+        iso: Option<&IsoParams<'_>>,
         q0: [f32; 3],
         dq: [f32; 3],
         dist: f32,
     ) -> bool {
-        let t1 = box_exit(q0, dq, self.geom.dims).min(dist);
-        if !(t1 > 0.0) {
-            return false;
+        if let Some(iso) = iso {
+            let (t0, t1) = box_span(q0, dq, self.geom.dims);
+            let t1 = t1.min(dist);
+            if t1 > t0 {
+                let unlit = IsoParams { shading: Shading::NONE, early_termination: 1.0, ..*iso };
+                let ray = IndexRay { q0, dq, t0, t1 };
+                if integrate_iso(s, &ray, &unlit, [0.0, 0.0, 1.0]).1.is_finite() {
+                    return true;
+                }
+            }
         }
-        let unlit = IsoParams { shading: Shading::NONE, early_termination: 1.0, ..*iso };
-        integrate_iso(s, &IndexRay { q0, dq, t0: 0.0, t1 }, &unlit, [0.0, 0.0, 1.0]).1.is_finite()
+        self.scene.is_some_and(|sc| sc.blocked(q0, dq, dist))
     }
 
     /// A ray leaving `hit` toward `to` (world unit): its start off the surface, index units,
@@ -93,7 +110,7 @@ impl Scatter<'_> {
     pub(super) fn direct<T: Voxel>(
         &self,
         s: &Sampler<'_, T>,
-        iso: &IsoParams<'_>,
+        iso: Option<&IsoParams<'_>>,
         hit: &Hit,
         mut through: impl FnMut([f32; 3], [f32; 3], f32) -> f32,
     ) -> [f32; 3] {
@@ -128,7 +145,7 @@ impl Scatter<'_> {
     pub fn lit_surface<T: Voxel>(
         &self,
         s: &Sampler<'_, T>,
-        iso: &IsoParams<'_>,
+        iso: Option<&IsoParams<'_>>,
         ray: &IndexRay,
         world: (V3, V3),
     ) -> Option<([f32; 4], f32)> {

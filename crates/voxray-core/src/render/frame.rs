@@ -3,7 +3,7 @@
 
 use std::sync::Arc;
 
-use super::ray::{clip_interval, clipped_local_ray, BoxFrame};
+use super::ray::{clip_interval, clipped_local_ray, index_line, BoxFrame};
 use crate::accel::{
     Classified, ClassifiedKey, EmptySpace, Footprint, MacroGrid, PreparedVolume, RayIntervals,
 };
@@ -174,8 +174,9 @@ impl<'v, T: Voxel> Frame<'v, T> {
         let flags = classified.as_ref().and_then(|c| c.flags.as_ref()).or(iso_flags.as_ref());
         // rays are made in the volume's frame; the world ray only where something needs it
         let local = world.transformed(|p| geom.world_to_local(p), |d| geom.world_dir_to_local(d));
-        // (surfaces in a scattering medium may lie where it is clear: every ray is cast)
-        let flags = flags.filter(|_| st.mode != Mode::Dvr || st.surfaces.is_empty());
+        // (surfaces in a scattering medium, and meshes anywhere, may lie where it is clear:
+        // every ray is cast)
+        let flags = flags.filter(|_| (st.mode != Mode::Dvr || st.surfaces.is_empty()) && st.scene.is_none());
         let footprint = g
             .zip(flags)
             .and_then(|(g, f)| Footprint::new(&local, geom.spacing, g.cells(), f, st.width, st.height));
@@ -198,20 +199,23 @@ impl<'v, T: Voxel> Frame<'v, T> {
                 let fwd = world.forward();
                 let right = math::normalize(math::cross(fwd, camera.view_up));
                 let up = math::cross(right, fwd);
-                Some(Scatter::new(
-                    &sampler,
-                    geom,
-                    medium,
-                    classified.clone(),
-                    &st.lights.clone().unwrap_or_else(|| default_lights(st.mode)),
-                    (right, up, fwd),
-                    st.phase,
-                    step,
-                    st.early_termination,
-                    st.shadows,
-                    &st.clip_planes,
-                    st.crop,
-                ))
+                Some(
+                    Scatter::new(
+                        &sampler,
+                        geom,
+                        medium,
+                        classified.clone(),
+                        &st.lights.clone().unwrap_or_else(|| default_lights(st.mode)),
+                        (right, up, fwd),
+                        st.phase,
+                        step,
+                        st.early_termination,
+                        st.shadows,
+                        &st.clip_planes,
+                        st.crop,
+                    )
+                    .with_scene(st.scene.as_deref()),
+                )
             }
             _ => None,
         };
@@ -340,8 +344,11 @@ impl<'v, T: Voxel> Frame<'v, T> {
             Some(r) => clip_interval(r, &st.clip_planes, st.crop),
             None => (0.0, f64::INFINITY),
         };
-        let Some(ray) = clipped_local_ray(&self.box_frame, local_ray, c0, c1.min(geo_depth as f64)) else {
-            return missed;
+        // (a ray that misses the box may still meet the scene's meshes)
+        let ray = match clipped_local_ray(&self.box_frame, local_ray, c0, c1.min(geo_depth as f64)) {
+            Some(r) => r,
+            None if st.scene.is_some() => index_line(&self.box_frame, local_ray),
+            None => return missed,
         };
         // the times of those depths along the ray, rounded outward: where its walk begins and ends
         let walk = match depths {
@@ -390,12 +397,12 @@ impl<'v, T: Voxel> Frame<'v, T> {
             Mode::Iso => {
                 // (the voxel walk only where a cell holds an iso-value: the hits keep their times)
                 let (t0, t1) = (ray.t0.max(walk.0), ray.t1.min(walk.1));
-                if !(t0 < t1) {
+                if !(t0 < t1) && st.scene.is_none() {
                     return missed;
                 }
                 let ray = IndexRay { t0, t1, ..ray };
                 if let (Some(sc), Some(w)) = (&self.scatter, &world_ray) {
-                    return match sc.lit_surface(s, iso, &ray, (w.origin, w.dir)) {
+                    return match sc.lit_surface(s, Some(iso), &ray, (w.origin, w.dir)) {
                         Some((c, depth)) => Traced { pixel: (c, depth), value: None, samples: 0, cast: true },
                         None => Traced { cast: true, ..missed },
                     };
@@ -455,8 +462,10 @@ impl<'v, T: Voxel> Frame<'v, T> {
             let w = self.world.ray(wx, wy);
             let (c0, c1) = clip_interval(&w, &st.clip_planes, st.crop);
             let local = self.local.ray(wx, wy);
-            let Some(ray) = clipped_local_ray(&self.box_frame, local, c0, c1.min(geo_depth as f64)) else {
-                continue;
+            let ray = match clipped_local_ray(&self.box_frame, local, c0, c1.min(geo_depth as f64)) {
+                Some(r) => r,
+                None if st.scene.is_some() => index_line(&self.box_frame, local),
+                None => continue,
             };
             cast = true;
             let world = (w.origin, w.dir);

@@ -96,11 +96,23 @@ pub(crate) fn clipped_local_ray(b: &BoxFrame, local: Ray, tmin: f64, tmax: f64) 
     if !(t1 > t0) {
         return None;
     }
+    Some(in_index(b, local, t0 as f32, t1 as f32))
+}
+
+/// A local-frame ray in index space, none of the box on it (`t0 = t1 = 0`): what a ray that
+/// misses the box carries to the scene's meshes and planes.
+#[inline]
+pub(crate) fn index_line(b: &BoxFrame, local: Ray) -> IndexRay {
+    in_index(b, local, 0.0, 0.0)
+}
+
+#[inline(always)]
+fn in_index(b: &BoxFrame, Ray { origin: o, dir: d }: Ray, t0: f32, t1: f32) -> IndexRay {
     let r = b.inv_spacing;
-    Some(IndexRay {
+    IndexRay {
         q0: [(o[0] * r[0]) as f32, (o[1] * r[1]) as f32, (o[2] * r[2]) as f32],
         dq: [(d[0] * r[0]) as f32, (d[1] * r[1]) as f32, (d[2] * r[2]) as f32],
-        t0: t0 as f32,
-        t1: t1 as f32,
-    })
+        t0,
+        t1,
+    }
 }

@@ -11,6 +11,8 @@ import pytest
 
 import voxray
 from voxray import cli
+from voxray.colormaps import srgb_to_linear
+from voxray.slicing import apply_window
 
 SS = "single-scattering"
 
@@ -309,3 +311,102 @@ def test_embedded_iso_surfaces_are_opaque_inside_the_medium(phantom):
         voxray.render(phantom, optical_model=SS, embedded_iso=True, tf="ct-skin", size=(8, 8))
     with pytest.warns(UserWarning, match="iso does nothing in mode 'dvr'"):
         voxray.render(phantom, optical_model=SS, **kw)
+
+
+def _quad(x, y, z):
+    """A rectangle [x0, x1] × [y0, y1] at height z facing +z."""
+    v = [(x[0], y[0], z), (x[1], y[0], z), (x[1], y[1], z), (x[0], y[1], z)]
+    return voxray.Mesh(v, [(0, 1, 2), (0, 2, 3)], [(0, 0, 1)] * 4)
+
+
+def test_meshes_in_the_scattering_models_follow_lambert_and_cast_shadows():
+    """In clear space under a light 45° toward +x: a ground (z = −3, colour 0.5) reflects
+    (0.5/π)·E·cos 45° in the open and nothing in the shadow (x −2…2) of a white square above
+    it (x 6…10, z = 5), which reflects (1/π)·E·cos 45°; multiple scattering's direct light is
+    the same, its bounces add light to the shadow (the lit ground lights the square's
+    underside)."""
+    vol = _ramp_z()
+    clear = voxray.TransferFunction([(0, 1, 1, 1)], [(0, 0.0)])
+    sun = voxray.DirectionalLight((1, 0, 1), intensity=3.0)
+    ground = (_quad((-30, 60), (-30, 40), -3.0), {"color": (0.5, 0.5, 0.5)})
+    square = (_quad((6, 10), (-30, 40), 5.0), {"color": (1, 1, 1)})
+    wide = voxray.Camera.look_at(
+        (8, 7.5, 200), (8, 7.5, 0), (0, 1, 0), projection="orthographic", parallel_scale=8
+    )
+    kw = dict(tf=clear, lights=[sun], camera=wide, size=(64, 16), geometry=[ground, square])
+    ss = voxray.render(vol, optical_model=SS, **kw)
+    x = np.arange(64) + 0.5 - 24  # (pixel centres, 1 mm apart)
+    e = 3 * np.sqrt(0.5) / np.pi
+    want = np.full(64, np.nan)
+    want[(x > 6.5) & (x < 9.5)] = e
+    want[(x > -1.5) & (x < 1.5)] = 0.0
+    want[((x > 12) & (x < 35)) | ((x > -20) & (x < -4))] = 0.5 * e
+    ok = np.isfinite(want)
+    assert ok.sum() > 40
+    for row in ss[..., 0]:
+        np.testing.assert_allclose(row[ok], want[ok], atol=1e-5)
+    assert (ss[..., 3] == 1).all()
+    ms = dict(kw, optical_model="multiple-scattering")
+    direct = voxray.render(vol, max_bounces=0, samples_per_pixel=2, **ms)
+    np.testing.assert_allclose(direct, ss, atol=1e-5)
+    bounced = voxray.render(vol, samples_per_pixel=16, **ms)
+    assert bounced[:, (x > -1.5) & (x < 1.5), 0].mean() > 0.01
+
+
+def test_a_slice_plane_reflects_its_display_grey():
+    """A slice z = 9.5 through a ramp along x, lit from straight above in clear space: each
+    pixel reflects (g/π)·E, g the slice's display grey made linear, as the 2D slice shows it;
+    beyond the volume's edge the plane is not there."""
+    a = np.broadcast_to(np.arange(16, dtype=np.float32)[None, None, :] * 10, (24, 16, 16)).copy()
+    vol = voxray.Volume(a)
+    clear = voxray.TransferFunction([(0, 1, 1, 1)], [(0, 0.0)])
+    plane = voxray.SlicePlane(vol, (0, 0, 9.5), (0, 0, 1), window=200, level=75)
+    cam = voxray.Camera.look_at(
+        (9.5, 7.5, 200), (9.5, 7.5, 0), (0, 1, 0), projection="orthographic", parallel_scale=8
+    )
+    up = voxray.DirectionalLight((0, 0, 1), intensity=2.0)
+    img = voxray.render(
+        vol,
+        optical_model=SS,
+        tf=clear,
+        lights=[up],
+        camera=cam,
+        size=(32, 32),
+        geometry=[plane],
+        background=(0, 0, 0),
+    )
+    x = (np.arange(32) + 0.5) / 32 * 16 + 1.5  # (x 1.75 … 17.25)
+    grey = apply_window(np.clip(x, 0, 15) * 10, vol, window=200, level=75)
+    want = srgb_to_linear(grey) * 2.0 / np.pi
+    inside = x < 14.5
+    np.testing.assert_allclose(img[16, inside, 1], want[inside], atol=2e-3)
+    assert (img[:, inside, 3] == 1).all() and (img[:, x > 15.5, 3] == 0).all()
+
+
+def test_a_mesh_shadows_the_medium_and_what_cannot_be_lit_is_refused(phantom):
+    """A plate between the phantom and the light darkens the medium beneath it (single
+    scattering, exact shadows); seen from below, behind the medium, the plate shows its unlit
+    side, opaque and black. What the scattering models cannot light is refused by name."""
+    lo, hi = phantom.index_to_world([(0, 0, 0), np.asarray(phantom.dims) - 1])
+    c = (lo + hi) / 2
+    plate = _quad((lo[0] - 50, hi[0] + 50), (lo[1] - 50, hi[1] + 50), hi[2] + 5)
+    up = voxray.DirectionalLight((0, 0, 1), intensity=3.0)
+    cam = voxray.Camera.look_at(
+        (c[0], c[1], c[2] - 400), c, (0, 1, 0), projection="orthographic", parallel_scale=32
+    )
+    kw = dict(optical_model=SS, lights=[up], camera=cam, size=(24, 24), tf="ct-skin")
+    bare = voxray.render(phantom, **kw)
+    shaded = voxray.render(phantom, geometry=[plate], **kw)
+    seen = bare[..., 3] > 0.2
+    assert seen.sum() > 50 and bare[seen, :3].max() > 0.05
+    assert (shaded[..., 3] == 1).all() and np.allclose(shaded[..., :3], 0.0, atol=1e-6)
+    mesh = voxray.marching_cubes(phantom, 300)
+    for geometry, kw2, what in (
+        ([(mesh, {"shading": "phong"})], {}, "'shading' does not apply"),
+        ([voxray.Mesh(mesh.vertices[:10])], {}, "point set"),
+        ([voxray.SlicePlane(phantom, c, (0, 0, 1), opacity=0.5)], {}, "opacity must be 1"),
+        ([mesh], dict(shadows="light-volume"), "shadows must be exact"),
+        ([(mesh, {"color": (2, 0, 0)})], {}, r"colour \(its albedo\) must lie in \[0, 1\]"),
+    ):
+        with pytest.raises(ValueError, match=what):
+            voxray.render(phantom, geometry=geometry, **{**kw, **kw2})

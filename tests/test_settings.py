@@ -131,9 +131,10 @@ def test_one_spelling_of_each_choice_everywhere(vol):
 
 def test_python_hands_the_engine_every_setting_it_has(vol):
     """Python's engine mapping names every key of the engine's description (but the geometry
-    layer, which crosses as pixels), so an option added in Rust alone fails here."""
+    layer, which crosses as pixels, and the scene, as meshes and planes), so an option added
+    in Rust alone fails here."""
     eng = RenderSettings(mode="iso", iso=[10.0, 300.0]).engine(vol, count_samples=True)
-    assert set(eng) == set(_core.SETTINGS) - {"geometry"}
+    assert set(eng) == set(_core.SETTINGS) - {"geometry", "scene"}
     assert eng["surfaces"][1]["value"] == 300.0 and eng["shading"]["model"] == "lambert"
 
 

@@ -108,6 +108,19 @@ class Mesh:
             float(point_size),
         )
 
+    def scene_item(self, color=(0.9, 0.85, 0.8)) -> dict:
+        """The mesh as the scattering models see it: opaque, Lambertian, of albedo `color`
+        (linear RGB in [0, 1]), lit by the render's lights."""
+        if not len(self.faces):
+            raise ValueError(
+                "a point set (a mesh without faces) has no surface for the scattering models to light"
+            )
+        albedo = tuple(float(c) for c in np.asarray(color, float).reshape(-1))
+        if len(albedo) != 3:
+            raise ValueError(f"a mesh's color must be (r, g, b), got {color!r}")
+        v, f, n = self._arrays()
+        return {"kind": "mesh", "vertices": v, "faces": f, "normals": n, "albedo": albedo}
+
     def save(self, path, overwrite: bool = False, parents: bool = False) -> Path:
         """Writes ``.stl`` (binary), ``.ply`` (binary, with normals) or ``.obj``; an existing
         file is replaced only with ``overwrite=True``, a missing folder made only with

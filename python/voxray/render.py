@@ -12,7 +12,7 @@ import numpy as np
 from . import _core
 from .camera import Camera
 from .errors import Cancelled
-from .settings import GRADIENTS, RenderSettings
+from .settings import GRADIENTS, SCATTERING_MODELS, RenderSettings
 from .transfer import resolve
 from .volume import Volume
 
@@ -114,6 +114,29 @@ def _layers(geometry, camera, size):
     return _merge_layers(layers)
 
 
+def _scene(geometry, model):
+    """The scattering models' scene items of the geometry: meshes lit as opaque Lambertian
+    surfaces of their colour, slice planes as planes textured with their display grey."""
+    items = []
+    for g in geometry:
+        mesh, opts = (
+            g if isinstance(g, tuple) and len(g) == 2 and isinstance(g[1], dict) else (g, {})
+        )
+        if hasattr(mesh, "scene_item") and not isinstance(mesh, type):
+            extra = sorted(set(opts) - {"color"})
+            if extra:
+                raise ValueError(
+                    f"with optical_model={model!r} a mesh is lit by the render's lights: "
+                    f"{extra[0]!r} does not apply (give only 'color', its albedo)"
+                )
+            items.append(mesh.scene_item(**opts))
+        else:
+            raise TypeError(
+                f"geometry items must be voxray.SlicePlane or voxray.Mesh objects, got {type(g).__name__}"
+            )
+    return items
+
+
 def render(
     volume: Volume,
     mode: str | None = None,
@@ -161,7 +184,11 @@ def render(
             stacklevel=2,
         )
     unit = s.opacity_unit_distance if s.opacity_unit_distance is not None else min(volume.spacing)
-    layer = _layers(geometry, camera, s.size)
+    # (the scattering models light the geometry and its shadows; the others draw it for the
+    # camera and composite the volume over it)
+    lit = s.optical_model in SCATTERING_MODELS
+    scene = _scene(geometry, s.optical_model) if lit and geometry else None
+    layer = None if lit else _layers(geometry, camera, s.size)
     w, h = s.size
 
     def call(p):
@@ -173,6 +200,7 @@ def render(
             tf2d=None if tf2d is None else (tf2d.table, tf2d.value_range, tf2d.gradient_range),
             opacity_unit_distance=float(unit),
             layer=layer,
+            scene=scene,
             progress=p,
             prepared=volume.prepared(),
         )
@@ -226,7 +254,10 @@ render.__doc__ = f"""Renders `volume`; returns float32 ``(h, w, 4)`` premultipli
     * ``progress``: a progress bar on a terminal after one second (None = when on a terminal).
     * ``geometry``: objects drawn inside the volume at their correct depth
       (:class:`voxray.SlicePlane`, :class:`voxray.Mesh`, or ``(mesh, {{"color": …, "shading":
-      …}})``); rays stop at them and what lies in front is composited over them.
+      …}})``); rays stop at them and what lies in front is composited over them. With
+      ``optical_model`` single- or multiple-scattering they are lit instead: opaque Lambertian
+      surfaces (a mesh's ``color`` its albedo, a slice its display grey) that cast shadows on
+      the medium and each other and receive the medium's.
     * ``return_depth``: also return the per-pixel depth (world mm along the ray from the eye,
       or from the camera plane for orthographic views; ``inf`` where nothing was hit).
     * ``cancel``: a :class:`voxray.CancelToken`; cancelling it from another thread stops the

@@ -309,3 +309,33 @@ class SlicePlane:
         rgba[..., 3] = a
         depth = np.where(ok, t, np.inf).astype(np.float32)
         return rgba, depth
+
+    def scene_item(self, max_texels: int = 2048) -> dict:
+        """The plane as the scattering models' textured plane: its display grey (linear, the
+        albedo) on texels of the volume's finest spacing (at most `max_texels` a side) over
+        the part of the plane inside the volume, NaN beyond it."""
+        if self.opacity != 1.0:
+            raise ValueError(
+                "a slice plane lit by the scattering models is opaque: its opacity must be 1, "
+                f"got {self.opacity:g}"
+            )
+        u, v = _oblique_axes(self.normal)
+        corners = np.array([[x, y, z] for x in (0, 1) for y in (0, 1) for z in (0, 1)], float)
+        corners = self.volume.index_to_world(corners * (np.asarray(self.volume.dims) - 1))
+        d = corners - self.position
+        lo, hi = np.array([(d @ u).min(), (d @ v).min()]), np.array([(d @ u).max(), (d @ v).max()])
+        h = max(min(self.volume.spacing), float((hi - lo).max()) / (max_texels - 1))
+        nu, nv = (np.ceil((hi - lo) / h).astype(int) + 1).tolist()
+        origin = self.position + lo[0] * u + lo[1] * v
+        i, j = np.arange(nu) * h, np.arange(nv) * h
+        points = origin + i[None, :, None] * u + j[:, None, None] * v
+        vals = sample(self.volume, points, self.interpolation)
+        grey = apply_window(vals, self.volume, self.window, self.level)
+        texture = np.where(np.isfinite(grey), srgb_to_linear(np.nan_to_num(grey)), np.nan)
+        return {
+            "kind": "plane",
+            "origin": tuple(map(float, origin)),
+            "u": tuple(map(float, u * h)),
+            "v": tuple(map(float, v * h)),
+            "texture": np.ascontiguousarray(texture, np.float32),
+        }

@@ -16,6 +16,7 @@ mod errors;
 mod image;
 mod mesh;
 mod render;
+mod scene;
 mod slice;
 mod threads;
 mod value;

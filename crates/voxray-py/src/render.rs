@@ -17,6 +17,7 @@ use voxray_core::settings::RenderSettings;
 
 use crate::camera::camera_of;
 use crate::errors::{internal, to_py};
+use crate::scene::scene_of;
 use crate::value::to_value;
 use crate::volume::{with_volume, Prepared, PyVolume};
 
@@ -113,8 +114,9 @@ fn layer_of((rgba, depth): LayerArgs<'_>, st: &RenderSettings) -> PyResult<Geome
 }
 
 /// Renders a volume; returns float32 `(h, w, 4)` premultiplied linear RGBA and the depth.
+/// `layer` is geometry drawn for the camera, `scene` the scattering models' meshes and planes.
 #[pyfunction]
-#[pyo3(signature = (volume, camera, settings, *, tfs, tf2d=None, opacity_unit_distance, layer=None, progress=None, prepared=None))]
+#[pyo3(signature = (volume, camera, settings, *, tfs, tf2d=None, opacity_unit_distance, layer=None, scene=None, progress=None, prepared=None))]
 #[allow(clippy::too_many_arguments)]
 fn render_volume<'py>(
     py: Python<'py>,
@@ -125,6 +127,7 @@ fn render_volume<'py>(
     tf2d: Option<Tf2dArgs<'py>>,
     opacity_unit_distance: f64,
     layer: Option<LayerArgs<'py>>,
+    scene: Option<Bound<'py, PyAny>>,
     progress: Option<PyRef<'py, Progress>>,
     prepared: Option<PyRef<'py, Prepared>>,
 ) -> PyResult<RenderResult<'py>> {
@@ -133,6 +136,9 @@ fn render_volume<'py>(
     let mut st = settings_of(settings)?;
     if let Some(l) = layer {
         st.geometry = Some(layer_of(l, &st)?);
+    }
+    if let Some(items) = scene {
+        st.scene = Some(Arc::new(scene_of(&items, &pv.geometry)?));
     }
     let cls = classifier(tfs, tf2d, opacity_unit_distance)?;
     let prog = progress.as_deref().map(|p| p.inner.clone());

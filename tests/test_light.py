@@ -196,6 +196,11 @@ def test_multiple_scattering_accumulates_in_render_progressive(phantom):
     # the error against the whole falls pass by pass (more paths shown each time)
     errs = [np.abs(img[0] - whole).mean() for lvl, img in out[2:-1]]
     assert errs == sorted(errs, reverse=True) and errs[0] > 0
+    # the depth too: the nearest first event of all the passes' paths, as the whole's
+    _, whole_depth = voxray.render(phantom, return_depth=True, **kw)
+    *_, (_, (_, depth)) = voxray.render_progressive(phantom, return_depth=True, **kw)
+    seen = np.isfinite(whole_depth)
+    assert seen.any() and np.array_equal(depth, whole_depth)
 
 
 def test_renders_of_consecutive_path_ranges_average_to_the_whole(phantom):
@@ -347,8 +352,16 @@ def test_meshes_in_the_scattering_models_follow_lambert_and_cast_shadows():
         np.testing.assert_allclose(row[ok], want[ok], atol=1e-5)
     assert (ss[..., 3] == 1).all()
     ms = dict(kw, optical_model="multiple-scattering")
-    direct = voxray.render(vol, max_bounces=0, samples_per_pixel=2, **ms)
+    direct, depth = voxray.render(vol, max_bounces=0, samples_per_pixel=2, return_depth=True, **ms)
     np.testing.assert_allclose(direct, ss, atol=1e-5)
+    # the depth, in both models: where the ray meets the ground (203 mm away) or the square (195)
+    _, ss_depth = voxray.render(vol, optical_model=SS, return_depth=True, **kw)
+    want = np.where((x > 6) & (x < 10), 195.0, 203.0)
+    square_edge = (np.abs(x - 6) < 1) | (np.abs(x - 10) < 1)
+    for d in (ss_depth, depth):
+        np.testing.assert_allclose(
+            d[:, ~square_edge], np.tile(want[~square_edge], (16, 1)), atol=1e-3
+        )
     bounced = voxray.render(vol, samples_per_pixel=16, **ms)
     assert bounced[:, (x > -1.5) & (x < 1.5), 0].mean() > 0.01
 

@@ -259,7 +259,9 @@ render.__doc__ = f"""Renders `volume`; returns float32 ``(h, w, 4)`` premultipli
       surfaces (a mesh's ``color`` its albedo, a slice its display grey) that cast shadows on
       the medium and each other and receive the medium's.
     * ``return_depth``: also return the per-pixel depth (world mm along the ray from the eye,
-      or from the camera plane for orthographic views; ``inf`` where nothing was hit).
+      or from the camera plane for orthographic views; ``inf`` where nothing was hit): DVR's
+      and single scattering's first sample that contributes or surface met, multiple
+      scattering's nearest first collision or surface of the pixel's paths.
     * ``cancel``: a :class:`voxray.CancelToken`; cancelling it from another thread stops the
       render, which raises :class:`voxray.Cancelled` (a viewer drops a superseded frame so).
     * ``return_stats``: also return ``{{"samples", "rays"}}``: the samples reconstructed after
@@ -412,10 +414,12 @@ def _accumulated(volume, s: RenderSettings, call: dict):
         if i:
             kw["progress"] = False
         rgba, z, st = render(volume, settings=p, **kw)
+        # (a pixel's depth is its paths' nearest first event: the nearest over the passes)
+        zmin = z if acc is None else np.minimum(zmin, z)
         acc = rgba.astype(np.float64) * k if acc is None else acc + rgba * k
         done += k
         for key in total:
             total[key] += st[key] or 0
-        result = ((acc / done).astype(np.float32),) + ((z,) if depth else ())
+        result = ((acc / done).astype(np.float32),) + ((zmin,) if depth else ())
         result += (dict(total),) if stats else ()
         yield 1, result if len(result) > 1 else result[0]

@@ -115,8 +115,9 @@ impl Scatter<'_> {
     }
 
     /// One path from the camera along `ray` (`world`: its origin and unit direction): the
-    /// radiance it carries back (what lies behind the volume is the caller's), whether its
-    /// first flight met the medium (or a surface), and the collisions it had. With `iso`,
+    /// radiance it carries back (what lies behind the volume is the caller's), where its first
+    /// flight met the medium or a surface (its time; `None` if it met neither), and the
+    /// collisions it had. With `iso`,
     /// opaque Lambertian surfaces in the medium: a flight that reaches one before a collision
     /// reflects off it (cosine-weighted: the throughput takes the albedo alone), and they hide
     /// the lights from what lies behind them. With [`Majorants::none`], surfaces alone.
@@ -130,9 +131,10 @@ impl Scatter<'_> {
         rng: &mut PathRng,
         max_bounces: u32,
         iso: Option<&IsoParams<'_>>,
-    ) -> ([f32; 3], bool, u64) {
+    ) -> ([f32; 3], Option<f32>, u64) {
         let mut sum = [0.0f32; 3];
-        let mut met = false;
+        // (the time of the first flight's collision or surface: where the path met something)
+        let mut met = None;
         let mut events = 0u64;
         let (mut q0, mut dq, mut t0, mut t1) = (ray.q0, ray.dq, ray.t0, ray.t1);
         let (mut wo, mut wd) = world;
@@ -142,10 +144,12 @@ impl Scatter<'_> {
             // (a mesh may lie beyond the box: the medium ends at its edge)
             let end = surface.as_ref().map_or(t1, |(_, t)| t.min(t1));
             let flight = self.free_flight(s, maj, (q0, dq), (t0, end), rng);
-            if let (None, Some((hit, _))) = (&flight, &surface) {
+            if let (None, Some((hit, th))) = (&flight, &surface) {
                 // the flight reached a surface: it reflects there
                 events += 1;
-                met |= bounce == 0;
+                if bounce == 0 {
+                    met = Some(*th);
+                }
                 beta = [0, 1, 2].map(|k| beta[k] * hit.albedo[k]);
                 let e = self
                     .direct(s, iso, hit, |q, d, dist| self.transmittance_estimate(s, maj, q, d, dist, rng));
@@ -172,7 +176,9 @@ impl Scatter<'_> {
                 break;
             };
             events += 1;
-            met |= bounce == 0;
+            if bounce == 0 {
+                met = Some(t);
+            }
             let q = [q0[0] + t * dq[0], q0[1] + t * dq[1], q0[2] + t * dq[2]];
             let w = math::add(wo, math::scale(wd, t as f64));
             beta = [beta[0] * albedo[0], beta[1] * albedo[1], beta[2] * albedo[2]];

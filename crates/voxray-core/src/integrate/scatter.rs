@@ -349,8 +349,10 @@ impl<'a> Scatter<'a> {
         jitter: f32,
         intervals: RayIntervals<'_>,
         iso: Option<&IsoParams<'_>>,
-    ) -> ([f32; 4], u64) {
+    ) -> ([f32; 4], f32, u64) {
         let surface = self.first_hit(s, iso, ray, world);
+        // (the depth, as the DVR's: of the first sample that scatters, or the surface)
+        let mut depth = f32::INFINITY;
         let end = surface.as_ref().map_or(f32::INFINITY, |(_, t)| *t);
         let (o, d) = world;
         let dir = f32x3(d);
@@ -397,6 +399,7 @@ impl<'a> Scatter<'a> {
                     continue;
                 }
                 let seg = (-kappa * len).exp();
+                depth = if tm < depth { tm } else { depth };
                 // (the world point only for point lights)
                 let w = if self.points.is_empty() { o } else { math::add(o, math::scale(d, tm as f64)) };
                 let li = self.inscatter(s, q, w, dir, &phases, iso);
@@ -412,8 +415,9 @@ impl<'a> Scatter<'a> {
             }
             true
         });
-        if let Some((hit, _)) = &surface {
+        if let Some((hit, t)) = &surface {
             if !ended {
+                depth = if *t < depth { *t } else { depth };
                 let e = self.direct(s, iso, hit, |q0, dq, dist| self.transmittance(s, q0, dq, dist));
                 for i in 0..3 {
                     rad[i] += tr * hit.albedo[i] * e[i];
@@ -421,7 +425,7 @@ impl<'a> Scatter<'a> {
             }
             tr = 0.0;
         }
-        ([rad[0], rad[1], rad[2], 1.0 - tr], n)
+        ([rad[0], rad[1], rad[2], 1.0 - tr], depth, n)
     }
 }
 

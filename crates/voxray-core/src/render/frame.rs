@@ -327,8 +327,8 @@ impl<'v, T: Voxel> Frame<'v, T> {
             [r + t * behind[0], g + t * behind[1], b + t * behind[2], a + t * behind[3]]
         };
         if let (Some(sc), Some(maj)) = (&self.scatter, &self.majorants) {
-            let (c, samples, cast) = self.trace_paths(sc, maj, iso, px, py, geo_depth);
-            return Traced { pixel: (over(c), geo_depth), value: None, samples, cast };
+            let (c, depth, samples, cast) = self.trace_paths(sc, maj, iso, px, py, geo_depth);
+            return Traced { pixel: (over(c), depth.min(geo_depth)), value: None, samples, cast };
         }
         // the depths within which this pixel's ray may meet a visible cell
         let depths = match &self.footprint {
@@ -382,10 +382,15 @@ impl<'v, T: Voxel> Frame<'v, T> {
                     None => RayIntervals::Whole { t0: ray.t0, t1: ray.t1 },
                 };
                 if let (Some(sc), Some(w)) = (&self.scatter, &world_ray) {
-                    let (c, n) =
+                    let (c, depth, n) =
                         sc.integrate(s, &ray, (w.origin, w.dir), j, intervals, self.lit_surfaces(iso));
                     let n = if st.count_samples { n } else { 0 };
-                    return Traced { pixel: (over(c), geo_depth), value: None, samples: n, cast: true };
+                    return Traced {
+                        pixel: (over(c), depth.min(geo_depth)),
+                        value: None,
+                        samples: n,
+                        cast: true,
+                    };
                 }
                 let (c, depth, n) = if st.count_samples {
                     integrate_dvr::<T, true>(s, cls, &ray, j, dvr, intervals, view)
@@ -439,8 +444,8 @@ impl<'v, T: Voxel> Frame<'v, T> {
 
     /// Multiple scattering's pixel: the mean of its paths, each through its own point of the
     /// pixel (uniform over its square: the box filter), premultiplied by the share whose first
-    /// flight met the medium (what lies behind is the caller's), the collisions counted, and
-    /// whether a path met the box. Not limited by the footprint, which holds for the pixel's
+    /// flight met the medium (what lies behind is the caller's), the nearest first event of its
+    /// paths (the depth), the collisions counted, and whether a path met the box. Not limited by the footprint, which holds for the pixel's
     /// centre only.
     fn trace_paths(
         &self,
@@ -450,12 +455,13 @@ impl<'v, T: Voxel> Frame<'v, T> {
         px: usize,
         py: usize,
         geo_depth: f32,
-    ) -> ([f32; 4], u64, bool) {
+    ) -> ([f32; 4], f32, u64, bool) {
         let st = self.st;
         let key = pixel_key(st.seed, px, py);
         let first = st.sample_offset as u64;
         let n = st.samples_per_pixel.max(1) as u64;
         let (mut sum, mut hits, mut events, mut cast) = ([0.0f64; 3], 0u64, 0u64, false);
+        let mut depth = f32::INFINITY;
         for i in first..first + n {
             let mut rng = PathRng::new(key, i);
             let (wx, wy) = (px as f64 + rng.uniform() as f64, py as f64 + rng.uniform() as f64);
@@ -481,12 +487,15 @@ impl<'v, T: Voxel> Frame<'v, T> {
             for (acc, x) in sum.iter_mut().zip(c) {
                 *acc += x as f64;
             }
-            hits += u64::from(hit);
+            if let Some(t) = hit {
+                hits += 1;
+                depth = if t < depth { t } else { depth };
+            }
             events += k;
         }
         let [r, g, b] = sum.map(|x| (x / n as f64) as f32);
         let samples = if st.count_samples { events } else { 0 };
-        ([r, g, b, (hits as f64 / n as f64) as f32], samples, cast)
+        ([r, g, b, (hits as f64 / n as f64) as f32], depth, samples, cast)
     }
 
     /// The opaque iso-surfaces the scattering models light, where there are any: iso mode's,

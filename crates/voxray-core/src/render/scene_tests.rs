@@ -114,18 +114,24 @@ fn meshes_follow_lambert_and_shadow_each_other() {
         for px in 0..64 {
             let (x, p) = (column_x(px), img.pixel(px, 4));
             assert_eq!(p[3], 1.0, "x {x}: every ray meets the ground");
-            let want = if (20.0..30.0).contains(&x) {
+            let (want, depth) = if (20.0..30.0).contains(&x) {
                 open += 1;
-                0.5 * E * cos / PI
+                (0.5 * E * cos / PI, 103.0)
             } else if (3.0..7.0).contains(&x) {
                 shadow += 1;
-                0.0
+                (0.0, 103.0)
             } else if (11.0..15.0).contains(&x) {
                 square += 1;
-                E * cos / PI
+                (E * cos / PI, 95.0)
             } else {
                 continue;
             };
+            // (the depth: where the ray meets the surface, from the camera plane)
+            assert!(
+                (img.depth[4 * 64 + px] - depth).abs() < 1e-3,
+                "{optical:?} x {x}: depth {}",
+                img.depth[4 * 64 + px]
+            );
             for c in &p[..3] {
                 assert!((c - want).abs() < 1e-5, "{optical:?} x {x}: {p:?} vs {want}");
             }
@@ -172,6 +178,10 @@ fn a_mesh_sees_the_light_through_the_medium() {
             let p = img.pixel(px, 4);
             assert!((p[0] - want).abs() < 2e-3 * want, "z {z}: {p:?} vs {want}");
             assert_eq!(p[3], 1.0);
+            // (the depth: the black slab's first sample scatters nothing but is the first
+            // that extinguishes, as the DVR's first contributing sample; z 20 is 80 mm away)
+            let d = img.depth[4 * 64 + px];
+            assert!((79.99..80.06).contains(&d), "z {z}: depth {d}");
         }
         let st = RenderSettings {
             samples_per_pixel: 64,
@@ -186,6 +196,12 @@ fn a_mesh_sees_the_light_through_the_medium() {
         let mean = reds.iter().sum::<f64>() / n;
         let sd = (reds.iter().map(|r| (r - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt();
         let z_score = (mean - want as f64) / (sd / n.sqrt());
+        // (the paths' nearest first collision lies in the slab, near its top: 64 paths, each
+        // colliding there with probability 1 − e^(−7κ) ≈ 0.52, κ ≈ 0.105 per mm)
+        for &px in &inside {
+            let d = img.depth[4 * 64 + px];
+            assert!((79.99..87.0).contains(&d), "z {z}: depth {d}");
+        }
         assert!(z_score.abs() < 4.0, "z {z}: mean {mean} vs {want} (z-score {z_score})");
     }
 }

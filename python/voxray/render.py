@@ -407,7 +407,7 @@ def path_passes(n: int) -> list[int]:
 def _accumulated(volume, s: RenderSettings, call: dict):
     """Level 1 of a multiple-scattering `render_progressive`: ``(1, result)`` after each pass."""
     depth, stats = call.get("return_depth", False), call.get("return_stats", False)
-    acc, done, total = None, 0, {"samples": 0, "rays": 0}
+    acc, zmin, done, total = None, None, 0, {"samples": 0, "rays": 0}
     for i, k in enumerate(path_passes(s.samples_per_pixel)):
         p = s.replace(samples_per_pixel=k, sample_offset=s.sample_offset + done)
         kw = dict(call, return_depth=True, return_stats=True)
@@ -415,7 +415,7 @@ def _accumulated(volume, s: RenderSettings, call: dict):
             kw["progress"] = False
         rgba, z, st = render(volume, settings=p, **kw)
         # (a pixel's depth is its paths' nearest first event: the nearest over the passes)
-        zmin = z if acc is None else np.minimum(zmin, z)
+        zmin = z if zmin is None else np.minimum(zmin, z)
         acc = rgba.astype(np.float64) * k if acc is None else acc + rgba * k
         done += k
         for key in total:

@@ -392,6 +392,36 @@ def test_load_restores_a_saved_view(viewer, tmp_path):
     d.close()
 
 
+def test_a_viewer_started_from_a_saved_view_restores_its_viewer_entry(tmp_path, capsys):
+    """`voxray view --view FILE` (and ``voxray.view(..., viewer=…)``) starts every client in the
+    file's viewer mode and slices, not only its render settings; a bad entry is refused at
+    start, naming the file."""
+    vol = voxray.datasets.phantom("ct", 32)
+    view = voxray.RenderSettings(size=(64, 48)).to_dict()
+    view["viewer"] = {"view_mode": "mesh", "mpr": {"point": [5.0, 6.0, 7.0], "window": 400.0}}
+    f = tmp_path / "v.json"
+    f.write_text(json.dumps(view))
+    settings, entry = voxray.RenderSettings.read_view(f)
+    v = voxray.view(vol, settings, viewer=entry)
+    try:
+        c = Client(v)
+        state = c.info["state"]
+        assert state["viewer"]["view_mode"] == "mesh" and state["mode"] == "iso"
+        assert c.info["mpr"]["point"] == [5.0, 6.0, 7.0] and c.info["mpr"]["window"] == 400.0
+        h, _ = c.binary("slice", lambda h: h["point"] == [5.0, 6.0, 7.0])
+        assert h["window_level"][0] == 400.0
+        c.close()
+    finally:
+        v.close()
+    view["viewer"] = {"view_mode": "hologram"}
+    f.write_text(json.dumps(view))
+    settings, entry = voxray.RenderSettings.read_view(f)
+    with pytest.raises(ValueError, match=r"v\.json: unknown view_mode 'hologram'"):
+        voxray.viewer.Viewer(vol, settings, viewer=entry, source=str(f))
+    assert cli.main(["view", "phantom:ct:16", "--view", str(f), "--no-browser"]) == 2
+    assert "v.json: unknown view_mode 'hologram'" in capsys.readouterr().err
+
+
 def test_mpr_slices_follow_the_crosshair(viewer):
     c = Client(viewer)
     p = [30.0, 12.0, 20.0]

@@ -389,11 +389,14 @@ def _view(args) -> int:
 
         set_num_threads(args.threads)
     vol, _ = _open(args)
-    settings = None
+    settings, viewer = None, None
     if args.view:
-        settings = RenderSettings.from_json(args.view)
+        # (the viewer's own entry too: its mode and slices, as Save view wrote them)
+        settings, viewer = RenderSettings.read_view(args.view)
     name = Path(args.input).name if not args.input.startswith("phantom:") else args.input
-    v = Viewer(vol, settings, host=args.host, port=args.port, name=name)
+    v = Viewer(
+        vol, settings, host=args.host, port=args.port, name=name, viewer=viewer, source=args.view
+    )
     print(f"voxray view: {v.url}", flush=True)
     if not args.no_browser and not v.open_browser():
         print("voxray view: no browser here; open the URL above in one", file=sys.stderr)

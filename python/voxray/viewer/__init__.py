@@ -14,6 +14,7 @@ from ..settings import RenderSettings
 from ..volume import Volume
 from .app import create_app, new_token
 from .dataset import Dataset
+from .session import Session
 
 __all__ = ["Viewer", "view"]
 
@@ -21,7 +22,19 @@ __all__ = ["Viewer", "view"]
 class Viewer:
     """A running viewer: ``.url`` (with its token), ``.close()``; a context manager."""
 
-    def __init__(self, volume, settings=None, *, host="127.0.0.1", port=0, name="volume"):
+    def __init__(
+        self,
+        volume,
+        settings=None,
+        *,
+        host="127.0.0.1",
+        port=0,
+        name="volume",
+        viewer=None,
+        source="the saved view",
+    ):
+        """`settings` and `viewer` (a saved view's ``viewer`` entry: its mode and slices) are
+        where every client starts; `source` names them in errors."""
         import uvicorn
 
         if not isinstance(volume, Volume):
@@ -34,7 +47,13 @@ class Viewer:
             )
         self.token = new_token()
         self.dataset = Dataset(volume, name)
-        self.app = create_app(self.dataset, self.token, settings)
+        if viewer:
+            # (checked once here, so that a bad entry is refused at start, not per client)
+            try:
+                Session(self.dataset, None, None, settings or RenderSettings(), viewer)
+            except ValueError as e:
+                raise ValueError(f"{source}: {e}") from None
+        self.app = create_app(self.dataset, self.token, settings, viewer)
         family = socket.AF_INET6 if ":" in host else socket.AF_INET
         self._sock = socket.socket(family, socket.SOCK_STREAM)
         self._sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
@@ -105,16 +124,18 @@ def view(
     port: int = 0,
     browser: bool = False,
     name: str | None = None,
+    viewer: dict | None = None,
     **options,
 ) -> Viewer:
     """Opens `volume` in the browser viewer, served from a background thread: returns the
     running :class:`Viewer` (``.url``, ``.close()``). Every client starts from `settings` with
     `options` (fields of :class:`voxray.RenderSettings`) over them; ``browser=True`` opens the
-    URL in this machine's browser; `name` is what the page calls the data."""
+    URL in this machine's browser; `name` is what the page calls the data; `viewer` a saved
+    view's viewer entry (``RenderSettings.read_view`` gives both)."""
     s = settings if settings is not None else RenderSettings()
     if options:
         s = s.replace(**options)
-    v = Viewer(volume, s, host=host, port=port, name=name or "volume").start()
+    v = Viewer(volume, s, host=host, port=port, name=name or "volume", viewer=viewer).start()
     if browser:
         v.open_browser()
     print(f"voxray view: {v.url}", file=sys.stderr)

@@ -100,8 +100,11 @@ def _same_origin(scope) -> bool:
     return origin.split("://", 1)[-1].rstrip("/") == host
 
 
-def create_app(dataset: Dataset, token: str, settings: RenderSettings | None = None):
-    """The ASGI app for `dataset`; each WebSocket client starts from `settings`."""
+def create_app(
+    dataset: Dataset, token: str, settings: RenderSettings | None = None, viewer: dict | None = None
+):
+    """The ASGI app for `dataset`; each WebSocket client starts from `settings` and a saved
+    view's `viewer` entry (its mode and slices)."""
     files = _static_files(web_root())
     settings = settings or RenderSettings()
 
@@ -142,7 +145,7 @@ def create_app(dataset: Dataset, token: str, settings: RenderSettings | None = N
             async with lock:
                 await ws.send_bytes(b)
 
-        session = Session(dataset, send_text, send_bytes, settings)
+        session = Session(dataset, send_text, send_bytes, settings, viewer)
         await send_text(json.dumps(session.hello()))
         tasks = [
             asyncio.create_task(session.render_loop()),

@@ -48,7 +48,9 @@ PROJECTIONS = ("mip", "minip", "average")
 
 
 class Session:
-    def __init__(self, dataset: Dataset, send_text, send_bytes, settings: RenderSettings):
+    def __init__(
+        self, dataset: Dataset, send_text, send_bytes, settings: RenderSettings, viewer=None
+    ):
         self.data = dataset
         self._send_text, self._send_bytes = send_text, send_bytes
         vol = dataset.volume
@@ -74,6 +76,19 @@ class Session:
         self._wake = asyncio.Event()
         self._mpr_generation = 0
         self._mpr_wake = asyncio.Event()
+        if viewer:
+            self._restore(viewer)
+
+    def _restore(self, viewer: dict) -> None:
+        """A saved view's ``viewer`` entry: its mode (``mesh`` among them) and its slices."""
+        mode = viewer.get("view_mode")
+        if mode:
+            self.settings, _ = protocol.settings(self.settings, {"view_mode": mode})
+            self.view_mode = mode
+        mpr = viewer.get("mpr")
+        if mpr is not None and not isinstance(mpr, dict):
+            raise protocol.ProtocolError(f"the view's mpr must be a mapping, got {mpr!r}")
+        self._set_mpr(mpr or {})
 
     # ---- messages -------------------------------------------------------------------------
 
@@ -169,7 +184,7 @@ class Session:
         header["state"] = self._state_of(s, mode, self._mpr_state())
         await self._send_bytes(pack(header, png))
 
-    async def _on_mpr(self, msg):
+    def _set_mpr(self, msg) -> None:
         if "point" in msg:
             self.point = protocol.point(msg["point"])
         for name in ("window", "level"):
@@ -179,6 +194,9 @@ class Session:
             if msg["interpolation"] not in ("nearest", "trilinear"):
                 raise protocol.ProtocolError("the slices' interpolation is nearest or trilinear")
             self.slice_interpolation = msg["interpolation"]
+
+    async def _on_mpr(self, msg):
+        self._set_mpr(msg)
         self._mpr_generation += 1
         self._mpr_wake.set()
         self._request(self._interactive)  # (the 3D view's plane outlines follow)

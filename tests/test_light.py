@@ -310,6 +310,8 @@ def test_embedded_iso_surfaces_are_opaque_inside_the_medium(phantom):
     surface = voxray.render(phantom, mode="iso", iso=300, size=(32, 32))[..., 3] > 0
     assert surface.any() and (emb[..., 3][surface] == 1.0).all()
     assert not np.allclose(emb, plain)
+    # (the default light for lit surfaces: a white one facing it shows 0.9, not white)
+    assert 0.2 < emb[..., :3].max() <= 1.0
     with pytest.raises(ValueError, match="lit by the scattering models"):
         voxray.render(phantom, embedded_iso=True, **kw)
     with pytest.raises(ValueError, match="embedded_iso needs iso"):
@@ -410,10 +412,13 @@ def test_a_mesh_shadows_the_medium_and_what_cannot_be_lit_is_refused(phantom):
     kw = dict(optical_model=SS, lights=[up], camera=cam, size=(24, 24), tf="ct-skin")
     bare = voxray.render(phantom, **kw)
     shaded = voxray.render(phantom, geometry=[plate], **kw)
+    # (the default lights light a mesh as they light an iso-surface: a picture, not white)
+    mesh = voxray.marching_cubes(phantom, 300)
+    lit = voxray.render(phantom, optical_model=SS, tf="ct-skin", size=(24, 24), geometry=[mesh])
+    assert 0.2 < lit[..., :3].max() <= 1.0
     seen = bare[..., 3] > 0.2
     assert seen.sum() > 50 and bare[seen, :3].max() > 0.05
     assert (shaded[..., 3] == 1).all() and np.allclose(shaded[..., :3], 0.0, atol=1e-6)
-    mesh = voxray.marching_cubes(phantom, 300)
     for geometry, kw2, what in (
         ([(mesh, {"shading": "phong"})], {}, "'shading' does not apply"),
         ([voxray.Mesh(mesh.vertices[:10])], {}, "point set"),

@@ -284,7 +284,8 @@ class RenderSettings:
         None,
         "the scattering models' lights: voxray.DirectionalLight, PointLight and EnvironmentLight "
         "(default one directional light from the upper left behind the viewer and a dim "
-        "environment)",
+        "environment; where opaque surfaces are lit, an irradiance of 0.9π, so that a white "
+        "one facing it shows 0.9, else 12.5, for a medium alone)",
         check=lambda name, x: _lights(x),
         cli=False,
         modes=_LIT,

@@ -617,17 +617,19 @@ settings! {
     }
 }
 
-/// The scattering models' lights when none are given, for a volume (DVR) or for
-/// iso-surfaces: one directional light from the upper left behind the viewer and a dim
-/// environment.
-pub fn default_lights(mode: Mode) -> Vec<SceneLight> {
+/// The scattering models' lights when none are given, for a volume alone or for a render
+/// with opaque surfaces (iso-surfaces, meshes, slice planes): one directional light from the
+/// upper left behind the viewer and a dim environment.
+pub fn default_lights(surfaces: bool) -> Vec<SceneLight> {
     let toward = [-0.5, 0.7, 0.5];
-    let (sun, sky) = match mode {
+    let (sun, sky) = if surfaces {
         // (irradiance 0.9π: a white Lambertian surface facing it returns radiance 0.9; a
-        // sky of 0.1 fills what the sun does not reach, for paths that bounce)
-        Mode::Iso => (0.9 * std::f32::consts::PI, 0.1),
+        // sky of 0.1 fills what the sun does not reach, for paths that bounce. The light a
+        // volume alone gets would return 4: every lit surface white)
+        (0.9 * std::f32::consts::PI, 0.1)
+    } else {
         // (irradiance 4π: an isotropic scatterer of albedo 1 facing it returns radiance ~1)
-        _ => (12.5, 0.005),
+        (12.5, 0.005)
     };
     vec![
         SceneLight::Directional { toward, space: LightSpace::Camera, radiance: [sun; 3] },

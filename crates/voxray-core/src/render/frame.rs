@@ -205,7 +205,11 @@ impl<'v, T: Voxel> Frame<'v, T> {
                         geom,
                         medium,
                         classified.clone(),
-                        &st.lights.clone().unwrap_or_else(|| default_lights(st.mode)),
+                        &st.lights.clone().unwrap_or_else(|| {
+                            default_lights(
+                                st.mode == Mode::Iso || !st.surfaces.is_empty() || st.scene.is_some(),
+                            )
+                        }),
                         (right, up, fwd),
                         st.phase,
                         step,

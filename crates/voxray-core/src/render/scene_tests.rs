@@ -12,25 +12,16 @@ use crate::math::{self, V3};
 use crate::scene::Scene;
 use crate::volume::Geometry;
 
+use super::surface_tests::down;
+
 /// Values rising along z (v = z, 1 mm voxels, x 0…31, y 0…7, z 0…23).
 fn ramp() -> Volume<'static, f32> {
     let g = Geometry::new([32, 8, 24], [1.0; 3], [0.0; 3], math::IDENTITY).unwrap();
     Volume::from_fn(g, |_, _, z| z as f32)
 }
 
-/// Looking straight down −z, 1 mm a pixel across x (64 × 8 pixels over x 0…32, y 2…6).
-fn down() -> Camera {
-    Camera::look_at(
-        [16.0, 4.0, 100.0],
-        [16.0, 4.0, 0.0],
-        [0.0, 1.0, 0.0],
-        Projection::Orthographic { parallel_scale: 2.0 },
-    )
-    .unwrap()
-}
-
 fn column_x(px: usize) -> f64 {
-    down().frame(64, 8).unwrap().ray(px as f64 + 0.5, 4.0).origin[0]
+    super::surface_tests::column_x(&down(), px)
 }
 
 /// Opacity `alpha` per mm and albedo `albedo` for values in 13…20 (the slab z 13…20), clear
@@ -188,14 +179,7 @@ fn a_mesh_sees_the_light_through_the_medium() {
             ..lit(OpticalModel::MultipleScattering, s, vec![toward([0.0, 0.0, 1.0])])
         };
         let img = render(&v, &down(), Some(&slab(alpha, 0.0)), &st, None).unwrap();
-        let reds: Vec<f64> = (0..8)
-            .flat_map(|y| inside.iter().map(move |&px| (px, y)))
-            .map(|(px, y)| img.pixel(px, y)[0] as f64)
-            .collect();
-        let n = reds.len() as f64;
-        let mean = reds.iter().sum::<f64>() / n;
-        let sd = (reds.iter().map(|r| (r - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt();
-        let z_score = (mean - want as f64) / (sd / n.sqrt());
+        let (mean, z_score) = super::surface_tests::red_z_score(&img, &inside, want as f64);
         // (the paths' nearest first collision lies in the slab, near its top: 64 paths, each
         // colliding there with probability 1 − e^(−7κ) ≈ 0.52, κ ≈ 0.105 per mm)
         for &px in &inside {

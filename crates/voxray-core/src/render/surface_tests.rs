@@ -25,7 +25,7 @@ fn plane_and_block(block: bool) -> Volume<'static, f32> {
 }
 
 /// Looking straight down −z, 1 mm a pixel across x (64 × 8 pixels over x 0…32, y 2…6).
-fn down() -> Camera {
+pub(super) fn down() -> Camera {
     Camera::look_at(
         [16.0, 4.0, 100.0],
         [16.0, 4.0, 0.0],
@@ -49,7 +49,7 @@ fn lit(optical: OpticalModel, albedo: [f32; 3], lights: Vec<SceneLight>) -> Rend
 }
 
 /// The world x of pixel column `px`'s centre.
-fn column_x(cam: &Camera, px: usize) -> f64 {
+pub(super) fn column_x(cam: &Camera, px: usize) -> f64 {
     cam.frame(64, 8).unwrap().ray(px as f64 + 0.5, 4.0).origin[0]
 }
 
@@ -208,15 +208,21 @@ fn a_surface_in_a_medium_sees_the_light_through_it() {
     }
     let (cls, st) = under_a_slab(OpticalModel::MultipleScattering, alpha, 0.0, vec![above]);
     let img = render(&v, &cam, Some(&cls), &st, None).unwrap();
-    let reds: Vec<f64> = (0..8)
-        .flat_map(|y| inside.iter().map(move |&px| (px, y)))
+    let (mean, z) = red_z_score(&img, &inside, want(0.8) as f64);
+    assert!(z.abs() < 4.0, "mean {mean} vs {} (z {z})", want(0.8));
+}
+
+/// The mean red of the pixels in `columns` over every row of a 64 × 8 image, and its
+/// z-score against `want` (the pixels' own spread as the standard error's).
+pub(super) fn red_z_score(img: &Image, columns: &[usize], want: f64) -> (f64, f64) {
+    let reds: Vec<f64> = (0..img.height)
+        .flat_map(|y| columns.iter().map(move |&px| (px, y)))
         .map(|(px, y)| img.pixel(px, y)[0] as f64)
         .collect();
     let n = reds.len() as f64;
     let mean = reds.iter().sum::<f64>() / n;
     let sd = (reds.iter().map(|r| (r - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt();
-    let z = (mean - want(0.8) as f64) / (sd / n.sqrt());
-    assert!(z.abs() < 4.0, "mean {mean} vs {} (z {z})", want(0.8));
+    (mean, (mean - want) / (sd / n.sqrt()))
 }
 
 /// Light from below: the plane stands between it and the slab above, so neither the slab

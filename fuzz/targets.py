@@ -54,9 +54,9 @@ def _vol():
 
 
 def api_case(data: bytes) -> str:
-    """One hostile argument set for render, slice, marching cubes, gradient, Camera.orbit or a
-    transfer function, drawn from `data`."""
-    pick = data[0] % 8 if data else 0
+    """One hostile argument set for render, slice, marching cubes, gradient, Camera.orbit, a
+    transfer function or a lit mesh and slice, drawn from `data`."""
+    pick = data[0] % 9 if data else 0
     f = _floats(data[1:], 8)
     vol = _vol()
     try:
@@ -96,6 +96,19 @@ def api_case(data: bytes) -> str:
             schemes = ["central", "sobel", "forward", "", "x" * 1000, None, 3, "Central"]
             out = voxray.gradient(
                 vol, schemes[int(abs(f[0])) % len(schemes)] if math.isfinite(f[0]) else None
+            )
+        elif pick == 8:
+            # (a scattering render's scene: a triangle and a slice at hostile places)
+            tri = voxray.Mesh([(f[0], f[1], f[2]), (f[3], 0, 0), (0, f[4], 0)], [(0, 1, 2)])
+            plane = voxray.SlicePlane(vol, (f[5], 0, 0), (f[6], 1, f[7]), window=2000, level=0)
+            model = "single-scattering" if data[0] % 2 else "multiple-scattering"
+            out = voxray.render(
+                vol,
+                optical_model=model,
+                geometry=[(tri, {"color": (f[6] % 1 if math.isfinite(f[6]) else 0.5, 1, 0)}), plane],
+                samples_per_pixel=2,
+                size=(6, 6),
+                progress=False,
             )
         else:
             out = voxray.render(

@@ -308,3 +308,24 @@ def test_a_colour_map_as_transfer_function_shows_its_colours():
     vol = voxray.Volume(np.zeros((4, 4, 4), np.float32))
     img = voxray.render(vol, tf=tf, size=(4, 4), mode="mip")
     assert np.all(np.abs(voxray.to_srgb8(img)[2, 2].astype(int) - VIRIDIS[0.0]) <= 1)
+
+
+def test_a_slice_plane_and_a_mesh_check_their_numbers():
+    """Hostile places are refused by name, not turned into a zero normal or an overflow; a
+    huge finite normal is still a direction; a plane that misses the volume lights nothing."""
+    vol = voxray.datasets.phantom("ct", 16)
+    for bad in [(np.nan, 0, 0), (0, np.inf, 0), (1, 2)]:
+        with pytest.raises(ValueError, match="position must be a finite 3-vector"):
+            voxray.SlicePlane(vol, bad, (0, 0, 1))
+    with pytest.raises(ValueError, match="normal must be a non-zero 3-vector"):
+        voxray.SlicePlane(vol, (0, 0, 0), (0, 0, 0))
+    p = voxray.SlicePlane(vol, (0, 0, 0), (1e300, 0, 1e300))
+    np.testing.assert_allclose(p.normal, [np.sqrt(0.5), 0, np.sqrt(0.5)])
+    assert voxray.SlicePlane(vol, (0, 0, 1e6), (0, 0, 1)).scene_item() is None
+    # (far along the plane, not off it: the same plane as at its nearest point)
+    far = voxray.SlicePlane(vol, (1e12, 7.5, 7.5), (0, 0, 1)).scene_item()
+    near = voxray.SlicePlane(vol, (7.5, 7.5, 7.5), (0, 0, 1)).scene_item()
+    np.testing.assert_array_equal(far["texture"], near["texture"])
+    for bad in [[(0, 0, 0), (np.nan, 0, 0), (0, 1, 0)], [(1e39, 0, 0), (1, 0, 0), (0, 1, 0)]]:
+        with pytest.raises(ValueError, match="vertices must be finite numbers"):
+            voxray.Mesh(bad, [(0, 1, 2)])

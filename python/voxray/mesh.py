@@ -24,7 +24,13 @@ class Mesh:
     """An indexed triangle mesh (or a point set when it has no faces)."""
 
     def __init__(self, vertices, faces=None, normals=None):
-        self.vertices = np.ascontiguousarray(vertices, dtype=np.float32).reshape(-1, 3)
+        v = np.asarray(vertices, dtype=np.float64)
+        big = float(np.finfo(np.float32).max)
+        if v.size and not (np.isfinite(v).all() and np.abs(v).max() <= big):
+            raise ValueError(
+                "a mesh's vertices must be finite numbers within float32's range (world mm)"
+            )
+        self.vertices = np.ascontiguousarray(v, dtype=np.float32).reshape(-1, 3)
         f = np.zeros((0, 3), np.uint32) if faces is None else np.asarray(faces)
         if f.size and (f.min() < 0 or f.max() >= len(self.vertices)):
             raise ValueError("faces refer to vertices that do not exist")

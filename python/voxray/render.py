@@ -129,7 +129,9 @@ def _scene(geometry, model):
                     f"with optical_model={model!r} a mesh is lit by the render's lights: "
                     f"{extra[0]!r} does not apply (give only 'color', its albedo)"
                 )
-            items.append(mesh.scene_item(**opts))
+            item = mesh.scene_item(**opts)
+            if item is not None:
+                items.append(item)
         else:
             raise TypeError(
                 f"geometry items must be voxray.SlicePlane or voxray.Mesh objects, got {type(g).__name__}"

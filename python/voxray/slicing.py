@@ -76,10 +76,10 @@ class Plane:
 
 def _unit(name, x):
     a = np.asarray(x, dtype=float).reshape(-1)
-    n = np.linalg.norm(a) if a.shape == (3,) else 0.0
-    if a.shape != (3,) or not np.isfinite(a).all() or n == 0:
+    if a.shape != (3,) or not np.isfinite(a).all() or not np.abs(a).max() > 0:
         raise ValueError(f"{name} must be a non-zero 3-vector, got {x!r}")
-    return a / n
+    a = a / np.abs(a).max()  # (scaled first: the norm of a huge vector would overflow)
+    return a / np.linalg.norm(a)
 
 
 def _oblique_axes(normal):
@@ -282,7 +282,9 @@ class SlicePlane:
         interpolation="trilinear",
     ):
         self.volume = volume
-        self.position = np.asarray(position, dtype=float).reshape(3)
+        self.position = np.asarray(position, dtype=float).reshape(-1)
+        if self.position.shape != (3,) or not np.isfinite(self.position).all():
+            raise ValueError(f"position must be a finite 3-vector (world mm), got {position!r}")
         self.normal = _unit("normal", normal)
         self.window, self.level = window, level
         self.opacity = float(opacity)
@@ -310,23 +312,36 @@ class SlicePlane:
         depth = np.where(ok, t, np.inf).astype(np.float32)
         return rgba, depth
 
-    def scene_item(self, max_texels: int = 2048) -> dict:
+    def scene_item(self, max_texels: int = 2048) -> dict | None:
         """The plane as the scattering models' textured plane: its display grey (linear, the
         albedo) on texels of the volume's finest spacing (at most `max_texels` a side) over
-        the part of the plane inside the volume, NaN beyond it."""
+        the part of the plane inside the volume, NaN beyond it; None where it misses the
+        volume."""
         if self.opacity != 1.0:
             raise ValueError(
                 "a slice plane lit by the scattering models is opaque: its opacity must be 1, "
                 f"got {self.opacity:g}"
             )
-        u, v = _oblique_axes(self.normal)
+        n = self.normal
+        u, v = _oblique_axes(n)
         corners = np.array([[x, y, z] for x in (0, 1) for y in (0, 1) for z in (0, 1)], float)
         corners = self.volume.index_to_world(corners * (np.asarray(self.volume.dims) - 1))
-        d = corners - self.position
+        # (the plane's point nearest the volume's centre: the texture is laid out from there)
+        centre = corners.mean(axis=0)
+        with np.errstate(over="ignore", invalid="ignore"):
+            p0 = centre + ((self.position - centre) @ n) * n
+        if not np.isfinite(p0).all():
+            raise ValueError(
+                f"a slice plane's position is too far away to place it: {self.position}"
+            )
+        side = (corners - p0) @ n
+        if side.min() > 0 or side.max() < 0:
+            return None  # (the plane misses the volume: nothing to light)
+        d = corners - p0
         lo, hi = np.array([(d @ u).min(), (d @ v).min()]), np.array([(d @ u).max(), (d @ v).max()])
         h = max(min(self.volume.spacing), float((hi - lo).max()) / (max_texels - 1))
         nu, nv = (np.ceil((hi - lo) / h).astype(int) + 1).tolist()
-        origin = self.position + lo[0] * u + lo[1] * v
+        origin = p0 + lo[0] * u + lo[1] * v
         i, j = np.arange(nu) * h, np.arange(nv) * h
         points = origin + i[None, :, None] * u + j[:, None, None] * v
         vals = sample(self.volume, points, self.interpolation)

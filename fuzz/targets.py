@@ -105,7 +105,10 @@ def api_case(data: bytes) -> str:
             out = voxray.render(
                 vol,
                 optical_model=model,
-                geometry=[(tri, {"color": (f[6] % 1 if math.isfinite(f[6]) else 0.5, 1, 0)}), plane],
+                geometry=[
+                    (tri, {"color": (f[6] % 1 if math.isfinite(f[6]) else 0.5, 1, 0)}),
+                    plane,
+                ],
                 samples_per_pixel=2,
                 size=(6, 6),
                 progress=False,

@@ -89,8 +89,8 @@ bench: build bench-deps
 
 fmt: $(STAMP)
 	cargo fmt --all
-	$(VENV)/bin/ruff format python tests
-	$(VENV)/bin/ruff check --fix python tests
+	$(VENV)/bin/ruff format python tests fuzz
+	$(VENV)/bin/ruff check --fix python tests fuzz
 
 clean:
 	rm -rf target $(VENV) demo-out

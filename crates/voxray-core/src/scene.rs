@@ -10,7 +10,7 @@
 
 use crate::accel::{Aabb, Bvh};
 use crate::error::{invalid, Result};
-use crate::math::{self, V3};
+use crate::math::{self, dot3, f32x3, V3};
 use crate::volume::Geometry;
 
 #[derive(Debug, Clone, Copy)]
@@ -57,14 +57,8 @@ pub struct Scene {
 fn sub3(a: [f32; 3], b: [f32; 3]) -> [f32; 3] {
     [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
 }
-fn dot(a: [f32; 3], b: [f32; 3]) -> f32 {
-    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
-}
 fn cross(a: [f32; 3], b: [f32; 3]) -> [f32; 3] {
     [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
-}
-fn f32x3(v: V3) -> [f32; 3] {
-    [v[0] as f32, v[1] as f32, v[2] as f32]
 }
 
 impl Scene {
@@ -75,18 +69,6 @@ impl Scene {
 
     pub fn is_empty(&self) -> bool {
         self.tris.is_empty() && self.planes.is_empty()
-    }
-
-    fn to_index(geom: &Geometry, w: V3) -> [f32; 3] {
-        let l = geom.world_to_local(w);
-        let s = geom.spacing;
-        [(l[0] / s[0]) as f32, (l[1] / s[1]) as f32, (l[2] / s[2]) as f32]
-    }
-
-    fn dir_to_index(geom: &Geometry, d: V3) -> [f32; 3] {
-        let l = geom.world_dir_to_local(d);
-        let s = geom.spacing;
-        [(l[0] / s[0]) as f32, (l[1] / s[1]) as f32, (l[2] / s[2]) as f32]
     }
 
     /// Adds a mesh: world vertices, triangles (vertex indices), optional world vertex
@@ -132,7 +114,8 @@ impl Scene {
                 }
                 None => fnorm,
             };
-            let (qa, qb, qc) = (Self::to_index(geom, a), Self::to_index(geom, b), Self::to_index(geom, c));
+            let (qa, qb, qc) =
+                (f32x3(geom.world_to_index(a)), f32x3(geom.world_to_index(b)), f32x3(geom.world_to_index(c)));
             self.tris.push(Triangle {
                 v0: qa,
                 e1: sub3(qb, qa),
@@ -177,11 +160,11 @@ impl Scene {
         if texels.iter().any(|t| t.is_finite() && !(0.0..=1.0).contains(t)) {
             return invalid("a plane's texels (albedo) must lie in [0, 1]");
         }
-        let (qu, qv) = (Self::dir_to_index(geom, u), Self::dir_to_index(geom, v));
-        let (uu, uv, vv) = (dot(qu, qu), dot(qu, qv), dot(qv, qv));
+        let (qu, qv) = (f32x3(geom.world_dir_to_index(u)), f32x3(geom.world_dir_to_index(v)));
+        let (uu, uv, vv) = (dot3(qu, qu), dot3(qu, qv), dot3(qv, qv));
         let det = uu * vv - uv * uv;
         self.planes.push(Plane {
-            origin: Self::to_index(geom, origin),
+            origin: f32x3(geom.world_to_index(origin)),
             u: qu,
             v: qv,
             n: cross(qu, qv),
@@ -250,22 +233,22 @@ impl Triangle {
     #[inline]
     fn hit(&self, q0: [f32; 3], dq: [f32; 3], tmax: f32) -> Option<(f32, f32, f32)> {
         let p = cross(dq, self.e2);
-        let det = dot(self.e1, p);
+        let det = dot3(self.e1, p);
         if !(det.abs() > 1e-20) {
             return None;
         }
         let inv = 1.0 / det;
         let s = sub3(q0, self.v0);
-        let u = dot(s, p) * inv;
+        let u = dot3(s, p) * inv;
         if !(0.0..=1.0).contains(&u) {
             return None;
         }
         let q = cross(s, self.e1);
-        let v = dot(dq, q) * inv;
+        let v = dot3(dq, q) * inv;
         if !(v >= 0.0 && u + v <= 1.0) {
             return None;
         }
-        let t = dot(self.e2, q) * inv;
+        let t = dot3(self.e2, q) * inv;
         (t > 0.0 && t < tmax).then_some((t, u, v))
     }
 }
@@ -274,16 +257,16 @@ impl Plane {
     /// The time and albedo where the ray meets the textured part in `(0, tmax)`: bilinear
     /// between the texel centres around the point, over those that are part of it.
     fn hit(&self, q0: [f32; 3], dq: [f32; 3], tmax: f32) -> Option<(f32, f32)> {
-        let den = dot(dq, self.n);
+        let den = dot3(dq, self.n);
         if !(den.abs() > 1e-20) {
             return None;
         }
-        let t = dot(sub3(self.origin, q0), self.n) / den;
+        let t = dot3(sub3(self.origin, q0), self.n) / den;
         if !(t > 0.0 && t < tmax) {
             return None;
         }
         let r = sub3([q0[0] + t * dq[0], q0[1] + t * dq[1], q0[2] + t * dq[2]], self.origin);
-        let (ru, rv) = (dot(r, self.u), dot(r, self.v));
+        let (ru, rv) = (dot3(r, self.u), dot3(r, self.v));
         let g = self.inv_gram;
         let (a, b) = (g[0] * ru + g[1] * rv, g[2] * ru + g[3] * rv);
         let [nu, nv] = self.size;

@@ -187,9 +187,7 @@ impl<'a> Scatter<'a> {
     }
 
     pub(super) fn index_dir(&self, w: V3) -> [f32; 3] {
-        let l = self.geom.world_dir_to_local(w);
-        let sp = self.geom.spacing;
-        [(l[0] / sp[0]) as f32, (l[1] / sp[1]) as f32, (l[2] / sp[2]) as f32]
+        f32x3(self.geom.world_dir_to_index(w))
     }
 
     /// What a ray leaving the volume along `dir` (world) sees: the environment, if any.
@@ -586,10 +584,4 @@ pub(super) fn box_exit(q: [f32; 3], dq: [f32; 3], dims: [usize; 3]) -> f32 {
     t.max(0.0)
 }
 
-pub(super) fn f32x3(v: V3) -> [f32; 3] {
-    [v[0] as f32, v[1] as f32, v[2] as f32]
-}
-
-pub(super) fn dot3(a: [f32; 3], b: [f32; 3]) -> f32 {
-    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
-}
+pub(super) use crate::math::{dot3, f32x3};

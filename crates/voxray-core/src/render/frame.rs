@@ -348,11 +348,8 @@ impl<'v, T: Voxel> Frame<'v, T> {
             Some(r) => clip_interval(r, &st.clip_planes, st.crop),
             None => (0.0, f64::INFINITY),
         };
-        // (a ray that misses the box may still meet the scene's meshes)
-        let ray = match clipped_local_ray(&self.box_frame, local_ray, c0, c1.min(geo_depth as f64)) {
-            Some(r) => r,
-            None if st.scene.is_some() => index_line(&self.box_frame, local_ray),
-            None => return missed,
+        let Some(ray) = self.index_ray(local_ray, c0, c1.min(geo_depth as f64)) else {
+            return missed;
         };
         // the times of those depths along the ray, rounded outward: where its walk begins and ends
         let walk = match depths {
@@ -449,8 +446,8 @@ impl<'v, T: Voxel> Frame<'v, T> {
     /// Multiple scattering's pixel: the mean of its paths, each through its own point of the
     /// pixel (uniform over its square: the box filter), premultiplied by the share whose first
     /// flight met the medium (what lies behind is the caller's), the nearest first event of its
-    /// paths (the depth), the collisions counted, and whether a path met the box. Not limited by the footprint, which holds for the pixel's
-    /// centre only.
+    /// paths (the depth), the collisions counted, and whether a path met the box. Not limited
+    /// by the footprint, which holds for the pixel's centre only.
     fn trace_paths(
         &self,
         sc: &Scatter<'_>,
@@ -472,10 +469,8 @@ impl<'v, T: Voxel> Frame<'v, T> {
             let w = self.world.ray(wx, wy);
             let (c0, c1) = clip_interval(&w, &st.clip_planes, st.crop);
             let local = self.local.ray(wx, wy);
-            let ray = match clipped_local_ray(&self.box_frame, local, c0, c1.min(geo_depth as f64)) {
-                Some(r) => r,
-                None if st.scene.is_some() => index_line(&self.box_frame, local),
-                None => continue,
+            let Some(ray) = self.index_ray(local, c0, c1.min(geo_depth as f64)) else {
+                continue;
             };
             cast = true;
             let world = (w.origin, w.dir);
@@ -500,6 +495,13 @@ impl<'v, T: Voxel> Frame<'v, T> {
         let [r, g, b] = sum.map(|x| (x / n as f64) as f32);
         let samples = if st.count_samples { events } else { 0 };
         ([r, g, b, (hits as f64 / n as f64) as f32], depth, samples, cast)
+    }
+
+    /// A local ray in index space, clipped to the cuts `[c0, c1]` and the box; where it misses
+    /// the box, the whole line if the scene's meshes and planes may still meet it, else None.
+    fn index_ray(&self, local: Ray, c0: f64, c1: f64) -> Option<IndexRay> {
+        clipped_local_ray(&self.box_frame, local, c0, c1)
+            .or_else(|| self.st.scene.is_some().then(|| index_line(&self.box_frame, local)))
     }
 
     /// The opaque iso-surfaces the scattering models light, where there are any: iso mode's,

@@ -79,6 +79,12 @@ impl Geometry {
         math::mat_t_vec(&self.direction, d)
     }
 
+    /// World direction → index units (per mm of the world direction).
+    pub fn world_dir_to_index(&self, d: V3) -> V3 {
+        let l = self.world_dir_to_local(d);
+        [l[0] / self.spacing[0], l[1] / self.spacing[1], l[2] / self.spacing[2]]
+    }
+
     /// The box the volume occupies in its local frame: `[lo, hi]` per axis.
     ///
     /// It spans the voxel centres, `0 … (n − 1)·spacing`, as VTK's image bounds do: outside it

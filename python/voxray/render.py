@@ -92,50 +92,43 @@ def _settings(settings, options) -> RenderSettings:
     return settings.replace(**options) if options else settings
 
 
+def _items(geometry, method: str):
+    """The geometry's items as (object, options): an object with `method`, or a
+    ``(mesh, {options})`` pair."""
+    for g in geometry:
+        obj, opts = (
+            g if isinstance(g, tuple) and len(g) == 2 and isinstance(g[1], dict) else (g, {})
+        )
+        if not hasattr(obj, method) or isinstance(obj, type):
+            raise TypeError(
+                f"geometry items must be voxray.SlicePlane or voxray.Mesh objects, got {type(g).__name__}"
+            )
+        yield obj, opts
+
+
 def _layers(geometry, camera, size):
     """The geometry's layers for this camera, composited into one (None without geometry)."""
     if not geometry:
         return None
-    layers = []
-    for g in geometry:
-        if (
-            isinstance(g, tuple)
-            and len(g) == 2
-            and isinstance(g[1], dict)
-            and hasattr(g[0], "layer")
-        ):
-            layers.append(g[0].layer(camera, size, **g[1]))  # (mesh, {colour, shading…})
-        elif hasattr(g, "layer") and not isinstance(g, type):
-            layers.append(g.layer(camera, size))
-        else:
-            raise TypeError(
-                f"geometry items must be voxray.SlicePlane or voxray.Mesh objects, got {type(g).__name__}"
-            )
-    return _merge_layers(layers)
+    return _merge_layers(
+        [obj.layer(camera, size, **opts) for obj, opts in _items(geometry, "layer")]
+    )
 
 
 def _scene(geometry, model):
     """The scattering models' scene items of the geometry: meshes lit as opaque Lambertian
     surfaces of their colour, slice planes as planes textured with their display grey."""
     items = []
-    for g in geometry:
-        mesh, opts = (
-            g if isinstance(g, tuple) and len(g) == 2 and isinstance(g[1], dict) else (g, {})
-        )
-        if hasattr(mesh, "scene_item") and not isinstance(mesh, type):
-            extra = sorted(set(opts) - {"color"})
-            if extra:
-                raise ValueError(
-                    f"with optical_model={model!r} a mesh is lit by the render's lights: "
-                    f"{extra[0]!r} does not apply (give only 'color', its albedo)"
-                )
-            item = mesh.scene_item(**opts)
-            if item is not None:
-                items.append(item)
-        else:
-            raise TypeError(
-                f"geometry items must be voxray.SlicePlane or voxray.Mesh objects, got {type(g).__name__}"
+    for obj, opts in _items(geometry, "scene_item"):
+        extra = sorted(set(opts) - {"color"})
+        if extra:
+            raise ValueError(
+                f"with optical_model={model!r} a mesh is lit by the render's lights: "
+                f"{extra[0]!r} does not apply (give only 'color', its albedo)"
             )
+        item = obj.scene_item(**opts)
+        if item is not None:
+            items.append(item)
     return items
 
 

@@ -93,10 +93,14 @@ def _oblique_axes(normal):
     return u, v
 
 
-def _extent(volume: Volume, centre, u, v):
+def _corners(volume: Volume) -> np.ndarray:
+    """The world positions (8, 3) of the corners of the voxel centres' box."""
     corners = np.array([[x, y, z] for x in (0, 1) for y in (0, 1) for z in (0, 1)], float)
-    corners = volume.index_to_world(corners * (np.asarray(volume.dims) - 1))
-    d = corners - centre
+    return volume.index_to_world(corners * (np.asarray(volume.dims) - 1))
+
+
+def _extent(volume: Volume, centre, u, v):
+    d = _corners(volume) - centre
     return np.abs(d @ u).max(), np.abs(d @ v).max()
 
 
@@ -299,18 +303,20 @@ class SlicePlane:
         t = np.where((np.abs(dn) > 1e-12) & (t > 0), t, np.inf)
         hit = o + np.where(np.isfinite(t), t, 0.0)[..., None] * d
         vals = sample(self.volume, hit, self.interpolation)
-        vals = np.where(np.isfinite(t), vals, np.nan)
-        # (display grey, made linear: the render's one conversion to sRGB shows it as the
-        # 2D slice shows it)
-        grey = apply_window(vals, self.volume, self.window, self.level)
+        grey = self._linear_grey(np.where(np.isfinite(t), vals, np.nan))
         ok = np.isfinite(grey)
-        grey = np.where(ok, srgb_to_linear(np.nan_to_num(grey)), np.nan)
         a = np.where(ok, self.opacity, 0.0).astype(np.float32)
         rgba = np.zeros((*t.shape, 4), np.float32)
         rgba[..., :3] = np.where(ok, grey, 0.0)[..., None] * a[..., None]
         rgba[..., 3] = a
         depth = np.where(ok, t, np.inf).astype(np.float32)
         return rgba, depth
+
+    def _linear_grey(self, vals) -> np.ndarray:
+        """The display grey of `vals` made linear (NaN stays NaN): the render's one conversion
+        to sRGB shows it as the 2D slice shows it."""
+        grey = apply_window(vals, self.volume, self.window, self.level)
+        return np.where(np.isfinite(grey), srgb_to_linear(np.nan_to_num(grey)), np.nan)
 
     def scene_item(self, max_texels: int = 2048) -> dict | None:
         """The plane as the scattering models' textured plane: its display grey (linear, the
@@ -324,8 +330,7 @@ class SlicePlane:
             )
         n = self.normal
         u, v = _oblique_axes(n)
-        corners = np.array([[x, y, z] for x in (0, 1) for y in (0, 1) for z in (0, 1)], float)
-        corners = self.volume.index_to_world(corners * (np.asarray(self.volume.dims) - 1))
+        corners = _corners(self.volume)
         # (the plane's point nearest the volume's centre: the texture is laid out from there)
         centre = corners.mean(axis=0)
         with np.errstate(over="ignore", invalid="ignore"):
@@ -344,9 +349,7 @@ class SlicePlane:
         origin = p0 + lo[0] * u + lo[1] * v
         i, j = np.arange(nu) * h, np.arange(nv) * h
         points = origin + i[None, :, None] * u + j[:, None, None] * v
-        vals = sample(self.volume, points, self.interpolation)
-        grey = apply_window(vals, self.volume, self.window, self.level)
-        texture = np.where(np.isfinite(grey), srgb_to_linear(np.nan_to_num(grey)), np.nan)
+        texture = self._linear_grey(sample(self.volume, points, self.interpolation))
         return {
             "kind": "plane",
             "origin": tuple(map(float, origin)),

@@ -159,13 +159,11 @@ class Session:
             s, viewer = RenderSettings.from_view(state, "state")
         except (TypeError, ValueError) as e:
             raise protocol.ProtocolError(str(e)) from None
-        mode = viewer.get("view_mode")
-        s, _ = protocol.settings(s, {"view_mode": mode} if mode else {})
         self.settings = s.replace(camera=s.camera or self.data.home(s.view))
-        self.view_mode = mode or s.mode
-        mpr = viewer.get("mpr")
-        if isinstance(mpr, dict):
-            await self._on_mpr({"type": "mpr", **mpr})
+        self.view_mode = s.mode
+        self._restore(viewer)
+        self._mpr_generation += 1
+        self._mpr_wake.set()
         await self._send_text(self._state_message())
         self._request(False)
 

@@ -8,9 +8,11 @@
 //! Memory: 76 bytes a triangle (its vertex, two edges, three world normals and the albedo)
 //! plus the BVH's ~20 bytes a triangle; a plane its texture, 4 bytes a texel.
 
+use std::sync::OnceLock;
+
 use crate::accel::{Aabb, Bvh};
 use crate::error::{invalid, Result};
-use crate::math::{self, dot3, f32x3, V3};
+use crate::math::{self, add3, cross3, dot3, f32x3, sub3, V3};
 use crate::volume::Geometry;
 
 #[derive(Debug, Clone, Copy)]
@@ -50,19 +52,12 @@ pub struct SceneHit {
 #[derive(Debug, Clone, Default)]
 pub struct Scene {
     tris: Vec<Triangle>,
-    bvh: Bvh,
+    bvh: OnceLock<Bvh>,
     planes: Vec<Plane>,
 }
 
-fn sub3(a: [f32; 3], b: [f32; 3]) -> [f32; 3] {
-    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
-}
-fn cross(a: [f32; 3], b: [f32; 3]) -> [f32; 3] {
-    [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
-}
-
 impl Scene {
-    /// An empty scene of `geom`'s volume; add meshes and planes in world mm.
+    /// An empty scene; add meshes and planes in world mm.
     pub fn new() -> Self {
         Scene::default()
     }
@@ -124,17 +119,7 @@ impl Scene {
                 albedo,
             });
         }
-        let boxes: Vec<Aabb> = self
-            .tris
-            .iter()
-            .map(|t| {
-                let p = [t.v0, math_add(t.v0, t.e1), math_add(t.v0, t.e2)];
-                let lo = [0, 1, 2].map(|k| p[0][k].min(p[1][k]).min(p[2][k]));
-                let hi = [0, 1, 2].map(|k| p[0][k].max(p[1][k]).max(p[2][k]));
-                (lo, hi)
-            })
-            .collect();
-        self.bvh = Bvh::new(&boxes);
+        self.bvh = OnceLock::new();
         Ok(())
     }
 
@@ -167,7 +152,7 @@ impl Scene {
             origin: f32x3(geom.world_to_index(origin)),
             u: qu,
             v: qv,
-            n: cross(qu, qv),
+            n: cross3(qu, qv),
             inv_gram: [vv / det, -uv / det, -uv / det, uu / det],
             world_normal: f32x3(math::scale(wn, 1.0 / len)),
             size,
@@ -176,11 +161,29 @@ impl Scene {
         Ok(())
     }
 
+    /// The hierarchy over every mesh's triangles, made on the first query: once per scene,
+    /// however many meshes were added.
+    fn bvh(&self) -> &Bvh {
+        self.bvh.get_or_init(|| {
+            let boxes: Vec<Aabb> = self
+                .tris
+                .iter()
+                .map(|t| {
+                    let p = [t.v0, add3(t.v0, t.e1), add3(t.v0, t.e2)];
+                    let lo = [0, 1, 2].map(|k| p[0][k].min(p[1][k]).min(p[2][k]));
+                    let hi = [0, 1, 2].map(|k| p[0][k].max(p[1][k]).max(p[2][k]));
+                    (lo, hi)
+                })
+                .collect();
+            Bvh::new(&boxes)
+        })
+    }
+
     /// The nearest surface along `q0 + t·dq` for `t` in `(0, tmax)`.
     pub fn closest(&self, q0: [f32; 3], dq: [f32; 3], tmax: f32) -> Option<SceneHit> {
         let mut best: Option<(f32, u32, f32, f32)> = None;
         let mut tm = tmax;
-        self.bvh.traverse(q0, dq, &mut tm, |i, tm| {
+        self.bvh().traverse(q0, dq, &mut tm, |i, tm| {
             if let Some((t, u, v)) = self.tris[i as usize].hit(q0, dq, *tm) {
                 *tm = t;
                 best = Some((t, i, u, v));
@@ -210,7 +213,7 @@ impl Scene {
     pub fn blocked(&self, q0: [f32; 3], dq: [f32; 3], tmax: f32) -> bool {
         let mut found = false;
         let mut tm = tmax;
-        self.bvh.traverse(q0, dq, &mut tm, |i, tm| {
+        self.bvh().traverse(q0, dq, &mut tm, |i, tm| {
             found = self.tris[i as usize].hit(q0, dq, *tm).is_some();
             found
         });
@@ -219,20 +222,16 @@ impl Scene {
 
     pub fn nbytes(&self) -> usize {
         self.tris.len() * std::mem::size_of::<Triangle>()
-            + self.bvh.nbytes()
+            + self.bvh().nbytes()
             + self.planes.iter().map(|p| p.texels.len() * 4).sum::<usize>()
     }
-}
-
-fn math_add(a: [f32; 3], b: [f32; 3]) -> [f32; 3] {
-    [a[0] + b[0], a[1] + b[1], a[2] + b[2]]
 }
 
 impl Triangle {
     /// Möller–Trumbore: the time and barycentrics (u, v) of the hit in `(0, tmax)`.
     #[inline]
     fn hit(&self, q0: [f32; 3], dq: [f32; 3], tmax: f32) -> Option<(f32, f32, f32)> {
-        let p = cross(dq, self.e2);
+        let p = cross3(dq, self.e2);
         let det = dot3(self.e1, p);
         if !(det.abs() > 1e-20) {
             return None;
@@ -243,7 +242,7 @@ impl Triangle {
         if !(0.0..=1.0).contains(&u) {
             return None;
         }
-        let q = cross(s, self.e1);
+        let q = cross3(s, self.e1);
         let v = dot3(dq, q) * inv;
         if !(v >= 0.0 && u + v <= 1.0) {
             return None;

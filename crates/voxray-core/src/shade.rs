@@ -3,7 +3,7 @@
 //! Shading is two-sided: the normal is turned toward the viewer first, so a surface looks the
 //! same whichever side of the iso-value is inside.
 
-use crate::math::{self, V3};
+use crate::math::{self, dot3, V3};
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum ShadingModel {
@@ -84,14 +84,8 @@ impl Shading {
             ),
             Light::World(d) => d,
         };
-        let l = math::normalize(l);
-        [l[0] as f32, l[1] as f32, l[2] as f32]
+        math::f32x3(math::normalize(l))
     }
-}
-
-#[inline(always)]
-fn dot(a: [f32; 3], b: [f32; 3]) -> f32 {
-    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 }
 
 /// Shades `color` at a point with unit normal `n`, unit vector `v` toward the viewer and unit
@@ -109,14 +103,14 @@ pub fn shade_terms(s: &Shading, n: [f32; 3], v: [f32; 3], l: [f32; 3]) -> (f32, 
     if s.model == ShadingModel::None {
         return (1.0, 0.0);
     }
-    let n = if dot(n, v) < 0.0 { [-n[0], -n[1], -n[2]] } else { n };
-    let diff = s.ambient + s.diffuse * dot(n, l).max(0.0);
+    let n = if dot3(n, v) < 0.0 { [-n[0], -n[1], -n[2]] } else { n };
+    let diff = s.ambient + s.diffuse * dot3(n, l).max(0.0);
     let mut spec = 0.0;
     if s.model == ShadingModel::Phong && s.specular > 0.0 {
         let h = [l[0] + v[0], l[1] + v[1], l[2] + v[2]];
-        let hn = dot(h, h).sqrt();
+        let hn = dot3(h, h).sqrt();
         if hn > 0.0 {
-            let c = (dot(n, h) / hn).max(0.0);
+            let c = (dot3(n, h) / hn).max(0.0);
             // an integer exponent (the usual case) by repeated squaring: a few products
             // instead of a logarithm and an exponential per sample (written out, the order
             // of `powi`'s, so that no library call is left in the sample loop: neither the
@@ -161,7 +155,7 @@ pub fn shade_terms8(s: &Shading, n: &[[f32; 8]; 3], v: [f32; 3], l: [f32; 3]) ->
     let mut spec = [0.0f32; 8];
     if s.model == ShadingModel::Phong && s.specular > 0.0 {
         let h = [l[0] + v[0], l[1] + v[1], l[2] + v[2]];
-        let hn = dot(h, h).sqrt();
+        let hn = dot3(h, h).sqrt();
         if hn > 0.0 {
             let mut c = [0.0f32; 8];
             for i in 0..8 {
@@ -204,7 +198,7 @@ mod tests {
         let mut seed = 7u32;
         let mut r = || crate::testutil::lcg(&mut seed) * 2.0 - 1.0;
         let unit = |v: [f32; 3]| {
-            let l = dot(v, v).sqrt();
+            let l = dot3(v, v).sqrt();
             [v[0] / l, v[1] / l, v[2] / l]
         };
         for s in [

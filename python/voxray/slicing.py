@@ -339,10 +339,10 @@ class SlicePlane:
             raise ValueError(
                 f"a slice plane's position is too far away to place it: {self.position}"
             )
-        side = (corners - p0) @ n
+        d = corners - p0
+        side = d @ n
         if side.min() > 0 or side.max() < 0:
             return None  # (the plane misses the volume: nothing to light)
-        d = corners - p0
         lo, hi = np.array([(d @ u).min(), (d @ v).min()]), np.array([(d @ u).max(), (d @ v).max()])
         h = max(min(self.volume.spacing), float((hi - lo).max()) / (max_texels - 1))
         nu, nv = (np.ceil((hi - lo) / h).astype(int) + 1).tolist()
